@@ -1,0 +1,96 @@
+"""Command paths: from the mission's desired velocity to the setpoint sent to each vehicle.
+
+Two pure paths, both returning every intermediate so that each can be logged:
+
+* ``additive_velocity``: the Boeing VSTL path (thesis chapter 4, figures 4.1-4.2; DESIGN.md
+  section 4). u_d = (v_d - v)/dt, u = DRCA(u_d), v_cmd = v + u dt, dv_add = v_cmd - v_d, and the
+  vehicle is sent v_d + dv_add (= v_cmd) as a velocity setpoint.
+* ``acceleration``: what the thesis's conclusion asks for. u_d = (v_d - v)/accel_tau_s and u is
+  sent as an acceleration setpoint, with no dt gain in the loop.
+
+The vertical axis is not part of DRCA: the desired vertical velocity passes through unchanged.
+Arrays: rows are vehicles; (N, 3) arrays are NED.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.core import drca
+from gcs.core.params import DrcaParams, Geofence
+
+PATHS = ("velocity", "acceleration")
+
+
+@dataclass(frozen=True, slots=True)
+class CommandOutput:
+    """Everything one tick of a command path computed, for N vehicles."""
+
+    path: str
+    """"velocity" (additive velocity) or "acceleration"."""
+    vel_des_ned_m_s: np.ndarray
+    """(N, 3) v_d after the geofence [m/s; NED]."""
+    u_d_ne_m_s2: np.ndarray
+    """(N, 2) desired control handed to DRCA [m/s^2; NE]."""
+    drca: drca.DrcaResult
+    """DRCA output and flags."""
+    vel_cmd_ned_m_s: np.ndarray
+    """(N, 3) v_cmd = v + u dt; NaN on the acceleration path [m/s; NED]."""
+    dv_add_ned_m_s: np.ndarray
+    """(N, 3) additive velocity v_cmd - v_d; NaN on the acceleration path [m/s; NED]."""
+    setpoint_vel_ned_m_s: np.ndarray
+    """(N, 3) velocity setpoint sent (NaN horizontally on the acceleration path) [m/s; NED]."""
+    setpoint_acc_ned_m_s2: np.ndarray
+    """(N, 3) acceleration setpoint sent; NaN on the velocity path [m/s^2; NED]."""
+
+
+def apply_geofence(pos_ned_m: np.ndarray, vel_des_ned_m_s: np.ndarray,
+                   fence: Geofence | None) -> np.ndarray:
+    """Zero each desired-velocity component that points out of the fence near its side.
+
+    pos_ned_m, vel_des_ned_m_s: (N, 3). Returns a new (N, 3) array (thesis chapter 4).
+    """
+    v_d = np.array(vel_des_ned_m_s, dtype=float)
+    if fence is None:
+        return v_d
+    north, east = pos_ned_m[:, 0], pos_ned_m[:, 1]
+    m = fence.margin_m
+    v_d[:, 0] = np.where((north > fence.north_max_m - m) & (v_d[:, 0] > 0), 0.0, v_d[:, 0])
+    v_d[:, 0] = np.where((north < fence.north_min_m + m) & (v_d[:, 0] < 0), 0.0, v_d[:, 0])
+    v_d[:, 1] = np.where((east > fence.east_max_m - m) & (v_d[:, 1] > 0), 0.0, v_d[:, 1])
+    v_d[:, 1] = np.where((east < fence.east_min_m + m) & (v_d[:, 1] < 0), 0.0, v_d[:, 1])
+    return v_d
+
+
+def run_path(path: str, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
+             vel_des_ned_m_s: np.ndarray, params: DrcaParams, *,
+             active: np.ndarray | None = None, present: np.ndarray | None = None,
+             d_sep_m: np.ndarray | None = None) -> CommandOutput:
+    """One tick of the named command path ("velocity" or "acceleration") for all vehicles.
+
+    pos_ned_m, vel_ned_m_s, vel_des_ned_m_s: (N, 3). active, present, d_sep_m: see drca.step.
+    """
+    if path not in PATHS:
+        raise ValueError(f"command path must be one of {PATHS}, got {path!r}")
+    v_d = apply_geofence(pos_ned_m, vel_des_ned_m_s, params.geofence)
+    vel_ne = vel_ned_m_s[:, :2]
+    gain_s = params.dt_gain_s if path == "velocity" else params.accel_tau_s
+    u_d = (v_d[:, :2] - vel_ne) / gain_s
+    result = drca.step(pos_ned_m[:, :2], vel_ne, u_d, params,
+                       active=active, present=present, d_sep_m=d_sep_m)
+    nan3 = np.full_like(v_d, np.nan)
+    if path == "velocity":
+        vel_cmd = v_d.copy()
+        vel_cmd[:, :2] = vel_ne + result.u_ne_m_s2 * gain_s
+        dv_add = vel_cmd - v_d
+        return CommandOutput(path, v_d, u_d, result, vel_cmd, dv_add,
+                             setpoint_vel_ned_m_s=v_d + dv_add, setpoint_acc_ned_m_s2=nan3)
+    sp_vel = nan3.copy()
+    sp_vel[:, 2] = v_d[:, 2]
+    sp_acc = np.zeros_like(v_d)
+    sp_acc[:, :2] = result.u_ne_m_s2
+    sp_acc[:, 2] = np.nan
+    return CommandOutput(path, v_d, u_d, result, nan3, nan3.copy(),
+                         setpoint_vel_ned_m_s=sp_vel, setpoint_acc_ned_m_s2=sp_acc)

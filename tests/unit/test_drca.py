@@ -1,0 +1,126 @@
+"""DRCA core: hand-checked geometry, the NED left turn, F, S, and the hovering rule."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gcs.core import drca
+from gcs.core.drca import MODE_FREE, MODE_MAINTAIN, MODE_MANEUVER, control_function, saturate
+from gcs.core.params import DrcaParams
+
+P = DrcaParams()
+Z2 = np.zeros((2, 2))
+
+
+def test_left_turn_in_ned_turns_north_to_west_and_east_to_north():
+    left = drca.turn_matrix("left")
+    np.testing.assert_allclose(left @ [1.0, 0.0], [0.0, -1.0])  # north -> west
+    np.testing.assert_allclose(left @ [0.0, 1.0], [1.0, 0.0])   # east -> north
+    np.testing.assert_allclose(drca.turn_matrix("right") @ [1.0, 0.0], [0.0, 1.0])
+
+
+def test_head_on_in_bound_both_maneuver_to_their_own_left():
+    pos = np.array([[-2.5, 0.0], [2.5, 0.0]])
+    vel = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    res = drca.step(pos, vel, Z2, P)
+    assert list(res.mode) == [MODE_MANEUVER, MODE_MANEUVER]
+    assert res.conflict.all() and res.in_bound.all()
+    # Vehicle 0 flies north: its left is west (east < 0). Vehicle 1 flies south: left is east.
+    np.testing.assert_allclose(res.u_ne_m_s2, [[0, -P.u_max_m_s2], [0, P.u_max_m_s2]])
+
+
+def test_turn_right_parameter_flips_the_maneuver():
+    pos = np.array([[-2.5, 0.0], [2.5, 0.0]])
+    vel = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    res = drca.step(pos, vel, Z2, DrcaParams(turn="right"))
+    np.testing.assert_allclose(res.u_ne_m_s2, [[0, P.u_max_m_s2], [0, -P.u_max_m_s2]])
+
+
+def test_out_of_bound_conflict_is_ignored():
+    pos = np.array([[-3.5, 0.0], [3.5, 0.0]])
+    vel = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    u_d = np.array([[0.3, 0.1], [-0.2, 0.0]])
+    res = drca.step(pos, vel, u_d, P)
+    assert list(res.mode) == [MODE_FREE, MODE_FREE]
+    np.testing.assert_allclose(res.u_ne_m_s2, u_d)
+
+
+def test_hovering_vehicle_in_conflict_steps_aside_to_the_left_of_relative_velocity():
+    pos = np.array([[0.0, 0.0], [2.5, 0.0]])      # vehicle 1 comes south at the hoverer
+    vel = np.array([[0.0, 0.0], [-1.0, 0.0]])
+    res = drca.step(pos, vel, Z2, P)
+    # relative velocity of the hoverer is north; its left is west; the mover's left is east.
+    np.testing.assert_allclose(res.u_ne_m_s2, [[0, -P.u_max_m_s2], [0, P.u_max_m_s2]])
+
+
+def test_inactive_vehicle_passes_desired_control_but_stays_an_obstacle():
+    pos = np.array([[0.0, 0.0], [2.5, 0.0]])
+    vel = np.array([[0.0, 0.0], [-1.0, 0.0]])
+    u_d = np.array([[0.5, 0.0], [0.0, 0.0]])
+    res = drca.step(pos, vel, u_d, P, active=np.array([False, True]))
+    np.testing.assert_allclose(res.u_ne_m_s2[0], [0.5, 0.0])
+    assert res.mode[0] == MODE_FREE and res.mode[1] == MODE_MANEUVER
+
+
+def test_absent_vehicle_is_no_obstacle():
+    pos = np.array([[0.0, 0.0], [2.5, 0.0]])
+    vel = np.array([[0.0, 0.0], [-1.0, 0.0]])
+    res = drca.step(pos, vel, Z2, P, present=np.array([False, True]))
+    assert list(res.mode) == [MODE_FREE, MODE_FREE]
+
+
+def test_maintenance_pushes_away_from_the_near_cone():
+    # Passing 3 m to the east of each other: in bound, not in conflict.
+    pos = np.array([[-2.5, 0.0], [2.5, 3.0]])
+    vel = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    res = drca.step(pos, vel, Z2, P)
+    assert list(res.mode) == [MODE_MAINTAIN, MODE_MAINTAIN]
+    assert res.u_ne_m_s2[0, 1] < 0 < res.u_ne_m_s2[1, 1]   # each away from the other
+    assert np.all(res.p_plus <= P.eps_m_s) and np.all(res.p_minus > 0)
+
+
+def test_per_pair_d_sep_uses_the_mean_of_the_two():
+    pos = np.array([[0.0, 0.0], [1.2, 0.0]])
+    vel = np.zeros((2, 2))
+    assert not drca.step(pos, vel, Z2, P).collision.any()
+    res = drca.step(pos, vel, Z2, P, d_sep_m=np.array([1.0, 2.0]))
+    assert res.collision.all()
+
+
+@pytest.mark.parametrize(("p_plus", "p_minus", "expected"), [
+    (1.0, 1.0, 0.7),     # both far: u_d
+    (0.0, 0.0, 0.0),     # squeezed from both sides: stop
+    (1.0, 0.0, -P.u_max_m_s2),
+    (0.0, 1.0, P.u_max_m_s2),
+])
+def test_control_function_corners(p_plus, p_minus, expected):
+    out = control_function(np.array(p_plus), np.array(p_minus), np.array(0.7),
+                           P.u_max_m_s2, P.eps_m_s)
+    assert float(out) == pytest.approx(expected)
+
+
+def test_saturation_does_not_flip_a_sign_where_projection_would():
+    v = np.array([[1.5, 0.3]])          # faster than s_max
+    u = np.array([[0.2, 1.0]])          # both components add speed
+    proj = u - v * (u @ v.T) / (v @ v.T)
+    assert proj[0, 0] < 0 < u[0, 0]     # the plain projection flips the north component
+    out = saturate(u, v, P.u_max_m_s2, P.s_max_m_s)
+    np.testing.assert_allclose(out, [[0.0, 0.0]])
+    mixed = saturate(np.array([[1.0, -1.0]]), np.array([[1.5, 0.5]]), P.u_max_m_s2, P.s_max_m_s)
+    assert mixed[0, 1] == -1.0 and 0 <= mixed[0, 0] < 1.0          # only the adder shrinks
+    assert float((mixed @ np.array([1.5, 0.5]))[0]) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_bad_shapes_and_nan_are_rejected_with_the_name():
+    with pytest.raises(ValueError, match=r"pos_ne_m must have shape \(N, 2\), got \(2, 3\)"):
+        drca.step(np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)), P)
+    with pytest.raises(ValueError, match="vel_ne_m_s must be finite"):
+        drca.step(np.zeros((1, 2)), np.full((1, 2), np.nan), np.zeros((1, 2)), P)
+
+
+def test_body_decomposition_uses_velocity_axes():
+    params = DrcaParams(decomposition="body")
+    t_ax, n_ax = drca.axes(np.array([[0.0, 1.0], [0.0, 0.0]]), params)
+    np.testing.assert_allclose(t_ax, [[0, 1], [1, 0]])        # moving east; hoverer: world
+    np.testing.assert_allclose(n_ax, [[1, 0], [0, 1]])        # left of east is north
