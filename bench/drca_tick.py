@@ -23,9 +23,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from bench.report import write_section  # noqa: E402
-from gcs.core import drca  # noqa: E402
-from gcs.core.params import DrcaParams  # noqa: E402
+from bench.report import write_section
+from gcs.core import drca
+from gcs.core.params import DrcaParams
 
 SPACING_M = 1.5
 

@@ -16,10 +16,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from gcs.log.flightlog import FlightLog  # noqa: E402
+from gcs.log.flightlog import FlightLog
 
 FIGURES = ("trajectories.png", "performance.png", "separation.png", "speed.png")
 

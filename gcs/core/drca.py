@@ -229,7 +229,8 @@ def _p_extremes(e_vec: np.ndarray, t_ax: np.ndarray, n_ax: np.ndarray, i_idx: np
     return p_plus, p_minus
 
 
-def _maneuver_tn(vel: np.ndarray, pair: dict[str, np.ndarray], i_idx: np.ndarray, n_veh: int, conflict: np.ndarray, params: DrcaParams,
+def _maneuver_tn(vel: np.ndarray, pair: dict[str, np.ndarray], i_idx: np.ndarray, n_veh: int,
+                 conflict: np.ndarray, params: DrcaParams,
                  t_ax: np.ndarray, n_ax: np.ndarray) -> np.ndarray:
     """Deconfliction maneuver u = u_max L v_i/|v_i| in (t, n) components, (N, 2).
 

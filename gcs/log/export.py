@@ -1,4 +1,7 @@
-"""Flight log -> CSV, one row per vehicle per tick (column names are a contract: docs/flight_log.md)."""
+"""Flight log -> CSV, one row per vehicle per tick.
+
+Column names are a contract (docs/flight_log.md): add columns, never rename them.
+"""
 
 from __future__ import annotations
 

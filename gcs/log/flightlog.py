@@ -70,7 +70,7 @@ class FlightLogWriter:
     def __init__(self, path: str | Path, *, flush_every_s: float = 0.5) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        self._file: IO[bytes] = open(self.path, "wb")
         self._writer = Writer(self._file, use_chunking=False, compression=CompressionType.NONE,
                               use_statistics=True)
         self._writer.start(profile="", library="drca-gcs")
@@ -87,7 +87,7 @@ class FlightLogWriter:
     def _write(self, topic: str, t_s: float, record: dict[str, Any]) -> None:
         data = json.dumps({k: _jsonable(v) for k, v in record.items()},
                           separators=(",", ":"), allow_nan=False).encode()
-        stamp = int(round(t_s * 1e9))
+        stamp = round(t_s * 1e9)
         self._writer.add_message(self._channels[topic], log_time=stamp, data=data,
                                  publish_time=stamp, sequence=self._seq)
         self._seq += 1

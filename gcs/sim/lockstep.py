@@ -1,4 +1,4 @@
-"""Lockstep simulation: a mission flown on the quadrotor model, deterministic, faster than real time.
+"""Lockstep simulation: a mission flown on the quadrotor model, deterministic, fast.
 
 Each control tick (params.rate_hz, 50 Hz by default), from one frozen snapshot:
 mission executor -> v_d -> command path (u_d -> DRCA -> setpoint) -> quadrotor model, which is
@@ -9,7 +9,7 @@ vehicle goes to the flight log. No sockets, no clock.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -61,7 +61,7 @@ class SimOptions:
 
     path: str = "velocity"
     """Command path: "velocity" (Boeing additive velocity) or "acceleration"."""
-    quad: QuadParams = QuadParams()
+    quad: QuadParams = field(default_factory=QuadParams)
     physics_substeps: int = 4
     max_duration_s: float = 600.0
     drca_enabled: bool = True
@@ -70,9 +70,10 @@ class SimOptions:
     """Setpoints reach the vehicle this late (the thesis's delay study); a multiple of the tick."""
 
 
-def run_lockstep(mission: Mission, params: DrcaParams, *, options: SimOptions = SimOptions(),
+def run_lockstep(mission: Mission, params: DrcaParams, *, options: SimOptions | None = None,
                  log_path: str | Path | None = None) -> SimSummary:
     """Fly ``mission`` in lockstep and return its summary; log every tick to ``log_path``."""
+    options = options or SimOptions()
     writer = FlightLogWriter(log_path) if log_path is not None else None
     try:
         return _fly(mission, params, options, writer)
@@ -95,7 +96,7 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
     executor = MissionExecutor(mission, s_max_m_s=params.s_max_m_s)
     active = np.array([v.drca for v in mission.vehicles]) & options.drca_enabled
     tracker = SeparationTracker(n, params.d_sep_m, radius_m=params.gamma_m)
-    delay_ticks = int(round(options.command_delay_s / tick_s))
+    delay_ticks = round(options.command_delay_s / tick_s)
     pending: list[Command] = []
     if writer is not None:
         writer.meta(_meta(mission, params, options))

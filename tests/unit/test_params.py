@@ -4,8 +4,13 @@ from __future__ import annotations
 
 import pytest
 
-from gcs.core.params import BANK_30_ACCEL_M_S2, DrcaParams, Geofence, ParamError, \
-    params_from_mapping
+from gcs.core.params import (
+    BANK_30_ACCEL_M_S2,
+    DrcaParams,
+    Geofence,
+    ParamError,
+    params_from_mapping,
+)
 
 
 def test_defaults_are_the_thesis_table_6_1():
@@ -31,7 +36,7 @@ def test_bad_values_name_parameter_and_rule(kwargs, pattern):
 
 def test_flight_speed_check():
     DrcaParams().check_flight_speed(1.0)
-    with pytest.raises(ParamError, match="above the mission's fastest commanded speed 0.5"):
+    with pytest.raises(ParamError, match=r"above the mission's fastest commanded speed 0\.5"):
         DrcaParams().check_flight_speed(0.5)
 
 
