@@ -10,7 +10,8 @@ either (``except ValueError`` still catches a bad mission file)::
     ├── MissionRuntimeError(GcsError)              mission failed while flying (e.g. arrive timeout)
     ├── LinkError(GcsError)                        MAVLink transport failed
     │   └── LinkTimeout(LinkError, TimeoutError)   no answer within the deadline
-    └── CommandRejected(GcsError)                  vehicle answered MAV_RESULT other than ACCEPTED
+    ├── CommandRejected(GcsError)                  vehicle answered MAV_RESULT other than ACCEPTED
+    └── LogFormatError(GcsError, ValueError)       file is not a readable flight log
 
 Errors carry structured fields, and their message is built from those fields. Lower-layer
 exceptions are translated at the adapter with ``raise ... from exc``.
@@ -24,6 +25,7 @@ __all__ = [
     "GcsError",
     "LinkError",
     "LinkTimeout",
+    "LogFormatError",
     "MissionParseError",
     "MissionRuntimeError",
 ]
@@ -85,3 +87,7 @@ class CommandRejected(GcsError):
 
     def __reduce__(self) -> tuple[object, ...]:
         return (type(self), (self.vehicle, self.command, self.result))
+
+
+class LogFormatError(GcsError, ValueError):
+    """A file is not a readable drca-gcs flight log (the message names the file)."""

@@ -11,6 +11,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from gcs.errors import ConfigError
+
 #: Gravity as the thesis rounds it [m/s^2].
 GRAVITY_M_S2 = 9.81
 #: Horizontal acceleration at a 30 degree bank: g tan(30 deg) = 5.6638 m/s^2 (thesis Table 6.1).
@@ -20,7 +22,7 @@ TURNS = ("left", "right")
 DECOMPOSITIONS = ("world", "body")
 
 
-class ParamError(ValueError):
+class ParamError(ConfigError):
     """A parameter broke a rule. ``param`` names it; the message says the rule."""
 
     def __init__(self, param: str, message: str) -> None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -28,6 +29,8 @@ from mcap.exceptions import McapError
 from mcap.reader import StreamReader
 from mcap.records import Channel, Message, Schema
 from mcap.writer import CompressionType, Writer
+
+from gcs.errors import LogFormatError
 
 #: Per-vehicle arrays of a tick record: name -> trailing shape.
 TICK_FIELDS: dict[str, tuple[int, ...]] = {
@@ -157,14 +160,14 @@ def _iter_records(path: Path) -> Iterator[tuple[str, dict[str, Any]]]:
                     yield channels[rec.channel_id], json.loads(rec.data)
                 elif isinstance(rec, Schema):
                     continue
-        except (McapError, EOFError, ValueError, KeyError) as exc:
+        except (McapError, EOFError, ValueError, KeyError, struct.error) as exc:
             yield "__truncated__", {"error": str(exc)}
 
 
 def read_log(path: str | Path) -> FlightLog:
     """Read a flight log, complete or cut short by a crash.
 
-    Raises ValueError naming the file when it holds no meta record.
+    Raises LogFormatError naming the file when it holds no meta record.
     """
     path = Path(path)
     meta: dict[str, Any] | None = None
@@ -181,7 +184,7 @@ def read_log(path: str | Path) -> FlightLog:
         elif topic == "__truncated__":
             truncated = True
     if meta is None:
-        raise ValueError(f"{path}: not a drca-gcs flight log (no /drca/meta record)")
+        raise LogFormatError(f"{path}: not a drca-gcs flight log (no /drca/meta record)")
     n_veh = len(meta["vehicles"]["sys_id"])
     t_s = np.array([r["t_s"] for r in ticks], dtype=float)
     fields: dict[str, np.ndarray] = {}

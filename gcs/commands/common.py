@@ -1,0 +1,39 @@
+"""Pieces shared by subcommands: exit codes, NAME=VALUE parameter overrides, mission loading."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from gcs.core.params import DrcaParams
+from gcs.mission.model import Mission
+
+EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def param_override(text: str) -> tuple[str, object]:
+    """``--param NAME=VALUE``: numbers become floats, anything else stays a string."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
+    try:
+        return name.strip(), float(value)
+    except ValueError:
+        return name.strip(), value.strip()
+
+
+def add_param_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--param", type=param_override, action="append", default=[],
+                        metavar="NAME=VALUE", help="override a DRCA parameter (repeatable)")
+
+
+def load_checked(mission_path: Path,
+                 overrides: list[tuple[str, object]]) -> tuple[Mission, DrcaParams]:
+    """Parse the mission and build its checked parameters; errors name file, line and rule."""
+    from gcs.checks import params_for_mission
+    from gcs.mission import load_mission
+
+    if not mission_path.is_file():
+        raise FileNotFoundError(f"{mission_path}: no such mission file")
+    mission = load_mission(mission_path)
+    return mission, params_for_mission(mission, dict(overrides))
