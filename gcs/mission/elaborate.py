@@ -23,8 +23,8 @@ __all__ = ["MAX_STATEMENTS", "MAX_WHILE_ITERATIONS", "elaborate", "load_mission"
 
 MAX_WHILE_ITERATIONS = 10_000
 """A ``while`` loop running more often than this is an error (a loop that never ends)."""
-MAX_STATEMENTS = 1_000_000
-"""Total statements the interpreter may execute; guards ``for`` ranges with absurd bounds too."""
+MAX_STATEMENTS = 100_000
+"""Statements plus loop iterations the interpreter may execute (a runaway-script guard)."""
 
 Value = float | str | tuple[float, ...]
 Node = p.Expr | p.Stmt | p.Option
@@ -77,6 +77,13 @@ def elaborate(program: p.Program, name: str) -> m.Mission:
     return _Elaborator(program.path).run(program, name)
 
 
+def _leftmost(expr: p.Expr) -> p.Expr:
+    """The node where an expression starts (a Binary node sits at its operator)."""
+    while isinstance(expr, p.Binary):
+        expr = expr.left
+    return expr
+
+
 def _fmt(value: float) -> str:
     return str(int(value)) if float(value).is_integer() else f"{value:g}"
 
@@ -117,10 +124,14 @@ class _Elaborator:
             if new_scope:
                 self.scopes.pop()
 
-    def statement(self, stmt: p.Stmt) -> None:
-        self.budget -= 1
+    def spend(self, node: Node, count: int = 1) -> None:
+        self.budget -= count
         if self.budget < 0:
-            raise self.error(stmt, f"the script runs more than {MAX_STATEMENTS} statements")
+            raise self.error(node, f"the script runs more than {MAX_STATEMENTS} statements "
+                                   "and loop iterations")
+
+    def statement(self, stmt: p.Stmt) -> None:
+        self.spend(stmt)
         if isinstance(stmt, p.My):
             if stmt.name in self.scopes[-1]:
                 raise self.error(stmt, f"${stmt.name} is already declared in this scope")
@@ -141,7 +152,7 @@ class _Elaborator:
             ids = tuple(self.vehicle_id(e, "barrier") for e in stmt.vehicles) or None
             self.plan.append(m.Barrier(ids, stmt.line, stmt.col))
         elif isinstance(stmt, p.Sleep):
-            seconds = self.number(stmt.duration, "sleep: seconds", minimum=0.0)
+            seconds = self.number(stmt.duration, "sleep: seconds", 0.0, strict=False)
             self.plan.append(m.Sleep(seconds, stmt.line, stmt.col))
         else:
             self.loop(stmt)
@@ -150,15 +161,19 @@ class _Elaborator:
         if isinstance(stmt, p.For):
             first = self.integer(stmt.first, "for: first bound")
             last = self.integer(stmt.last, "for: last bound")
+            self.spend(stmt, max(0, last - first + 1))
             for i in range(first, last + 1):
                 self.block(stmt.body, bind=(stmt.var, float(i)))
         elif isinstance(stmt, p.Repeat):
-            for _ in range(self.integer(stmt.count, "repeat: count", minimum=0)):
+            count = self.integer(stmt.count, "repeat: count", minimum=0)
+            self.spend(stmt, count)
+            for _ in range(count):
                 self.block(stmt.body)
         else:
             for _ in range(MAX_WHILE_ITERATIONS):
                 if self.number(stmt.cond, "while: condition") == 0.0:
                     return
+                self.spend(stmt)
                 self.block(stmt.body)
             raise self.error(stmt, f"while: more than {MAX_WHILE_ITERATIONS} iterations "
                                    "(does the condition ever become false?)")
@@ -186,7 +201,9 @@ class _Elaborator:
                                    f"(first declared at line {self.vehicles[sys_id].line})")
         opts = self.options("vehicle", stmt.options, _VEHICLE_OPTIONS, stmt)
         start = self.position(opts["start"], "vehicle: start", sizes=(2,))
-        alt = self.number(opts["alt"].value, "vehicle: alt", minimum=0.0) if "alt" in opts else 0.0
+        alt = 0.0
+        if "alt" in opts:
+            alt = self.number(opts["alt"].value, "vehicle: alt", 0.0, strict=False)
         drca = self.number(opts["drca"].value, "vehicle: drca") if "drca" in opts else 1.0
         if drca not in (0.0, 1.0):
             raise self.error(opts["drca"], f"vehicle: drca must be 0 or 1, got {_fmt(drca)}")
@@ -266,19 +283,20 @@ class _Elaborator:
         shape = " or ".join(("(north, east)", "(north, east, alt)")[n - 2] for n in sizes)
         if not isinstance(value, tuple) or len(value) not in sizes:
             got = f"{len(value)} values" if isinstance(value, tuple) else repr(value)
-            raise self.error(expr, f"{what} must be {shape}, got {got}")
+            raise self.error(_leftmost(expr), f"{what} must be {shape}, got {got}")
         return value
 
     def number(self, expr: p.Expr, what: str, minimum: float | None = None,
                strict: bool = True) -> float:
         """Evaluate ``expr`` to a float; with ``minimum``, require > (strict) or >= minimum."""
         value = self.value(expr)
+        start = _leftmost(expr)
         if not isinstance(value, float):
             got = "a position" if isinstance(value, tuple) else f"string {value!r}"
-            raise self.error(expr, f"{what} must be a number, got {got}")
+            raise self.error(start, f"{what} must be a number, got {got}")
         if minimum is not None and (value <= minimum if strict else value < minimum):
             rel = ">" if strict else ">="
-            raise self.error(expr, f"{what} must be {rel} {_fmt(minimum)}, got {_fmt(value)}")
+            raise self.error(start, f"{what} must be {rel} {_fmt(minimum)}, got {_fmt(value)}")
         return value
 
     def integer(self, expr: p.Expr, what: str, minimum: int | None = None) -> int:

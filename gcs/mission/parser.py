@@ -274,7 +274,8 @@ class _Parser:
             known = ", ".join(sorted(FUNCTIONS))
             hint = f"unknown function '{name}' (known: {known})"
             if not self.is_op("("):
-                hint = f"unexpected '{name}' in an expression (variables start with '$')"
+                hint = (f"unexpected '{name}' (an option is written '{name} => value', "
+                        "a variable '$name')")
             raise self.error(tok, hint)
         self.expect_op("(", f"after {name}")
         args = [self.expr()]
