@@ -15,7 +15,8 @@ from collections.abc import Sequence
 from gcs.commands.common import EXIT_BAD_INPUT
 from gcs.errors import GcsError
 
-COMMAND_MODULES = ("gcs.commands.sim", "gcs.commands.check", "gcs.commands.logs")
+COMMAND_MODULES = ("gcs.commands.sim", "gcs.commands.check", "gcs.commands.logs",
+                   "gcs.commands.run")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -48,9 +48,10 @@ TICK_FIELDS: dict[str, tuple[int, ...]] = {
     "conflict": (),
     "collision": (),
     "present": (),
+    "age_s": (),
 }
 #: Per-vehicle string columns of a tick record.
-TICK_LABELS = ("mode", "phase")
+TICK_LABELS = ("mode", "phase", "source")
 
 _SCHEMA = json.dumps({"type": "object"}).encode()
 

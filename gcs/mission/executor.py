@@ -67,6 +67,7 @@ class _Track:
     start_ned_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
     dir_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))
     length_m: float = 0.0
+    abandoned: bool = False
 
 
 class _ArriveTimeout(Exception):
@@ -133,6 +134,17 @@ class MissionExecutor:
             self._fail(exc.index, exc.message, pos)
         return self._guidance(float(t_s), pos, actions)
 
+    def abandon(self, sys_id: int) -> None:
+        """Give up on a vehicle (its link is lost): drop its commands, now and later.
+
+        Barriers stop waiting for it and the rest of the mission goes on; the caller keeps it as
+        an obstacle and decides what ``completed`` means for the run.
+        """
+        track = self._tracks[self._index[sys_id]]
+        track.abandoned = True
+        track.queue.clear()
+        track.cmd = None
+
     # -- inputs ---------------------------------------------------------------------------------
     def _check_inputs(self, t_s: float, pos: np.ndarray, vel: np.ndarray,
                       on_ground: np.ndarray) -> np.ndarray:
@@ -168,7 +180,9 @@ class MissionExecutor:
         while self._pc < len(self.mission.plan):
             step = self.mission.plan[self._pc]
             if isinstance(step, m.Issue):
-                self._tracks[self._index[step.sys_id]].queue.append(step.command)
+                track = self._tracks[self._index[step.sys_id]]
+                if not track.abandoned:
+                    track.queue.append(step.command)
             elif isinstance(step, m.Sleep):
                 if self._wake_s is None:
                     self._wake_s = t_s + step.duration_s

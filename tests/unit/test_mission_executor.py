@@ -373,3 +373,26 @@ def test_execution_is_deterministic() -> None:
     for (ta, ga), (tb, gb) in zip(a.log, b.log, strict=True):
         assert ta == tb and ga.phase == gb.phase and ga.actions == gb.actions
         assert np.array_equal(ga.vel_des_ned_m_s, gb.vel_des_ned_m_s)
+
+
+def test_abandoned_vehicle_no_longer_blocks_barriers():
+    from gcs.mission import MissionExecutor, parse_mission
+
+    mission = parse_mission(
+        "vehicle 1, start => (0, 0);\nvehicle 2, start => (10, 0);\n"
+        "takeoff 1, alt => 1;\ntakeoff 2, alt => 1;\nbarrier;\n"
+        "goto 1, (0, 5), speed => 1;\ngoto 2, (10, 5), speed => 1;\nbarrier;\n"
+        "land 1;\nland 2;\n")
+    ex = MissionExecutor(mission, s_max_m_s=1.25)
+    pos = np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]])
+    ground = np.array([True, True])
+    g = ex.tick(0.0, pos, np.zeros((2, 3)), ground)
+    ex.abandon(2)
+    pos = np.array([[0.0, 0.0, -1.0], [10.0, 0.0, 0.0]])
+    phases = []
+    for k in range(1, 400):
+        g = ex.tick(k * 0.02, pos, np.zeros((2, 3)), np.array([False, True]))
+        phases.append(g.phase[0])
+        pos[0] += g.vel_des_ned_m_s[0] * 0.02
+    assert "goto" in phases            # vehicle 1 went on without waiting for 2
+    assert g.phase[1] in ("idle", "ground")   # no command of its own ran after abandon

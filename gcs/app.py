@@ -1,0 +1,211 @@
+"""Composition root of the daemon: opens every adapter, starts the vehicles, flies, shuts down.
+
+Start (nothing flies unless every step succeeds for every vehicle): open the links and the mocap
+receiver; wait for each vehicle's heartbeat and a fresh state; stream hold setpoints; switch
+every vehicle to offboard and arm them all. A vehicle that is absent or refuses is a one-line
+error, and every vehicle already armed is disarmed again on the ground.
+Shutdown (mission done or failed, SIGINT/SIGTERM): every vehicle holds for a second, then lands
+(``on_shutdown = "land"``) or switches to its hold mode; logs are closed cleanly.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import dataclasses
+import logging
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gcs.checks import params_for_mission
+from gcs.clock import Clock, MonotonicClock
+from gcs.daemon import GROUND_ALT_M, ControlLoop
+from gcs.errors import ConfigError, GcsError, LinkTimeout
+from gcs.io.mavlink.link import VehicleLink
+from gcs.io.mavlink.tlog import TlogWriter
+from gcs.io.mocap import MocapReceiver, MocapTracker
+from gcs.log.flightlog import FlightLogWriter
+from gcs.log.records import params_record
+from gcs.mission.model import Mission
+from gcs.settings import Settings, VehicleSettings
+
+log = logging.getLogger(__name__)
+
+HOLD_BEFORE_LAND_S = 1.0
+LAND_TIMEOUT_S = 30.0
+
+
+class MissionStartError(GcsError):
+    """The mission could not start; nothing flew."""
+
+
+def vehicles_for(settings: Settings, mission: Mission) -> list[VehicleSettings]:
+    """The config's vehicles in the mission's order; a mission vehicle missing is an error."""
+    by_id = {v.system_id: v for v in settings.vehicles}
+    missing = [v.sys_id for v in mission.vehicles if v.sys_id not in by_id]
+    if missing:
+        raise ConfigError(f"mission {mission.name}: vehicle(s) {missing} have no [[vehicle]] "
+                          f"in the config (configured: {sorted(by_id)})")
+    return [by_id[v.sys_id] for v in mission.vehicles]
+
+
+async def _heartbeats(links: list[VehicleLink]) -> None:
+    while True:
+        for link in links:
+            link.send_heartbeat()
+        await asyncio.sleep(1.0)
+
+
+async def _wait_states(loop: ControlLoop, timeout_s: float) -> None:
+    try:
+        async with asyncio.timeout(timeout_s):
+            while not loop.all_states_known():
+                await asyncio.sleep(0.05)
+    except TimeoutError as exc:
+        assert loop.snapshot is not None
+        missing = [loop.ids[i] for i in np.flatnonzero(~loop.snapshot.fresh)]
+        raise MissionStartError(f"vehicle(s) {missing}: no position from mocap or telemetry "
+                                f"within {timeout_s:g} s") from exc
+
+
+async def _arm_all(links: list[VehicleLink]) -> None:
+    async def one(link: VehicleLink) -> None:
+        await link.set_offboard()
+        await link.arm(True)
+
+    results = await asyncio.gather(*(one(link) for link in links), return_exceptions=True)
+    errors = [r for r in results if isinstance(r, BaseException)]
+    if errors:
+        await asyncio.gather(*(link.arm(False) for link in links if link.telemetry.armed),
+                             return_exceptions=True)
+        for err in errors:
+            if not isinstance(err, GcsError):
+                raise err
+        raise MissionStartError(f"mission cannot start: {errors[0]}")
+
+
+async def _shutdown(loop: ControlLoop, links: list[VehicleLink], action: str) -> None:
+    """Hold, then land (or hold mode); wait until airborne vehicles are down."""
+    loop.hold_all = True
+    await asyncio.sleep(HOLD_BEFORE_LAND_S)
+    snap = loop.take_snapshot()
+    airborne = [link for i, link in enumerate(links)
+                if -snap.pos_ned_m[i, 2] > GROUND_ALT_M and link.link_up()]
+    if not airborne:
+        return
+    if action == "land":
+        loop.landing.update(link.sys_id for link in airborne)
+    calls = [link.land() if action == "land" else link.set_hold() for link in airborne]
+    for link, res in zip(airborne, await asyncio.gather(*calls, return_exceptions=True),
+                         strict=True):
+        if isinstance(res, BaseException):
+            log.error("vehicle %d: %s on shutdown failed: %s", link.sys_id, action, res)
+    if action != "land":
+        return
+    with contextlib.suppress(TimeoutError):
+        async with asyncio.timeout(LAND_TIMEOUT_S):
+            while True:
+                snap = loop.take_snapshot()
+                idx = [loop.ids.index(link.sys_id) for link in airborne]
+                if all(-snap.pos_ned_m[i, 2] <= GROUND_ALT_M for i in idx):
+                    return
+                await asyncio.sleep(0.1)
+
+
+def _meta(settings: Settings, mission: Mission, params: Any) -> dict[str, Any]:
+    return {
+        "kind": "daemon",
+        "mission": {"name": mission.name, "path": str(mission.path),
+                    "text": Path(mission.path).read_text() if Path(mission.path).is_file()
+                    else None},
+        "vehicles": {"sys_id": [v.sys_id for v in mission.vehicles],
+                     "drca": [bool(v.drca) for v in mission.vehicles]},
+        "params": params_record(params),
+        "algorithms": ["drca"],
+        "command_path": settings.command_path,
+        "rate_hz": params.rate_hz,
+        "mocap": dataclasses.asdict(settings.mocap),
+        "endpoints": {str(v.system_id): v.endpoint for v in settings.vehicles},
+    }
+
+
+async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
+                     stop: asyncio.Event | None = None, clock: Clock | None = None,
+                     overrides: dict[str, object] | None = None) -> dict[str, Any]:
+    """Fly ``mission`` on the configured vehicles; return the JSON summary (docs/cli.md).
+
+    Parameters: the config's [drca], then the mission's ``param`` lines, then ``overrides``.
+    """
+    clock = clock or MonotonicClock()
+    stop = stop or asyncio.Event()
+    params = params_for_mission(mission, overrides, base=settings.drca)
+    vehicles = vehicles_for(settings, mission)
+    key = bytes.fromhex(settings.signing_key) if settings.signing_key else None
+    async with contextlib.AsyncExitStack() as stack:
+        tlog = stack.enter_context(TlogWriter(log_path.with_suffix(".tlog")))
+        links = [await stack.enter_async_context(VehicleLink(
+            v, now_s=clock.now_s, gcs_system_id=settings.gcs_system_id,
+            link_timeout_s=settings.link_timeout_s, tlog=tlog, signing_key=key))
+            for v in vehicles]
+        tracker = None
+        if settings.mocap.source != "none":
+            tracker = MocapTracker([v.body_id for v in vehicles], settings.mocap, clock.now_s)
+            receiver = await stack.enter_async_context(
+                MocapReceiver(tracker, settings.mocap.listen))
+            if settings.mocap.source == "motioncapture":
+                from gcs.io.motioncapture_bridge import start_bridge
+                await stack.enter_async_context(start_bridge(settings.mocap, receiver.port))
+        writer = stack.enter_context(FlightLogWriter(log_path))
+        writer.meta(_meta(settings, mission, params))
+        loop = ControlLoop(settings, params, mission, links, tracker, clock, writer)
+        try:
+            await asyncio.gather(*(link.wait_heartbeat(settings.connect_timeout_s)
+                                   for link in links))
+        except LinkTimeout as exc:
+            raise MissionStartError(f"mission cannot start: {exc}") from exc
+        await _wait_states(loop, settings.connect_timeout_s)
+        async with asyncio.TaskGroup() as group:
+            tasks = [group.create_task(_heartbeats(links)),
+                     group.create_task(loop.run_loop(clock.now_s())),
+                     group.create_task(loop.run_commands())]
+            try:
+                await asyncio.sleep(0.5)          # setpoints stream before offboard (PX4 rule)
+                await _arm_all(links)
+                loop.state.started = True
+                writer.event(loop.state.t_s, "mission_started")
+                done = asyncio.create_task(loop.state.done.wait())
+                stopped = asyncio.create_task(stop.wait())
+                await asyncio.wait({done, stopped}, return_when=asyncio.FIRST_COMPLETED)
+                for t in (done, stopped):
+                    t.cancel()
+                if stop.is_set() and not loop.state.done.is_set():
+                    loop.state.failure = "stopped by signal"
+                    writer.event(loop.state.t_s, "stopped_by_signal")
+                if not loop.state.completed:
+                    await _shutdown(loop, links, settings.on_shutdown)
+            finally:
+                for task in tasks:
+                    task.cancel()
+        writer.event(loop.state.t_s, "run_finished", completed=loop.state.completed,
+                     failure=loop.state.failure)
+        return _summary(loop, mission, log_path)
+
+
+def _summary(loop: ControlLoop, mission: Mission, log_path: Path) -> dict[str, Any]:
+    m = loop.metrics
+    finite = math.isfinite(m.min_separation_m)
+    return {
+        "mission": mission.name, "vehicles": len(loop.links),
+        "duration_s": round(loop.state.t_s, 3),
+        "completed": loop.state.completed, "collisions": m.collisions,
+        "min_separation_m": m.min_separation_m if finite else None,
+        "min_margin_m": m.min_margin_m if finite else None,
+        "conflict_reentries": m.conflict_reentries, "max_speed_m_s": loop.max_speed_m_s,
+        "log": str(log_path), "failed": loop.state.failure,
+        "lost_vehicles": sorted(loop.state.lost), "velocity_alarms": sorted(loop.state.alarms),
+        "ticks": loop.stats.ticks, "overruns": loop.stats.overruns,
+        "max_tick_ms": round(loop.stats.max_tick_s * 1e3, 3),
+    }

@@ -1,0 +1,70 @@
+"""Which state each vehicle is flown on: mocap, its own telemetry, or where it may be.
+
+Rule (docs/daemon.md), per vehicle and tick:
+1. mocap fresh (age <= mocap timeout): mocap position and mocap-derived velocity;
+2. else telemetry fresh and link up: the vehicle's LOCAL_POSITION_NED;
+3. else, if it was ever known: its last known position, zero velocity, and a separation
+   d_sep + 2 min(s_last * age, cap) that grows with the time it has been unseen, so the others
+   keep clear of everywhere it may have gone; it is "stale" and gets no setpoints;
+4. never seen: source "none", position NaN.
+Pure numpy; arrays are (N, 3) NED, rows are vehicles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+SOURCES = ("mocap", "telemetry", "last_known", "none")
+
+
+@dataclass(frozen=True, slots=True)
+class FleetSnapshot:
+    """One frozen snapshot of the fleet, what a control tick runs on."""
+
+    pos_ned_m: np.ndarray
+    vel_ned_m_s: np.ndarray
+    source: tuple[str, ...]
+    age_s: np.ndarray
+    """(N,) age of the data used [s]; for last_known, time since it was last fresh."""
+    fresh: np.ndarray
+    """(N,) bool: source is mocap or telemetry (the vehicle may be sent setpoints)."""
+    d_sep_m: np.ndarray
+    """(N,) per-vehicle separation for DRCA (grown for stale vehicles) [m]."""
+
+
+class StateFusion:
+    """Keeps the last fresh state of N vehicles between ticks."""
+
+    def __init__(self, n: int, d_sep_m: float, uncertainty_cap_m: float = 2.0) -> None:
+        self.d_sep_m = d_sep_m
+        self.cap_m = uncertainty_cap_m
+        self.last_pos = np.full((n, 3), np.nan)
+        self.last_speed = np.zeros(n)
+        self.last_fresh_t = np.full(n, -np.inf)
+
+    def fuse(self, now_s: float, *, mocap_pos: np.ndarray, mocap_vel: np.ndarray,
+             mocap_age_s: np.ndarray, mocap_timeout_s: float, tel_pos: np.ndarray,
+             tel_vel: np.ndarray, tel_age_s: np.ndarray, tel_timeout_s: float,
+             link_up: np.ndarray) -> FleetSnapshot:
+        use_mocap = mocap_age_s <= mocap_timeout_s
+        use_tel = ~use_mocap & (tel_age_s <= tel_timeout_s) & link_up \
+            & np.isfinite(tel_pos).all(axis=1)
+        fresh = use_mocap | use_tel
+        pos = np.where(use_mocap[:, None], mocap_pos, tel_pos)
+        vel = np.where(use_mocap[:, None], mocap_vel, tel_vel)
+        age = np.where(use_mocap, mocap_age_s, tel_age_s)
+        self.last_pos[fresh] = pos[fresh]
+        self.last_speed[fresh] = np.linalg.norm(vel[fresh, :2], axis=1)
+        self.last_fresh_t[fresh] = now_s
+        known = np.isfinite(self.last_pos).all(axis=1)
+        stale = ~fresh & known
+        unseen_s = now_s - self.last_fresh_t
+        pos = np.where(fresh[:, None], pos, self.last_pos)
+        vel = np.where(fresh[:, None], vel, 0.0)
+        age = np.where(fresh, age, np.where(known, unseen_s, np.inf))
+        growth = np.where(stale, 2.0 * np.minimum(self.last_speed * unseen_s, self.cap_m), 0.0)
+        source = tuple(SOURCES[k] for k in np.select(
+            [use_mocap, use_tel, stale], [0, 1, 2], 3))
+        return FleetSnapshot(pos, vel, source, age, fresh, self.d_sep_m + growth)

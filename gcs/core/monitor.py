@@ -1,0 +1,54 @@
+"""Velocity consistency monitor: the vehicle's own velocity against the mocap-derived one.
+
+The seed's flight tests 2-3 were wrecked by an autopilot that reported its own velocity wrongly (a
+"self-velocity bug"); DRCA then steers with a wrong relative velocity. This monitor compares, per
+vehicle and per tick, the velocity the vehicle reports (MAVLink LOCAL_POSITION_NED) with the
+velocity estimated from mocap. While the vehicle moves (mocap speed above ``min_speed_m_s``), a
+tick is *bad* when the error exceeds ``max_error_m_s`` and half the mocap speed (a sign flip,
+swapped axes or a wrong frame all do). ``trip_after_s`` of consecutive bad ticks raises the alarm,
+which latches until ``reset()``: within a second at the defaults. Pure numpy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class VelocityMonitor:
+    """Per-vehicle alarm state for N vehicles."""
+
+    n_vehicles: int
+    min_speed_m_s: float = 0.25
+    max_error_m_s: float = 0.35
+    trip_after_s: float = 0.4
+    bad_for_s: np.ndarray = field(init=False)
+    alarm: np.ndarray = field(init=False)
+    """(N,) bool: latched alarm."""
+
+    def __post_init__(self) -> None:
+        self.bad_for_s = np.zeros(self.n_vehicles)
+        self.alarm = np.zeros(self.n_vehicles, bool)
+
+    def update(self, reported_vel_ne_m_s: np.ndarray, mocap_vel_ne_m_s: np.ndarray,
+               valid: np.ndarray, dt_s: float) -> np.ndarray:
+        """Add one tick; returns the (N,) mask of alarms raised by this tick.
+
+        reported_vel_ne_m_s, mocap_vel_ne_m_s: (N, 2) [m/s; NE]. valid: (N,) both are fresh.
+        """
+        err = np.linalg.norm(reported_vel_ne_m_s - mocap_vel_ne_m_s, axis=1)
+        speed = np.linalg.norm(mocap_vel_ne_m_s, axis=1)
+        moving = valid & (speed > self.min_speed_m_s)
+        bad = moving & (err > np.maximum(self.max_error_m_s, 0.5 * speed))
+        good = moving & ~bad
+        self.bad_for_s = np.where(bad, self.bad_for_s + dt_s, np.where(good, 0.0, self.bad_for_s))
+        raised = ~self.alarm & (self.bad_for_s >= self.trip_after_s)
+        self.alarm |= raised
+        return raised
+
+    def reset(self, index: int) -> None:
+        """Clear vehicle ``index``'s alarm (an operator acknowledged and fixed it)."""
+        self.alarm[index] = False
+        self.bad_for_s[index] = 0.0

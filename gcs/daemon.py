@@ -1,0 +1,250 @@
+"""The ground-station daemon: mocap and MAVLink in, DRCA at 50 Hz, setpoints out (docs/daemon.md).
+
+Per tick, from one frozen snapshot (gcs.core.fleet_state): mission executor -> v_d -> command
+path (u_d -> DRCA -> setpoint) -> SET_POSITION_TARGET_LOCAL_NED to every vehicle that can use it.
+The loop runs on a monotonic deadline; an overrun skips ticks (counted), it never queues them.
+Mission commands (offboard, arm, disarm, land) go through MAVLink with acknowledgement on their
+own task, so a slow vehicle never stalls the loop.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gcs.clock import Clock
+from gcs.core.command import run_path
+from gcs.core.fleet_state import FleetSnapshot, StateFusion
+from gcs.core.monitor import VelocityMonitor
+from gcs.core.params import DrcaParams
+from gcs.errors import GcsError
+from gcs.io.mavlink.link import VehicleLink
+from gcs.io.mocap import MocapTracker
+from gcs.log.flightlog import FlightLogWriter
+from gcs.log.records import tick_record
+from gcs.mission.executor import MissionExecutor
+from gcs.mission.model import Mission
+from gcs.settings import Settings
+from gcs.sim.metrics import SeparationTracker
+
+log = logging.getLogger(__name__)
+
+#: Height above ground from which a vehicle takes part in avoidance [m] (as the lockstep sim).
+AIRBORNE_ALT_M = 0.2
+#: Below this height and vertical speed a vehicle counts as on the ground [m], [m/s].
+GROUND_ALT_M, GROUND_VD_M_S = 0.08, 0.2
+
+
+@dataclass
+class LoopStats:
+    ticks: int = 0
+    overruns: int = 0
+    """Ticks skipped because the loop fell behind its deadline."""
+    max_tick_s: float = 0.0
+
+
+@dataclass
+class RunState:
+    """What the daemon knows about how the run is going (read by telemetry and the summary)."""
+
+    started: bool = False
+    done: asyncio.Event = field(default_factory=asyncio.Event)
+    failure: str | None = None
+    lost: set[int] = field(default_factory=set)
+    alarms: set[int] = field(default_factory=set)
+    completed: bool = False
+    t_s: float = 0.0
+
+
+class ControlLoop:
+    """The 50 Hz loop and its mission-command worker, for one mission on N vehicles."""
+
+    def __init__(self, settings: Settings, params: DrcaParams, mission: Mission,
+                 links: list[VehicleLink], tracker: MocapTracker | None, clock: Clock,
+                 writer: FlightLogWriter | None) -> None:
+        self.settings, self.params, self.mission = settings, params, mission
+        self.links, self.tracker, self.clock, self.writer = links, tracker, clock, writer
+        n = len(links)
+        self.ids = [link.sys_id for link in links]
+        self.executor = MissionExecutor(mission, s_max_m_s=params.s_max_m_s)
+        self.active = np.array([v.drca for v in mission.vehicles], bool)
+        self.fusion = StateFusion(n, params.d_sep_m)
+        self.monitor = VelocityMonitor(n)
+        self.metrics = SeparationTracker(n, params.d_sep_m, radius_m=params.gamma_m)
+        self.stats = LoopStats()
+        self.state = RunState()
+        self.commands: asyncio.Queue[tuple[int, str]] = asyncio.Queue(maxsize=256)
+        self.max_speed_m_s = 0.0
+        self._was_up = np.ones(n, bool)
+        self._start_ne = np.array([[*v.start_ne_m, -v.start_alt_m] for v in mission.vehicles])
+        self.snapshot: FleetSnapshot | None = None
+        self.last_output = None
+        self.hold_all = False
+        """Shutdown: the mission stops and every vehicle is commanded to hold still."""
+        self.landing: set[int] = set()
+        """Vehicles landing on their own (MAV_CMD_NAV_LAND): no more setpoints."""
+
+    # ---- snapshot ------------------------------------------------------------------------
+    def take_snapshot(self) -> FleetSnapshot:
+        now = self.clock.now_s()
+        n = len(self.links)
+        if self.tracker is not None:
+            m_pos, m_vel = self.tracker.filter.pos_m, self.tracker.filter.vel_m_s
+            m_age = self.tracker.age_s()
+        else:
+            m_pos, m_vel, m_age = np.zeros((n, 3)), np.zeros((n, 3)), np.full(n, np.inf)
+        tel = [link.telemetry for link in self.links]
+        snap = self.fusion.fuse(
+            now, mocap_pos=m_pos.copy(), mocap_vel=m_vel.copy(), mocap_age_s=m_age,
+            mocap_timeout_s=self.settings.mocap.timeout_s,
+            tel_pos=np.array([t.pos_ned_m for t in tel]),
+            tel_vel=np.array([t.vel_ned_m_s for t in tel]),
+            tel_age_s=np.array([now - t.position_t_s for t in tel]),
+            tel_timeout_s=self.settings.telemetry_timeout_s,
+            link_up=np.array([link.link_up() for link in self.links]))
+        self.snapshot = snap
+        return snap
+
+    def all_states_known(self) -> bool:
+        return bool(self.take_snapshot().fresh.all())
+
+    # ---- one tick ------------------------------------------------------------------------
+    def tick(self, t_s: float) -> None:
+        snap = self.take_snapshot()
+        pos = np.where(np.isfinite(snap.pos_ned_m), snap.pos_ned_m, self._start_ne)
+        vel = snap.vel_ned_m_s
+        self._watch_links(t_s)
+        on_ground = (-pos[:, 2] < GROUND_ALT_M) & (np.abs(vel[:, 2]) < GROUND_VD_M_S)
+        if self.state.started and not self.hold_all:
+            guidance = self.executor.tick(t_s, pos, vel, on_ground)
+            v_d, phase = guidance.vel_des_ned_m_s, guidance.phase
+            for index, action in guidance.actions:
+                self._enqueue(index, action)
+            if (guidance.completed or guidance.failed) and not self.state.done.is_set():
+                self.state.completed = guidance.completed and not self.state.lost \
+                    and not self.state.alarms
+                self.state.failure = guidance.failed
+                self.state.done.set()
+        else:
+            v_d, phase = np.zeros_like(pos), ("ground",) * len(pos)
+        present = (-pos[:, 2] > AIRBORNE_ALT_M) & np.isfinite(snap.pos_ned_m).all(axis=1)
+        out = run_path(self.settings.command_path, pos, vel, v_d, self.params,
+                       active=self.active, present=present, d_sep_m=snap.d_sep_m)
+        self._check_velocity(snap)
+        self._send_setpoints(out, snap)
+        started = self.metrics.update(pos[:, :2], present, out.drca.in_bound, out.drca.conflict)
+        self.max_speed_m_s = max(self.max_speed_m_s,
+                                 float(np.linalg.norm(vel[:, :2], axis=1).max()))
+        self.last_output = out
+        if self.writer is not None:
+            rec = tick_record(out, pos, vel, present, phase)
+            rec["source"], rec["age_s"] = list(snap.source), snap.age_s
+            self.writer.tick(t_s, rec)
+            for i, j in started:
+                self.writer.event(t_s, "separation_below_d_sep",
+                                  vehicles=[self.ids[i], self.ids[j]])
+        self.state.t_s = t_s
+
+    def _usable(self, snap: FleetSnapshot) -> np.ndarray:
+        """Vehicles that get setpoints: fresh state, link up, armed, no alarm, not lost."""
+        ok = snap.fresh.copy()
+        for i, link in enumerate(self.links):
+            ok[i] &= link.link_up() and link.sys_id not in self.state.lost \
+                and link.sys_id not in self.state.alarms and link.sys_id not in self.landing
+        return ok
+
+    def _send_setpoints(self, out, snap: FleetSnapshot) -> None:
+        usable = self._usable(snap)
+        for i in np.flatnonzero(usable):
+            link = self.links[i]
+            if out.path == "velocity":
+                link.send_velocity(out.setpoint_vel_ned_m_s[i])
+            else:
+                link.send_accel(out.setpoint_acc_ned_m_s2[i, :2], out.setpoint_vel_ned_m_s[i, 2])
+
+    def _watch_links(self, t_s: float) -> None:
+        up = np.array([link.link_up() for link in self.links])
+        for i in np.flatnonzero(self._was_up & ~up):
+            sys_id = self.ids[i]
+            self.state.lost.add(sys_id)
+            self.executor.abandon(sys_id)
+            self._event(t_s, "link_lost", vehicle=sys_id)
+            log.warning("vehicle %d: link lost (no heartbeat for %.1f s)", sys_id,
+                        self.settings.link_timeout_s)
+        for i in np.flatnonzero(~self._was_up & up):
+            self._event(t_s, "link_regained", vehicle=self.ids[i])
+        self._was_up = up
+
+    def _check_velocity(self, snap: FleetSnapshot) -> None:
+        if self.tracker is None:
+            return
+        reported = np.array([link.telemetry.vel_ned_m_s[:2] for link in self.links])
+        now = self.clock.now_s()
+        tel_fresh = np.array([now - link.telemetry.position_t_s <=
+                              self.settings.telemetry_timeout_s for link in self.links])
+        valid = tel_fresh & (np.array(snap.source) == "mocap") & np.isfinite(reported).all(1)
+        raised = self.monitor.update(np.nan_to_num(reported), snap.vel_ned_m_s[:, :2], valid,
+                                     self.params.tick_s)
+        for i in np.flatnonzero(raised):
+            sys_id = self.ids[i]
+            self.state.alarms.add(sys_id)
+            self.executor.abandon(sys_id)
+            self._event(self.state.t_s, "velocity_monitor_alarm", vehicle=sys_id,
+                        reported_ne_m_s=reported[i].tolist(),
+                        mocap_ne_m_s=snap.vel_ned_m_s[i, :2].tolist())
+            log.error("vehicle %d: reported velocity %s disagrees with mocap %s: DRCA output "
+                      "stopped, vehicle commanded to hold", sys_id, np.round(reported[i], 2),
+                      np.round(snap.vel_ned_m_s[i, :2], 2))
+            self._enqueue(i, "hold")
+
+    def _event(self, t_s: float, kind: str, **fields: object) -> None:
+        if self.writer is not None:
+            self.writer.event(t_s, kind, **fields)
+
+    def _enqueue(self, index: int, action: str) -> None:
+        try:
+            self.commands.put_nowait((index, action))
+        except asyncio.QueueFull:
+            log.warning("command queue full: dropped %s for vehicle %d", action, self.ids[index])
+
+    # ---- tasks ---------------------------------------------------------------------------
+    async def run_loop(self, t0_s: float) -> None:
+        """Tick on a monotonic deadline until the run is done (or cancelled)."""
+        period = self.params.tick_s
+        k = 0
+        while True:
+            deadline = t0_s + k * period
+            await self.clock.sleep_until(deadline)
+            start = self.clock.now_s()
+            self.tick(k * period)
+            self.stats.ticks += 1
+            elapsed = self.clock.now_s() - start
+            self.stats.max_tick_s = max(self.stats.max_tick_s, elapsed)
+            behind = int((self.clock.now_s() - t0_s) / period) - k
+            if behind >= 1:
+                self.stats.overruns += behind
+                k += behind
+            k += 1
+
+    async def run_commands(self) -> None:
+        """Carry out mission actions through MAVLink, in order; a refusal fails the mission."""
+        while True:
+            index, action = await self.commands.get()
+            link = self.links[index]
+            try:
+                if action == "arm" and not link.telemetry.armed:
+                    await link.set_offboard()
+                    await link.arm(True)
+                elif action == "disarm":
+                    await link.arm(False)
+                elif action == "hold":
+                    await link.set_hold()
+            except GcsError as exc:
+                self._event(self.state.t_s, "command_failed", vehicle=link.sys_id,
+                            action=action, error=str(exc))
+                if link.sys_id not in self.state.lost | self.state.alarms:
+                    self.state.failure = str(exc)
+                    self.state.done.set()

@@ -1,0 +1,112 @@
+"""pymavlink used only as a bytes <-> message codec for one MAVLink node (sans I/O), with signing.
+
+Shared by the ground station (system 255, component 190) and sitl_mock's vehicles (component 1).
+
+One datagram is parsed on its own: the parser is reset first, so a truncated frame never eats
+the start of the next datagram. Nothing raises: bad bytes are counted in :class:`CodecStats`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mav
+
+SIGNING_EPOCH_UNIX_S = 1420070400
+"""MAVLink signing timestamps count 10 µs units since 2015-01-01 00:00 UTC."""
+
+
+@dataclass(slots=True)
+class CodecStats:
+    """Receive counters of one node's codec."""
+
+    datagrams: int = 0
+    messages: int = 0
+    bad_datagrams: int = 0
+    """Datagrams that held at least one malformed, truncated or garbage frame."""
+    bad_frames: int = 0
+    unknown_messages: int = 0
+    """Well-formed frames of a message id the common dialect does not know."""
+    signing_refused: int = 0
+    """Frames refused because signing is on and they were unsigned or badly signed."""
+    bad_signature: int = 0
+    """Of those, frames that carried a wrong signature (or a replayed timestamp)."""
+
+
+def signing_timestamp_now() -> int:
+    """Current MAVLink signing timestamp (wall clock) [10 µs]."""
+    return int(max(0.0, time.time() - SIGNING_EPOCH_UNIX_S) * 100_000)
+
+
+def _refuse_unsigned(_mav: mav.MAVLink, _msg_id: int) -> bool:
+    return False
+
+
+class Codec:
+    """Encoder and decoder for one node (system id, component: 1 = autopilot, 190 = GCS)."""
+
+    def __init__(self, sys_id: int, signing_key: bytes | None = None,
+                 initial_timestamp: int | None = None,
+                 component: int = mav.MAV_COMP_ID_AUTOPILOT1) -> None:
+        self.mav = mav.MAVLink(None, srcSystem=sys_id, srcComponent=component)
+        self.mav.robust_parsing = True
+        self.stats = CodecStats()
+        if signing_key is not None:
+            signing = self.mav.signing
+            signing.secret_key = bytes(signing_key)
+            signing.sign_outgoing = True
+            signing.allow_unsigned_callback = _refuse_unsigned
+            signing.link_id = 0
+            signing.timestamp = (signing_timestamp_now() if initial_timestamp is None
+                                 else initial_timestamp)
+
+    def _reset_parser(self) -> None:
+        m = self.mav
+        m.buf = bytearray()
+        m.buf_index = 0
+        m.expected_length = mav.HEADER_LEN_V1 + 2
+        m.have_prefix_error = False
+
+    def decode(self, data: bytes) -> list[mav.MAVLink_message]:
+        """Messages in one datagram; malformed parts are counted and dropped."""
+        stats = self.stats
+        stats.datagrams += 1
+        self._reset_parser()
+        badsig_before = self.mav.signing.badsig_count
+        bad = 0
+        try:
+            parsed = self.mav.parse_buffer(data) or []
+        except Exception:  # pymavlink should not raise in robust mode; never let it crash us
+            parsed, bad = [], 1
+        out = []
+        for msg in parsed:
+            kind = msg.get_type()
+            if kind == "BAD_DATA":
+                if getattr(msg, "reason", "") == "Invalid signature":
+                    stats.signing_refused += 1
+                else:
+                    bad += 1
+            elif kind.startswith("UNKNOWN"):
+                stats.unknown_messages += 1
+            else:
+                out.append(msg)
+        if self.mav.buf_len() > 0:  # a truncated frame at the end of the datagram
+            bad += 1
+        self._reset_parser()
+        stats.bad_signature += self.mav.signing.badsig_count - badsig_before
+        if bad:
+            stats.bad_datagrams += 1
+            stats.bad_frames += bad
+        stats.messages += len(out)
+        return out
+
+    def encode(self, messages: Iterable[mav.MAVLink_message]) -> bytes:
+        """Packed (and, with a key, signed) frames, concatenated for one datagram."""
+        parts = []
+        m = self.mav
+        for msg in messages:
+            parts.append(msg.pack(m))
+            m.seq = (m.seq + 1) % 256
+        return b"".join(parts)

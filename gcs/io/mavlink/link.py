@@ -1,0 +1,295 @@
+"""One vehicle's MAVLink link: asyncio UDP, pymavlink as codec only, commands with acknowledgement.
+
+A link owns one UDP socket (async context manager). ``udpout:HOST:PORT`` sends to the vehicle's
+port and receives its replies on the same socket (sitl-mock, PX4 SITL's vehicle ports);
+``udpin:HOST:PORT`` listens and answers whoever spoke last. Only messages whose source system is
+this vehicle's are taken; the rest are counted and dropped (routing by system id). Telemetry is
+latest-value-wins. The link is *up* while HEARTBEATs arrive within ``link_timeout_s``.
+
+Wire units become SI here only (LOCAL_POSITION_NED is already m and m/s).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mav
+
+from gcs.errors import CommandRejected, LinkError, LinkTimeout
+from gcs.io.mavlink.codec import Codec
+from gcs.io.mavlink.tlog import TlogWriter
+from gcs.settings import VehicleSettings, parse_endpoint
+
+MAV_COMP_ID_MISSIONPLANNER = 190
+AUTOPILOT_PX4, AUTOPILOT_ARDUPILOT = 12, 3
+PX4_OFFBOARD = 6 << 16
+PX4_HOLD = (4 << 16) | (3 << 24)   # AUTO.LOITER
+ARDU_GUIDED, ARDU_LOITER = 4, 5
+#: SET_POSITION_TARGET_LOCAL_NED masks (bits set = ignore): velocity + yaw rate ignored too.
+MASK_VELOCITY = 0x0DC7
+#: acceleration in x, y and velocity in z: ignore x, y, z, vx, vy, afz, yaw, yaw_rate.
+MASK_ACCEL_XY_VEL_Z = 0x0D1F
+LANDED_ON_GROUND = mav.MAV_LANDED_STATE_ON_GROUND
+
+
+def _result_name(result: int) -> str:
+    entry = mav.enums["MAV_RESULT"].get(result)
+    return entry.name if entry is not None else f"MAV_RESULT({result})"
+
+
+def _command_name(command: int) -> str:
+    entry = mav.enums["MAV_CMD"].get(command)
+    return entry.name if entry is not None else f"MAV_CMD({command})"
+
+
+@dataclass
+class Telemetry:
+    """Latest values from one vehicle; times are the link clock's [s]."""
+
+    heartbeat_t_s: float = -math.inf
+    autopilot: int | None = None
+    base_mode: int = 0
+    custom_mode: int = 0
+    system_status: int = 0
+    position_t_s: float = -math.inf
+    pos_ned_m: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    vel_ned_m_s: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    landed_state: int | None = None
+    statustext: list[str] = field(default_factory=list)
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+
+
+@dataclass
+class LinkStats:
+    sent: int = 0
+    received: int = 0
+    foreign: int = 0
+    """Messages from another system id, dropped."""
+    setpoints: int = 0
+
+
+class _Protocol(asyncio.DatagramProtocol):
+    def __init__(self, link: VehicleLink) -> None:
+        self.link = link
+
+    def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
+        self.link._on_datagram(data, addr)
+
+    def error_received(self, exc: Exception) -> None:
+        self.link.socket_errors += 1   # e.g. ICMP port unreachable after the vehicle died
+
+
+class VehicleLink:
+    """The ground station's link to one vehicle."""
+
+    def __init__(self, vehicle: VehicleSettings, *, now_s: Callable[[], float],
+                 gcs_system_id: int = 255, link_timeout_s: float = 3.0,
+                 tlog: TlogWriter | None = None, signing_key: bytes | None = None) -> None:
+        self.vehicle = vehicle
+        self.sys_id = vehicle.system_id
+        self.mode, host, port = parse_endpoint(vehicle.endpoint, f"vehicle {self.sys_id}")
+        self._addr = (host, port)
+        self._remote: tuple[str, int] | None = self._addr if self.mode == "udpout" else None
+        self._now_s = now_s
+        self.link_timeout_s = link_timeout_s
+        self.codec = Codec(gcs_system_id, signing_key, component=MAV_COMP_ID_MISSIONPLANNER)
+        self.telemetry = Telemetry()
+        self.stats = LinkStats()
+        self.socket_errors = 0
+        self._tlog = tlog
+        self._transport: asyncio.DatagramTransport | None = None
+        self._acks: dict[int, asyncio.Future[int]] = {}
+        self._heartbeat_event = asyncio.Event()
+
+    async def __aenter__(self) -> VehicleLink:
+        loop = asyncio.get_running_loop()
+        try:
+            if self.mode == "udpout":
+                transport, _ = await loop.create_datagram_endpoint(
+                    lambda: _Protocol(self), remote_addr=self._addr)
+            else:
+                transport, _ = await loop.create_datagram_endpoint(
+                    lambda: _Protocol(self), local_addr=self._addr)
+        except OSError as exc:
+            raise LinkError(f"vehicle {self.sys_id}: cannot open {self.vehicle.endpoint}: "
+                            f"{exc}") from exc
+        self._transport = transport
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        if self._transport is not None:
+            self._transport.close()
+            self._transport = None
+        for fut in self._acks.values():
+            fut.cancel()
+
+    # ---- receive -------------------------------------------------------------------------
+    def _on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
+        if self._tlog is not None:
+            self._tlog.write(data)
+        for msg in self.codec.decode(data):
+            if msg.get_srcSystem() != self.sys_id:
+                self.stats.foreign += 1
+                continue
+            if self.mode == "udpin":
+                self._remote = addr
+            self.stats.received += 1
+            handler = _HANDLERS.get(msg.get_type())
+            if handler is not None:
+                handler(self, msg)
+
+    def _on_heartbeat(self, msg: mav.MAVLink_heartbeat_message) -> None:
+        if msg.get_srcComponent() != mav.MAV_COMP_ID_AUTOPILOT1:
+            return
+        t = self.telemetry
+        t.heartbeat_t_s = self._now_s()
+        t.autopilot, t.base_mode, t.custom_mode = msg.autopilot, msg.base_mode, msg.custom_mode
+        t.system_status = msg.system_status
+        self._heartbeat_event.set()
+
+    def _on_local_position(self, msg: mav.MAVLink_local_position_ned_message) -> None:
+        t = self.telemetry
+        t.position_t_s = self._now_s()
+        t.pos_ned_m = np.array([msg.x, msg.y, msg.z], dtype=float)
+        t.vel_ned_m_s = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
+
+    def _on_extended_sys_state(self, msg: mav.MAVLink_extended_sys_state_message) -> None:
+        self.telemetry.landed_state = msg.landed_state
+
+    def _on_statustext(self, msg: mav.MAVLink_statustext_message) -> None:
+        self.telemetry.statustext = [*self.telemetry.statustext[-19:], msg.text]
+
+    def _on_ack(self, msg: mav.MAVLink_command_ack_message) -> None:
+        fut = self._acks.get(msg.command)
+        if fut is None or fut.done():
+            return
+        if msg.result == mav.MAV_RESULT_IN_PROGRESS:
+            return
+        fut.set_result(msg.result)
+
+    # ---- state ---------------------------------------------------------------------------
+    def link_up(self) -> bool:
+        """A heartbeat from the autopilot arrived within link_timeout_s."""
+        return self._now_s() - self.telemetry.heartbeat_t_s <= self.link_timeout_s
+
+    async def wait_heartbeat(self, timeout_s: float) -> None:
+        """Return at the first heartbeat, or raise LinkTimeout naming the vehicle."""
+        try:
+            async with asyncio.timeout(timeout_s):
+                while not self.link_up():
+                    self.send_heartbeat()
+                    with contextlib.suppress(TimeoutError):
+                        async with asyncio.timeout(0.5):
+                            await self._heartbeat_event.wait()
+                    self._heartbeat_event.clear()
+        except TimeoutError as exc:
+            raise LinkTimeout(f"vehicle {self.sys_id}: no heartbeat on {self.vehicle.endpoint} "
+                              f"within {timeout_s:g} s") from exc
+
+    @property
+    def is_px4(self) -> bool:
+        return self.telemetry.autopilot != AUTOPILOT_ARDUPILOT
+
+    def in_offboard(self) -> bool:
+        """Is the vehicle in the mode that obeys our setpoints (PX4 OFFBOARD, ArduPilot GUIDED)?"""
+        mode = self.telemetry.custom_mode
+        return (mode & 0xFFFF0000) == PX4_OFFBOARD if self.is_px4 else mode == ARDU_GUIDED
+
+    # ---- send ----------------------------------------------------------------------------
+    def _send(self, msg: mav.MAVLink_message) -> None:
+        if self._transport is None or self._remote is None:
+            return
+        data = self.codec.encode([msg])
+        if self._tlog is not None:
+            self._tlog.write(data)
+        if self.mode == "udpout":
+            self._transport.sendto(data)
+        else:
+            self._transport.sendto(data, self._remote)
+        self.stats.sent += 1
+
+    def send_heartbeat(self) -> None:
+        self._send(mav.MAVLink_heartbeat_message(
+            mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE, 3))
+
+    def send_velocity(self, vel_ned_m_s: np.ndarray) -> None:
+        """Velocity setpoint [m/s; NED] (SET_POSITION_TARGET_LOCAL_NED, LOCAL_NED frame)."""
+        vn, ve, vd = (float(x) for x in vel_ned_m_s)
+        self._send(mav.MAVLink_set_position_target_local_ned_message(
+            0, self.sys_id, 1, mav.MAV_FRAME_LOCAL_NED, MASK_VELOCITY,
+            0, 0, 0, vn, ve, vd, 0, 0, 0, 0, 0))
+        self.stats.setpoints += 1
+
+    def send_accel(self, acc_ne_m_s2: np.ndarray, vd_m_s: float) -> None:
+        """Horizontal acceleration [m/s^2; NE] with a vertical velocity [m/s; down]."""
+        an, ae = (float(x) for x in acc_ne_m_s2)
+        self._send(mav.MAVLink_set_position_target_local_ned_message(
+            0, self.sys_id, 1, mav.MAV_FRAME_LOCAL_NED, MASK_ACCEL_XY_VEL_Z,
+            0, 0, 0, 0, 0, float(vd_m_s), an, ae, 0, 0, 0))
+        self.stats.setpoints += 1
+
+    async def command(self, command: int, *params: float, timeout_s: float = 0.5,
+                      retries: int = 3) -> None:
+        """COMMAND_LONG with acknowledgement: ``retries`` resends ``timeout_s`` apart.
+
+        Raises CommandRejected (vehicle, command, MAV_RESULT name) or LinkTimeout.
+        """
+        values = [float(p) for p in params] + [0.0] * (7 - len(params))
+        loop = asyncio.get_running_loop()
+        fut: asyncio.Future[int] = loop.create_future()
+        self._acks[command] = fut
+        try:
+            for attempt in range(retries + 1):
+                self._send(mav.MAVLink_command_long_message(
+                    self.sys_id, 1, command, attempt, *values))
+                with contextlib.suppress(TimeoutError):
+                    async with asyncio.timeout(timeout_s):
+                        result = await asyncio.shield(fut)
+                        break
+            else:
+                raise LinkTimeout(f"vehicle {self.sys_id}: {_command_name(command)} not "
+                                  f"acknowledged after {retries + 1} tries")
+        finally:
+            self._acks.pop(command, None)
+            if not fut.done():
+                fut.cancel()
+        if result != mav.MAV_RESULT_ACCEPTED:
+            raise CommandRejected(self.sys_id, _command_name(command), _result_name(result))
+
+    async def arm(self, armed: bool = True) -> None:
+        await self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if armed else 0.0)
+
+    async def set_offboard(self) -> None:
+        """PX4 OFFBOARD or ArduPilot GUIDED (setpoints must already be streaming on PX4)."""
+        if self.is_px4:
+            await self.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
+        else:
+            await self.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                               ARDU_GUIDED)
+
+    async def set_hold(self) -> None:
+        if self.is_px4:
+            await self.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3)
+        else:
+            await self.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                               ARDU_LOITER)
+
+    async def land(self) -> None:
+        await self.command(mav.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, math.nan)
+
+
+_HANDLERS: dict[str, Callable[[VehicleLink, mav.MAVLink_message], None]] = {
+    "HEARTBEAT": VehicleLink._on_heartbeat,
+    "LOCAL_POSITION_NED": VehicleLink._on_local_position,
+    "EXTENDED_SYS_STATE": VehicleLink._on_extended_sys_state,
+    "STATUSTEXT": VehicleLink._on_statustext,
+    "COMMAND_ACK": VehicleLink._on_ack,
+}

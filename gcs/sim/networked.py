@@ -1,0 +1,78 @@
+"""Networked simulation: sitl-mock vehicles and mocap in a subprocess, the real daemon beside them.
+
+Everything crosses 127.0.0.1 UDP exactly as with real vehicles: the daemon only sees MAVLink and
+mocap datagrams. Ports are chosen at run time (sitl-mock binds free ports and prints them).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import socket
+import sys
+from collections.abc import AsyncIterator, Sequence
+from pathlib import Path
+from typing import Any
+
+from gcs.app import run_daemon
+from gcs.errors import GcsError
+from gcs.mission.model import Mission
+from gcs.settings import MocapSettings, Settings, VehicleSettings
+
+SITL_START_TIMEOUT_S = 15.0
+
+
+def free_udp_port(host: str = "127.0.0.1") -> int:
+    """A UDP port free right now (the caller binds it soon after; loopback only)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind((host, 0))
+        return int(sock.getsockname()[1])
+
+
+@contextlib.asynccontextmanager
+async def sitl_mock(mission_path: Path, mocap_port: int,
+                    extra_args: Sequence[str] = ()) -> AsyncIterator[dict[int, int]]:
+    """Start sitl-mock for the mission's vehicles; yields {sys_id: port}; stops it on exit."""
+    proc = await asyncio.create_subprocess_exec(
+        sys.executable, "-m", "sitl_mock", "--mission", str(mission_path), "--base-port", "0",
+        "--gcs", "none", "--mocap", f"127.0.0.1:{mocap_port}", *extra_args,
+        stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
+    ports: dict[int, int] = {}
+    try:
+        assert proc.stdout is not None
+        async with asyncio.timeout(SITL_START_TIMEOUT_S):
+            while True:
+                line = (await proc.stdout.readline()).decode()
+                if not line:
+                    err = (await proc.stderr.read()).decode().strip() if proc.stderr else ""
+                    raise GcsError(f"sitl-mock exited at start: {err or 'no output'}")
+                words = line.split()
+                if words[:1] == ["sysid"]:
+                    ports[int(words[1])] = int(words[4].rpartition(":")[2])
+                elif words[:1] == ["mocap"]:
+                    break
+        yield ports
+    finally:
+        if proc.returncode is None:
+            proc.terminate()
+            try:
+                async with asyncio.timeout(5.0):
+                    await proc.wait()
+            except TimeoutError:
+                proc.kill()
+                await proc.wait()
+
+
+async def run_networked(mission: Mission, *, log_path: Path,
+                        overrides: dict[str, object] | None = None,
+                        command_path: str = "velocity",
+                        sitl_args: Sequence[str] = ()) -> dict[str, Any]:
+    """Fly ``mission`` on sitl-mock through the daemon; returns the daemon's JSON summary."""
+    mocap_port = free_udp_port()
+    async with sitl_mock(Path(mission.path), mocap_port, sitl_args) as ports:
+        settings = Settings(
+            vehicles=tuple(VehicleSettings(sys_id, f"udpout:127.0.0.1:{port}")
+                           for sys_id, port in sorted(ports.items())),
+            mocap=MocapSettings(source="udp", listen=f"127.0.0.1:{mocap_port}"),
+            command_path=command_path, log_dir=log_path.parent)
+        return await run_daemon(settings, mission, log_path=log_path, overrides=overrides)
