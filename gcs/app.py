@@ -167,6 +167,7 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
         except LinkTimeout as exc:
             raise MissionStartError(f"mission cannot start: {exc}") from exc
         await _wait_states(loop, settings.connect_timeout_s)
+        start_error: MissionStartError | None = None
         async with asyncio.TaskGroup() as group:
             tasks = [group.create_task(_heartbeats(links)),
                      group.create_task(loop.run_loop(clock.now_s())),
@@ -174,6 +175,9 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
             try:
                 await asyncio.sleep(0.5)          # setpoints stream before offboard (PX4 rule)
                 await _arm_all(links)
+            except MissionStartError as exc:
+                start_error = exc
+            else:
                 loop.state.started = True
                 writer.event(loop.state.t_s, "mission_started")
                 done = asyncio.create_task(loop.state.done.wait())
@@ -189,6 +193,9 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
             finally:
                 for task in tasks:
                     task.cancel()
+        if start_error is not None:
+            writer.event(loop.state.t_s, "start_failed", error=str(start_error))
+            raise start_error
         writer.event(loop.state.t_s, "run_finished", completed=loop.state.completed,
                      failure=loop.state.failure)
         return _summary(loop, mission, log_path)

@@ -1,0 +1,7 @@
+"""``python -m gcs`` is ``drca-gcs``."""
+
+import sys
+
+from gcs.cli import main
+
+sys.exit(main())

@@ -1,0 +1,174 @@
+"""The daemon against sitl-mock over real loopback UDP: scenarios, faults, start failures."""
+
+from __future__ import annotations
+
+import asyncio
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs.app import MissionStartError, run_daemon
+from gcs.checks import params_for_mission
+from gcs.log.flightlog import read_log
+from gcs.mission import load_mission
+from gcs.settings import MocapSettings, Settings, VehicleSettings
+from gcs.sim.lockstep import run_lockstep
+from gcs.sim.networked import free_udp_port, run_networked, sitl_mock
+from tests.integration.udp_proxy import UdpProxy
+
+pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(180)]
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+#: Documented tolerance of a networked trajectory against the lockstep one (docs/daemon.md) [m].
+PATH_TOLERANCE_M = 0.5
+
+
+def _hausdorff_m(a: np.ndarray, b: np.ndarray) -> float:
+    d = np.linalg.norm(a[:, None] - b[None], axis=2)
+    return float(max(d.min(axis=1).max(), d.min(axis=0).max()))
+
+
+def _airborne_path(log, i: int) -> np.ndarray:
+    return log.fields["pos_ned_m"][:, i, :2][log.fields["present"][:, i] > 0.5]
+
+
+@pytest.mark.parametrize("name", ["scenario1_head_on", "scenario2_hover_in_path",
+                                  "scenario3_static_obstacle", "scenario4_four_vehicle"])
+async def test_networked_scenario_matches_lockstep(name, tmp_path):
+    mission = load_mission(MISSIONS / f"{name}.mission")
+    summary = await run_networked(mission, log_path=tmp_path / "net.mcap")
+    assert summary["completed"], summary
+    assert summary["collisions"] == 0
+    assert summary["overruns"] <= 2
+    lock = run_lockstep(mission, params_for_mission(mission), log_path=tmp_path / "lock.mcap")
+    net_log, lock_log = read_log(tmp_path / "net.mcap"), read_log(tmp_path / "lock.mcap")
+    assert set(net_log.labels["source"][-1]) == {"mocap"}
+    for i in range(len(mission.vehicles)):
+        dev = _hausdorff_m(_airborne_path(net_log, i), _airborne_path(lock_log, i))
+        assert dev < PATH_TOLERANCE_M, f"vehicle {i + 1}: {dev:.3f} m from lockstep"
+    assert lock.completed
+
+
+TWO_PASS = """\
+vehicle 1, start => (-6, 0);
+vehicle 2, start => (0, -6);
+vehicle 3, start => (6, 0.5);
+for my $v (1..3) { takeoff $v, alt => 1.0; }
+barrier;
+goto 2, (0, 0), speed => 1.0;
+arrive 2, timeout => 30;
+goto 1, (6, 0), speed => 1.0;
+goto 3, (-6, 0.5), speed => 1.0;
+arrive 1, timeout => 40;
+arrive 3, timeout => 40;
+barrier;
+for my $v (1..3) { land $v; }
+"""
+
+
+async def _fly_with_proxies(tmp_path: Path, text: str, sitl_args=(), on_flight=None):
+    """Fly through a cuttable proxy per vehicle link, and one in front of the mocap feed."""
+    path = tmp_path / "m.mission"
+    path.write_text(text)
+    mission = load_mission(path)
+    mocap_listen = free_udp_port()
+    async with UdpProxy(mocap_listen) as mocap_proxy, \
+            sitl_mock(path, mocap_proxy.port, sitl_args) as ports:
+        proxies = {s: await UdpProxy(p).__aenter__() for s, p in ports.items()}
+        proxies["mocap"] = mocap_proxy
+        try:
+            settings = Settings(
+                vehicles=tuple(VehicleSettings(s, f"udpout:127.0.0.1:{proxies[s].port}")
+                               for s in sorted(ports)),
+                mocap=MocapSettings(listen=f"127.0.0.1:{mocap_listen}"), log_dir=tmp_path)
+            task = asyncio.create_task(run_daemon(settings, mission, log_path=tmp_path / "r.mcap"))
+            if on_flight is not None:
+                await on_flight(proxies)
+            summary = await task
+        finally:
+            for key, proxy in proxies.items():
+                if key != "mocap":
+                    await proxy.__aexit__()
+    return summary, read_log(tmp_path / "r.mcap")
+
+
+async def test_link_loss_detected_others_fly_on_and_keep_clear(tmp_path):
+    cut_at = {}
+
+    async def cut_vehicle_2(proxies):
+        await asyncio.sleep(9.0)                      # airborne, vehicle 2 on its way in
+        cut_at["t"] = asyncio.get_running_loop().time()
+        proxies[2].cut()
+
+    summary, log = await _fly_with_proxies(tmp_path, TWO_PASS, on_flight=cut_vehicle_2)
+    lost = [e for e in log.events if e["kind"] == "link_lost"]
+    assert [e["vehicle"] for e in lost] == [2]
+    start = next(e["t_s"] for e in log.events if e["kind"] == "mission_started")
+    # the log's clock starts 0.5 s before mission_started; the cut came 9 s after the daemon
+    # task started, which is before mission_started + 9 s: detection within 3.5 s of it
+    assert lost[0]["t_s"] - (start + 9.0 - 1.0) <= 3.5
+    assert summary["lost_vehicles"] == [2] and summary["collisions"] == 0
+    pos = log.fields["pos_ned_m"][..., :2]
+    after = log.t_s > lost[0]["t_s"]
+    for i in (0, 2):   # vehicles 1 and 3 finished their goto past vehicle 2's position
+        assert np.linalg.norm(pos[after][-1, i] - pos[0, i]) > 5.0
+        sep = np.linalg.norm(pos[after, i] - pos[after, 1], axis=1)
+        assert sep.min() > 1.0
+    assert summary["failed"] is None or "lost" not in summary["failed"]
+
+
+async def test_stale_mocap_falls_back_to_telemetry(tmp_path):
+    async def cut_mocap(proxies):
+        await asyncio.sleep(8.0)
+        proxies["mocap"].cut()
+
+    summary, log = await _fly_with_proxies(tmp_path, TWO_PASS, on_flight=cut_mocap)
+    sources = log.labels["source"]
+    assert set(sources[10]) == {"mocap"}
+    assert set(sources[-1]) == {"telemetry"}
+    first_tel = int(np.argmax((sources == "telemetry").all(axis=1)))
+    first_stale = (log.t_s[first_tel] - log.t_s[first_tel - 1])
+    assert first_stale < 0.1                    # switched over with no gap of ticks
+    assert summary["completed"] and summary["collisions"] == 0
+
+
+async def test_self_velocity_bug_is_caught_by_the_monitor(tmp_path):
+    text = TWO_PASS
+    summary, log = await _fly_with_proxies(tmp_path, text,
+                                           sitl_args=["--velocity-bug", "1:negate"])
+    alarms = [e for e in log.events if e["kind"] == "velocity_monitor_alarm"]
+    assert [e["vehicle"] for e in alarms] == [1]
+    assert summary["velocity_alarms"] == [1] and not summary["completed"]
+    # caught within a second of vehicle 1 starting to move
+    speed = np.linalg.norm(log.fields["vel_ned_m_s"][:, 0, :2], axis=1)
+    moving_t = log.t_s[np.argmax(speed > 0.3)]
+    assert alarms[0]["t_s"] - moving_t < 1.0
+    assert summary["collisions"] == 0
+
+
+async def test_absent_vehicle_fails_start_with_one_line_and_nothing_flies(tmp_path):
+    config = tmp_path / "c.toml"
+    mission = tmp_path / "m.mission"
+    mission.write_text("vehicle 1, start => (0, 0);\ntakeoff 1, alt => 1;\nland 1;\n")
+    port = free_udp_port()
+    config.write_text(f'[gcs]\nconnect_timeout_s = 1.5\nlog_dir = "{tmp_path}"\n'
+                      f'[mocap]\nsource = "none"\n'
+                      f'[[vehicle]]\nsystem_id = 1\nendpoint = "udpout:127.0.0.1:{port}"\n')
+    proc = await asyncio.create_subprocess_exec(
+        sys.executable, "-m", "gcs", "run", "--config", str(config), "--mission", str(mission),
+        stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
+    out, err_bytes = await proc.communicate()
+    err = err_bytes.decode().strip().splitlines()
+    assert proc.returncode == 2 and len(err) == 1, err
+    assert out == b""
+    assert "vehicle 1: no heartbeat" in err[0] and str(port) in err[0]
+
+
+async def test_arming_refused_fails_start_and_nothing_else_flies(tmp_path):
+    text = ("vehicle 1, start => (0, 0);\nvehicle 2, start => (8, 0);\n"
+            "takeoff 1, alt => 1;\ntakeoff 2, alt => 1;\nbarrier;\nland 1;\nland 2;\n")
+    with pytest.raises(MissionStartError, match=r"vehicle 2: .*ARM_DISARM rejected"):
+        await _fly_with_proxies(tmp_path, text, sitl_args=["--sensor-fault", "2:gyro"])
+    log = read_log(tmp_path / "r.mcap")
+    assert log.fields["pos_ned_m"].size == 0 or np.all(log.fields["pos_ned_m"][..., 2] > -0.05)
