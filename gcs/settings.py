@@ -64,7 +64,11 @@ class MocapSettings:
     type: str = "vicon"
     """libmotioncapture system type (vicon, optitrack, qualisys, vrpn, ...)."""
     host: str = ""
-    """libmotioncapture server address."""
+    """libmotioncapture server address (its "hostname" option)."""
+    options: dict[str, str] = field(default_factory=dict)
+    """Further libmotioncapture options, e.g. {rate = "100", rigid_bodies = "..."} for "mock"."""
+    body_names: dict[str, int] = field(default_factory=dict)
+    """Rigid-body name -> id, for systems that name bodies (default: the name's digits)."""
     rotation: tuple[tuple[float, ...], ...] = ENU_TO_NED
     """3x3 rotation, mocap frame -> NED (rows are NED axes). Default: z-up ENU (VICON)."""
     offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)

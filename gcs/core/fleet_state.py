@@ -60,7 +60,7 @@ class StateFusion:
         self.last_fresh_t[fresh] = now_s
         known = np.isfinite(self.last_pos).all(axis=1)
         stale = ~fresh & known
-        unseen_s = now_s - self.last_fresh_t
+        unseen_s = np.where(known, now_s - self.last_fresh_t, 0.0)
         pos = np.where(fresh[:, None], pos, self.last_pos)
         vel = np.where(fresh[:, None], vel, 0.0)
         age = np.where(fresh, age, np.where(known, unseen_s, np.inf))

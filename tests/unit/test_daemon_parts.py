@@ -1,0 +1,147 @@
+"""Pure parts of the daemon: config, velocity estimation, state fusion, velocity monitor."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs.core.estimation import AlphaBetaFilter, finite_difference
+from gcs.core.fleet_state import StateFusion
+from gcs.core.monitor import VelocityMonitor
+from gcs.errors import ConfigError
+from gcs.io.mocap import MocapTracker
+from gcs.io.mocap_wire import encode_frame
+from gcs.settings import MocapSettings, load_settings
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_example_config_loads():
+    s = load_settings(ROOT / "config" / "lab.toml")
+    assert [v.system_id for v in s.vehicles] == [1, 2, 3, 4]
+    assert s.drca.geofence is not None and s.drca.rate_hz == 50
+    assert s.mission == Path("missions/scenario4_four_vehicle.mission")
+
+
+@pytest.mark.parametrize(("text", "pattern"), [
+    ("[gcs]\nsystem_idd = 3\n", r"\[gcs\] unknown key 'system_idd'"),
+    ("[mocap]\nlisen = 'x'\n", r"\[mocap\] unknown key 'lisen'"),
+    ("[drca]\neps_m_s = 3.0\n[[vehicle]]\nsystem_id = 1\nendpoint = 'udpout:h:1'\n",
+     r"eps_m_s: eps 3 m/s must not exceed s_max"),
+    ("[[vehicle]]\nsystem_id = 1\nendpoint = 'tcp:h:1'\n", r"expected udpout:HOST:PORT"),
+    ("[[vehicle]]\nsystem_id = 1\nendpoint = 'udpout:h:1'\n[mocap]\nrotation = [[2,0,0],"
+     "[0,1,0],[0,0,1]]\n", r"mocap.rotation: must be orthonormal"),
+    ("[gcs]\n", r"at least one \[\[vehicle\]\]"),
+    ("[gcs\n", r"c.toml: "),
+])
+def test_bad_config_names_file_key_and_rule(tmp_path, text, pattern):
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=pattern) as info:
+        load_settings(path)
+    assert str(info.value).startswith(str(path))
+
+
+def test_alpha_beta_beats_finite_differences_with_noise_and_drops():
+    rng = np.random.default_rng(7)
+    t = np.arange(0, 20, 0.01)
+    keep = rng.random(t.size) > 0.1                       # 10 % of frames dropped
+    keep[:2] = True
+    t = t[keep]
+    true_pos = np.stack([np.sin(0.5 * t), 0.3 * t, np.zeros_like(t)], 1)
+    true_vel = np.stack([0.5 * np.cos(0.5 * t), np.full_like(t, 0.3), np.zeros_like(t)], 1)
+    meas = true_pos + rng.normal(0, 0.002, true_pos.shape)  # 2 mm mocap noise
+    filt = AlphaBetaFilter(1)
+    est = []
+    for tk, z in zip(t, meas, strict=True):
+        filt.update(np.array([0]), z[None], tk)
+        est.append(filt.vel_m_s[0].copy())
+    est = np.array(est)[200:]
+    fd = finite_difference(meas, t)[200:]
+    err_ab = np.sqrt(np.mean(np.sum((est - true_vel[200:]) ** 2, axis=1)))
+    err_fd = np.sqrt(np.mean(np.sum((fd - true_vel[200:]) ** 2, axis=1)))
+    assert err_ab < 0.35 * err_fd, (err_ab, err_fd)
+    assert err_ab < 0.1
+
+
+def test_alpha_beta_restarts_after_a_long_gap_and_ignores_repeats():
+    filt = AlphaBetaFilter(1)
+    filt.update(np.array([0]), np.array([[0.0, 0, 0]]), 0.0)
+    filt.update(np.array([0]), np.array([[0.01, 0, 0]]), 0.01)
+    v = filt.vel_m_s.copy()
+    filt.update(np.array([0]), np.array([[5.0, 0, 0]]), 0.01)        # repeated timestamp
+    np.testing.assert_array_equal(filt.vel_m_s, v)
+    filt.update(np.array([0]), np.array([[3.0, 0, 0]]), 2.0)         # after 2 s unseen
+    np.testing.assert_array_equal(filt.pos_m[0], [3.0, 0, 0])
+    np.testing.assert_array_equal(filt.vel_m_s[0], [0, 0, 0])
+
+
+def _fuse(fusion, now, mocap_age, tel_age, link_up=True):
+    n = 1
+    return fusion.fuse(now, mocap_pos=np.array([[1.0, 2, -1]]), mocap_vel=np.array([[1.0, 0, 0]]),
+                       mocap_age_s=np.array([mocap_age]), mocap_timeout_s=0.1,
+                       tel_pos=np.array([[1.5, 2, -1]]), tel_vel=np.array([[0.9, 0, 0]]),
+                       tel_age_s=np.array([tel_age]), tel_timeout_s=0.3,
+                       link_up=np.array([link_up] * n))
+
+
+def test_state_fusion_prefers_mocap_then_telemetry_then_last_known():
+    f = StateFusion(1, d_sep_m=1.0)
+    s = _fuse(f, 0.0, 0.01, 0.05)
+    assert s.source == ("mocap",) and s.fresh[0] and s.pos_ned_m[0, 0] == 1.0
+    s = _fuse(f, 1.0, 0.5, 0.05)
+    assert s.source == ("telemetry",) and s.pos_ned_m[0, 0] == 1.5
+    s = _fuse(f, 1.0, 0.5, 0.05, link_up=False)
+    assert s.source == ("last_known",) and not s.fresh[0]
+    s = _fuse(f, 2.0, 5.0, 5.0)
+    assert s.source == ("last_known",)
+    np.testing.assert_array_equal(s.pos_ned_m[0], [1.5, 2, -1])       # where it was last seen
+    np.testing.assert_array_equal(s.vel_ned_m_s[0], [0, 0, 0])
+    assert s.d_sep_m[0] == pytest.approx(1.0 + 2 * 0.9 * 1.0)         # grows with time unseen
+    assert _fuse(f, 100.0, 1e9, 1e9).d_sep_m[0] == pytest.approx(1.0 + 2 * 2.0)   # capped
+    never = StateFusion(1, 1.0).fuse(
+        0.0, mocap_pos=np.zeros((1, 3)), mocap_vel=np.zeros((1, 3)), mocap_age_s=np.array([np.inf]),
+        mocap_timeout_s=0.1, tel_pos=np.full((1, 3), np.nan), tel_vel=np.full((1, 3), np.nan),
+        tel_age_s=np.array([np.inf]), tel_timeout_s=0.3, link_up=np.array([False]))
+    assert never.source == ("none",) and np.isnan(never.pos_ned_m).all()
+
+
+@pytest.mark.parametrize(("bug", "trips"), [
+    (lambda v: -v, True), (lambda v: v[:, ::-1], True), (lambda v: v * 0.0, True),
+    (lambda v: v + 0.05, False), (lambda v: v, False)])
+def test_velocity_monitor_trips_within_a_second_on_a_frame_bug_only(bug, trips):
+    mon = VelocityMonitor(1)
+    rng = np.random.default_rng(3)
+    raised_at = None
+    for k in range(150):
+        v = np.array([[0.9 * np.cos(0.02 * k), 0.2]])   # mostly north: a swap matters
+        reported = bug(v) + rng.normal(0, 0.03, (1, 2))
+        if mon.update(reported, v, np.array([True]), 0.02)[0]:
+            raised_at = k * 0.02
+    assert (raised_at is not None) == trips
+    if trips:
+        assert raised_at < 1.0 and mon.alarm[0]
+
+
+def test_velocity_monitor_ignores_a_hovering_vehicle():
+    mon = VelocityMonitor(1)
+    for _ in range(100):
+        mon.update(np.array([[0.1, -0.1]]), np.array([[-0.1, 0.1]]), np.array([True]), 0.02)
+    assert not mon.alarm[0]
+
+
+def test_mocap_tracker_converts_z_up_to_ned_and_counts_bad_datagrams():
+    now = [0.0]
+    tracker = MocapTracker([7, 3], MocapSettings(offset_m=(1.0, 0.0, 0.0)), lambda: now[0])
+    quat = np.tile([1.0, 0, 0, 0], (2, 1))
+    tracker.feed(encode_frame(1, 1_000_000, np.array([3, 99]),
+                              np.array([[1.0, 2.0, 0.5], [0, 0, 0]]), quat))
+    np.testing.assert_allclose(tracker.filter.pos_m[1], [2.0 + 1.0, 1.0, -0.5])   # east,north,up
+    assert tracker.stats.unknown_bodies == 1 and np.isinf(tracker.age_s()[0])
+    tracker.feed(b"garbage")
+    tracker.feed(encode_frame(5, 1_040_000, np.array([3]), np.array([[1.0, 2.04, 0.5]]),
+                              quat[:1]))
+    assert tracker.stats.bad_datagrams == 1 and tracker.stats.dropped_frames == 3
+    assert tracker.filter.vel_m_s[1, 0] > 0    # moving north
