@@ -52,7 +52,28 @@ def vehicles_for(settings: Settings, mission: Mission) -> list[VehicleSettings]:
     return [by_id[v.sys_id] for v in mission.vehicles]
 
 
-async def _heartbeats(links: list[VehicleLink]) -> None:
+async def open_adapters(stack: contextlib.AsyncExitStack, settings: Settings,
+                        vehicles: list[VehicleSettings], clock: Clock,
+                        tlog_path: Path) -> tuple[list[VehicleLink], MocapTracker | None]:
+    """Open the .tlog, one link per vehicle and the mocap source, owned by ``stack``."""
+    key = bytes.fromhex(settings.signing_key) if settings.signing_key else None
+    tlog = stack.enter_context(TlogWriter(tlog_path))
+    links = [await stack.enter_async_context(VehicleLink(
+        v, now_s=clock.now_s, gcs_system_id=settings.gcs_system_id,
+        link_timeout_s=settings.link_timeout_s, tlog=tlog, signing_key=key))
+        for v in vehicles]
+    if settings.mocap.source == "none":
+        return links, None
+    tracker = MocapTracker([v.body_id for v in vehicles], settings.mocap, clock.now_s)
+    receiver = await stack.enter_async_context(MocapReceiver(tracker, settings.mocap.listen))
+    if settings.mocap.source == "motioncapture":
+        from gcs.io.motioncapture_bridge import start_bridge
+        await stack.enter_async_context(start_bridge(settings.mocap, receiver.port))
+    return links, tracker
+
+
+async def heartbeats(links: list[VehicleLink]) -> None:
+    """GCS HEARTBEAT to every vehicle at 1 Hz, forever."""
     while True:
         for link in links:
             link.send_heartbeat()
@@ -143,21 +164,9 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
     stop = stop or asyncio.Event()
     params = params_for_mission(mission, overrides, base=settings.drca)
     vehicles = vehicles_for(settings, mission)
-    key = bytes.fromhex(settings.signing_key) if settings.signing_key else None
     async with contextlib.AsyncExitStack() as stack:
-        tlog = stack.enter_context(TlogWriter(log_path.with_suffix(".tlog")))
-        links = [await stack.enter_async_context(VehicleLink(
-            v, now_s=clock.now_s, gcs_system_id=settings.gcs_system_id,
-            link_timeout_s=settings.link_timeout_s, tlog=tlog, signing_key=key))
-            for v in vehicles]
-        tracker = None
-        if settings.mocap.source != "none":
-            tracker = MocapTracker([v.body_id for v in vehicles], settings.mocap, clock.now_s)
-            receiver = await stack.enter_async_context(
-                MocapReceiver(tracker, settings.mocap.listen))
-            if settings.mocap.source == "motioncapture":
-                from gcs.io.motioncapture_bridge import start_bridge
-                await stack.enter_async_context(start_bridge(settings.mocap, receiver.port))
+        links, tracker = await open_adapters(stack, settings, vehicles, clock,
+                                             log_path.with_suffix(".tlog"))
         writer = stack.enter_context(FlightLogWriter(log_path))
         writer.meta(_meta(settings, mission, params))
         loop = ControlLoop(settings, params, mission, links, tracker, clock, writer)
@@ -169,7 +178,7 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
         await _wait_states(loop, settings.connect_timeout_s)
         start_error: MissionStartError | None = None
         async with asyncio.TaskGroup() as group:
-            tasks = [group.create_task(_heartbeats(links)),
+            tasks = [group.create_task(heartbeats(links)),
                      group.create_task(loop.run_loop(clock.now_s())),
                      group.create_task(loop.run_commands())]
             try:
