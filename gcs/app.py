@@ -224,4 +224,5 @@ def _summary(loop: ControlLoop, mission: Mission, log_path: Path) -> dict[str, A
         "lost_vehicles": sorted(loop.state.lost), "velocity_alarms": sorted(loop.state.alarms),
         "ticks": loop.stats.ticks, "overruns": loop.stats.overruns,
         "max_tick_ms": round(loop.stats.max_tick_s * 1e3, 3),
+        **loop.stats.latency_ms(),
     }

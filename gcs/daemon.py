@@ -11,12 +11,16 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from gcs.clock import Clock
 from gcs.core.command import run_path
+from gcs.core.drca import MODE_NAMES
 from gcs.core.fleet_state import FleetSnapshot, StateFusion
 from gcs.core.monitor import VelocityMonitor
 from gcs.core.params import DrcaParams
@@ -38,12 +42,40 @@ AIRBORNE_ALT_M = 0.2
 GROUND_ALT_M, GROUND_VD_M_S = 0.08, 0.2
 
 
+def _num(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def _list(arr: np.ndarray) -> list[float | None]:
+    return [_num(float(x)) for x in arr]
+
+
+def res_mode(mode: int) -> str:
+    return MODE_NAMES[int(mode)]
+
+
 @dataclass
 class LoopStats:
     ticks: int = 0
     overruns: int = 0
     """Ticks skipped because the loop fell behind its deadline."""
     max_tick_s: float = 0.0
+    timing: list[tuple[float, float, float, float]] = field(default_factory=list)
+    """Per tick: (deadline, start, setpoints sent, newest mocap arrival) [s; loop clock]."""
+
+    def latency_ms(self) -> dict[str, float | None]:
+        """Medians and p99s of jitter, tick compute, and mocap arrival -> setpoints out."""
+        if not self.timing:
+            return {}
+        t = np.array(self.timing)
+        out: dict[str, float | None] = {}
+        for name, values in (("jitter", t[:, 1] - t[:, 0]), ("tick", t[:, 2] - t[:, 1]),
+                             ("mocap_to_setpoint", t[:, 2] - t[:, 3])):
+            values = values[np.isfinite(values)]
+            for q, label in ((50, "p50"), (99, "p99")):
+                out[f"{name}_{label}_ms"] = (round(float(np.percentile(values, q)) * 1e3, 3)
+                                             if values.size else None)
+        return out
 
 
 @dataclass
@@ -79,9 +111,14 @@ class ControlLoop:
         self.commands: asyncio.Queue[tuple[int, str]] = asyncio.Queue(maxsize=256)
         self.max_speed_m_s = 0.0
         self._was_up = np.ones(n, bool)
+        self._conflict = np.zeros(n, bool)
         self._start_ne = np.array([[*v.start_ne_m, -v.start_alt_m] for v in mission.vehicles])
         self.snapshot: FleetSnapshot | None = None
         self.last_output = None
+        self.event_sinks: list[Callable[[float, str, dict[str, object]], None]] = []
+        """Called with (t_s, kind, fields) for every event, after the flight log."""
+        self.sent_s = np.nan
+        """When this tick's last setpoint left [s; loop clock]."""
         self.hold_all = False
         """Shutdown: the mission stops and every vehicle is commanded to hold still."""
         self.landing: set[int] = set()
@@ -135,18 +172,23 @@ class ControlLoop:
                        active=self.active, present=present, d_sep_m=snap.d_sep_m)
         self._check_velocity(snap)
         self._send_setpoints(out, snap)
+        self.sent_s = self.clock.now_s()
         started = self.metrics.update(pos[:, :2], present, out.drca.in_bound, out.drca.conflict)
         self.max_speed_m_s = max(self.max_speed_m_s,
                                  float(np.linalg.norm(vel[:, :2], axis=1).max()))
         self.last_output = out
+        self.state.t_s = t_s
         if self.writer is not None:
             rec = tick_record(out, pos, vel, present, phase)
             rec["source"], rec["age_s"] = list(snap.source), snap.age_s
             self.writer.tick(t_s, rec)
-            for i, j in started:
-                self.writer.event(t_s, "separation_below_d_sep",
-                                  vehicles=[self.ids[i], self.ids[j]])
-        self.state.t_s = t_s
+        for i, j in started:
+            self._event(t_s, "separation_below_d_sep", vehicles=[self.ids[i], self.ids[j]])
+        conflict = out.drca.conflict
+        for i in np.flatnonzero(conflict != self._conflict):
+            self._event(t_s, "conflict_entered" if conflict[i] else "conflict_left",
+                        vehicle=self.ids[i])
+        self._conflict = conflict.copy()
 
     def _usable(self, snap: FleetSnapshot) -> np.ndarray:
         """Vehicles that get setpoints: fresh state, link up, armed, no alarm, not lost."""
@@ -203,6 +245,45 @@ class ControlLoop:
     def _event(self, t_s: float, kind: str, **fields: object) -> None:
         if self.writer is not None:
             self.writer.event(t_s, kind, **fields)
+        for sink in self.event_sinks:
+            sink(t_s, kind, fields)
+
+    def vehicle_views(self) -> list[dict[str, Any]]:
+        """Per vehicle, what telemetry publishes: ``state`` and ``drca`` (docs/telemetry.md).
+
+        Built from the last tick's frozen snapshot and command output; JSON-ready.
+        """
+        snap, out = self.snapshot, self.last_output
+        if snap is None or out is None:
+            return []
+        res = out.drca
+        views = []
+        for i, link in enumerate(self.links):
+            sys_id = link.sys_id
+            link_state = ("lost" if sys_id in self.state.lost else
+                          "up" if link.link_up() else "down")
+            views.append({
+                "id": sys_id,
+                "state": {
+                    "t_s": self.state.t_s, "pos_ned_m": _list(snap.pos_ned_m[i]),
+                    "vel_ned_m_s": _list(snap.vel_ned_m_s[i]), "source": snap.source[i],
+                    "age_s": _num(snap.age_s[i]), "mode": res_mode(res.mode[i]),
+                    "armed": link.telemetry.armed, "link": link_state,
+                    "alarm": sys_id in self.state.alarms,
+                },
+                "drca": {
+                    "t_s": self.state.t_s, "in_bound": bool(res.in_bound[i]),
+                    "conflict": bool(res.conflict[i]), "collision": bool(res.collision[i]),
+                    "mode": res_mode(res.mode[i]), "p_plus": _list(res.p_plus[i]),
+                    "p_minus": _list(res.p_minus[i]), "u_d_ne_m_s2": _list(out.u_d_ne_m_s2[i]),
+                    "u_ne_m_s2": _list(res.u_ne_m_s2[i]),
+                    "dv_add_ned_m_s": _list(out.dv_add_ned_m_s[i]),
+                    "setpoint_vel_ned_m_s": _list(out.setpoint_vel_ned_m_s[i]),
+                    "setpoint_acc_ned_m_s2": _list(out.setpoint_acc_ned_m_s2[i]),
+                    "d_sep_m": _num(snap.d_sep_m[i]), "gamma_m": self.params.gamma_m,
+                },
+            })
+        return views
 
     def _enqueue(self, index: int, action: str) -> None:
         try:
@@ -219,8 +300,10 @@ class ControlLoop:
             deadline = t0_s + k * period
             await self.clock.sleep_until(deadline)
             start = self.clock.now_s()
+            mocap_rx = self.tracker.last_rx_s if self.tracker is not None else np.nan
             self.tick(k * period)
             self.stats.ticks += 1
+            self.stats.timing.append((deadline, start, self.sent_s, mocap_rx))
             elapsed = self.clock.now_s() - start
             self.stats.max_tick_s = max(self.stats.max_tick_s, elapsed)
             behind = int((self.clock.now_s() - t0_s) / period) - k

@@ -43,6 +43,8 @@ class MocapTracker:
         self.stats = MocapStats()
         self._now_s = now_s
         self._last_frame: int | None = None
+        self.last_rx_s = -np.inf
+        """Arrival time of the newest frame [s; clock of now_s]."""
 
     def to_ned(self, pos_mocap_m: np.ndarray) -> np.ndarray:
         """(K, 3) mocap-frame positions -> NED [m]."""
@@ -65,7 +67,8 @@ class MocapTracker:
         known = idx >= 0
         pos = self.to_ned(frame.pos_m[keep][known])
         self.filter.update(idx[known], pos, frame.timestamp_us * 1e-6)
-        self.rx_t_s[idx[known]] = self._now_s()
+        self.last_rx_s = self._now_s()
+        self.rx_t_s[idx[known]] = self.last_rx_s
 
     def age_s(self) -> np.ndarray:
         """(N,) seconds since each body's last frame arrived (inf: never)."""

@@ -1,0 +1,93 @@
+"""Daemon loop latency and jitter for 4, 25 and 100 vehicles, against sitl-mock over loopback.
+
+For each N: a generated mission (vehicles on a 3 m grid, so each has neighbours within gamma;
+takeoff, hover, land) is flown by the real daemon in this process, sitl-mock in a child process.
+The daemon records per tick: its deadline, start, the moment its last setpoint datagram left,
+and the arrival of the newest mocap datagram. Reported, median and p99:
+* jitter: tick start - deadline;
+* tick: tick start -> last setpoint sent (snapshot, mission, DRCA, command path, N sendto);
+* mocap -> setpoint: newest mocap datagram's arrival -> last setpoint sent (includes waiting for
+  the 50 Hz tick, so up to one period by design);
+and the daemon's CPU (this process's CPU time over wall time; sitl-mock is not counted).
+
+    .venv/bin/python bench/loop_latency.py [--sizes 4,25,100] [--hover-s 8] [--write BENCHMARKS.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from bench.report import write_section  # noqa: E402
+from gcs.mission import load_mission  # noqa: E402
+from gcs.sim.networked import run_networked  # noqa: E402
+
+
+def grid_mission(n: int, spacing_m: float, hover_s: float) -> str:
+    side = math.ceil(math.sqrt(n))
+    lines = [f"vehicle {i + 1}, start => ({(i // side) * spacing_m}, {(i % side) * spacing_m});"
+             for i in range(n)]
+    lines += [f"for my $v (1..{n}) {{ takeoff $v, alt => 1.0; }}", "barrier;",
+              f"for my $v (1..{n}) {{ hover $v, {hover_s}; }}", "barrier;",
+              f"for my $v (1..{n}) {{ land $v; }}"]
+    return "\n".join(lines) + "\n"
+
+
+async def measure(n: int, hover_s: float, tmp: Path) -> dict:
+    path = tmp / f"grid{n}.mission"
+    path.write_text(grid_mission(n, 3.0, hover_s))
+    mission = load_mission(path)
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    summary = await run_networked(mission, log_path=tmp / f"grid{n}.mcap")
+    summary["daemon_cpu_share"] = (time.process_time() - cpu0) / (time.perf_counter() - wall0)
+    return summary
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="4,25,100")
+    ap.add_argument("--hover-s", type=float, default=8.0)
+    ap.add_argument("--write", type=Path)
+    args = ap.parse_args()
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in [int(s) for s in args.sizes.split(",")]:
+            s = asyncio.run(measure(n, args.hover_s, Path(tmp)))
+            rows.append((n, s))
+            print(n, {k: s.get(k) for k in ("completed", "ticks", "overruns", "jitter_p99_ms",
+                                             "tick_p99_ms", "mocap_to_setpoint_p99_ms",
+                                             "daemon_cpu_share")})
+    lines = [
+        "## Daemon loop latency (`bench/loop_latency.py`)",
+        "",
+        f"Command: `.venv/bin/python bench/loop_latency.py --sizes {args.sizes} "
+        f"--hover-s {args.hover_s:g} --write BENCHMARKS.md`. The daemon and sitl-mock share "
+        "the 2 cores. Target at 100 vehicles: p99 (tick) under 5 ms, no overruns at 50 Hz.",
+        "",
+        "| N | ticks | overruns | jitter p50 / p99 [ms] | tick p50 / p99 [ms] "
+        "| mocap -> setpoint p50 / p99 [ms] | daemon CPU [% of a core] |",
+        "|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for n, s in rows:
+        lines.append(
+            f"| {n} | {s['ticks']} | {s['overruns']} | {s['jitter_p50_ms']} / "
+            f"{s['jitter_p99_ms']} | {s['tick_p50_ms']} / {s['tick_p99_ms']} | "
+            f"{s['mocap_to_setpoint_p50_ms']} / {s['mocap_to_setpoint_p99_ms']} | "
+            f"{100 * s['daemon_cpu_share']:.0f} |")
+    lines += ["", "tick = tick start to the last setpoint datagram sent; mocap -> setpoint "
+              "includes the wait for the next 50 Hz tick (mocap runs at 100 Hz)."]
+    report = "\n".join(lines)
+    print(report)
+    if args.write:
+        write_section(args.write, "loop_latency", report)
+
+
+if __name__ == "__main__":
+    main()
