@@ -172,3 +172,37 @@ async def test_arming_refused_fails_start_and_nothing_else_flies(tmp_path):
         await _fly_with_proxies(tmp_path, text, sitl_args=["--sensor-fault", "2:gyro"])
     log = read_log(tmp_path / "r.mcap")
     assert log.fields["pos_ned_m"].size == 0 or np.all(log.fields["pos_ned_m"][..., 2] > -0.05)
+
+
+async def test_sigint_holds_then_lands_and_closes_the_log(tmp_path):
+    import json
+    import signal
+
+    mission_path = MISSIONS / "scenario1_head_on.mission"
+    mocap_port = free_udp_port()
+    async with sitl_mock(mission_path, mocap_port) as ports:
+        config = tmp_path / "c.toml"
+        vehicles = "".join(f'[[vehicle]]\nsystem_id = {s}\nendpoint = "udpout:127.0.0.1:{p}"\n'
+                           for s, p in sorted(ports.items()))
+        config.write_text(f'[gcs]\nlog_dir = "{tmp_path}"\n[mocap]\n'
+                          f'listen = "127.0.0.1:{mocap_port}"\n{vehicles}')
+        proc = await asyncio.create_subprocess_exec(
+            sys.executable, "-m", "gcs", "run", "--config", str(config), "--mission",
+            str(mission_path), "--json", stdout=asyncio.subprocess.PIPE,
+            stderr=asyncio.subprocess.PIPE)
+        await asyncio.sleep(8.0)                 # airborne, flying toward each other
+        proc.send_signal(signal.SIGINT)
+        out, err = await asyncio.wait_for(proc.communicate(), 60)
+    assert proc.returncode == 1, err.decode()
+    summary = json.loads(out)
+    assert summary["failed"] == "stopped by signal" and not summary["completed"]
+    log = read_log(tmp_path / "scenario1_head_on.mcap")
+    assert not log.truncated                     # closed cleanly: footer written
+    stop_t = next(e["t_s"] for e in log.events if e["kind"] == "stopped_by_signal")
+    pos = log.fields["pos_ned_m"]
+    speed = np.linalg.norm(log.fields["vel_ned_m_s"][..., :2], axis=2)
+    at_stop = speed[log.t_s <= stop_t][-1]
+    end_of_hold = speed[(log.t_s > stop_t + 0.8) & (log.t_s < stop_t + 1.0)].max(axis=0)
+    assert np.all(end_of_hold < 0.5 * at_stop), (at_stop, end_of_hold)   # braking to a hold
+    assert np.all(-pos[-1, :, 2] < 0.1)          # both on the ground at the end
+    assert -pos[log.t_s <= stop_t][-1, :, 2].min() > 0.5   # they were flying when stopped
