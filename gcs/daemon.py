@@ -111,6 +111,8 @@ class ControlLoop:
         self.commands: asyncio.Queue[tuple[int, str]] = asyncio.Queue(maxsize=256)
         self.max_speed_m_s = 0.0
         self._was_up = np.ones(n, bool)
+        self.link_up = np.zeros(n, bool)
+        """(N,) heartbeat within link_timeout_s, as of the last snapshot."""
         self._conflict = np.zeros(n, bool)
         self._start_ne = np.array([[*v.start_ne_m, -v.start_alt_m] for v in mission.vehicles])
         self.snapshot: FleetSnapshot | None = None
@@ -134,6 +136,7 @@ class ControlLoop:
         else:
             m_pos, m_vel, m_age = np.zeros((n, 3)), np.zeros((n, 3)), np.full(n, np.inf)
         tel = [link.telemetry for link in self.links]
+        self.link_up = np.array([link.link_up() for link in self.links])
         snap = self.fusion.fuse(
             now, mocap_pos=m_pos.copy(), mocap_vel=m_vel.copy(), mocap_age_s=m_age,
             mocap_timeout_s=self.settings.mocap.timeout_s,
@@ -141,7 +144,7 @@ class ControlLoop:
             tel_vel=np.array([t.vel_ned_m_s for t in tel]),
             tel_age_s=np.array([now - t.position_t_s for t in tel]),
             tel_timeout_s=self.settings.telemetry_timeout_s,
-            link_up=np.array([link.link_up() for link in self.links]))
+            link_up=self.link_up)
         self.snapshot = snap
         return snap
 
@@ -191,12 +194,9 @@ class ControlLoop:
         self._conflict = conflict.copy()
 
     def _usable(self, snap: FleetSnapshot) -> np.ndarray:
-        """Vehicles that get setpoints: fresh state, link up, armed, no alarm, not lost."""
-        ok = snap.fresh.copy()
-        for i, link in enumerate(self.links):
-            ok[i] &= link.link_up() and link.sys_id not in self.state.lost \
-                and link.sys_id not in self.state.alarms and link.sys_id not in self.landing
-        return ok
+        """Vehicles that get setpoints: fresh state, link up, no alarm, not lost or landing."""
+        excluded = self.state.lost | self.state.alarms | self.landing
+        return snap.fresh & self.link_up & ~np.isin(self.ids, list(excluded))
 
     def _send_setpoints(self, out, snap: FleetSnapshot) -> None:
         usable = self._usable(snap)
@@ -208,7 +208,7 @@ class ControlLoop:
                 link.send_accel(out.setpoint_acc_ned_m_s2[i, :2], out.setpoint_vel_ned_m_s[i, 2])
 
     def _watch_links(self, t_s: float) -> None:
-        up = np.array([link.link_up() for link in self.links])
+        up = self.link_up
         for i in np.flatnonzero(self._was_up & ~up):
             sys_id = self.ids[i]
             self.state.lost.add(sys_id)

@@ -108,6 +108,9 @@ class VehicleLink:
         self._transport: asyncio.DatagramTransport | None = None
         self._acks: dict[int, asyncio.Future[int]] = {}
         self._heartbeat_event = asyncio.Event()
+        self._velocity_msg = mav.MAVLink_set_position_target_local_ned_message(
+            0, self.sys_id, 1, mav.MAV_FRAME_LOCAL_NED, MASK_VELOCITY,
+            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
 
     async def __aenter__(self) -> VehicleLink:
         loop = asyncio.get_running_loop()
@@ -222,10 +225,9 @@ class VehicleLink:
 
     def send_velocity(self, vel_ned_m_s: np.ndarray) -> None:
         """Velocity setpoint [m/s; NED] (SET_POSITION_TARGET_LOCAL_NED, LOCAL_NED frame)."""
-        vn, ve, vd = (float(x) for x in vel_ned_m_s)
-        self._send(mav.MAVLink_set_position_target_local_ned_message(
-            0, self.sys_id, 1, mav.MAV_FRAME_LOCAL_NED, MASK_VELOCITY,
-            0, 0, 0, vn, ve, vd, 0, 0, 0, 0, 0))
+        msg = self._velocity_msg   # one message object per link, refilled: the 50 Hz hot path
+        msg.vx, msg.vy, msg.vz = (float(x) for x in vel_ned_m_s)
+        self._send(msg)
         self.stats.setpoints += 1
 
     def send_accel(self, acc_ne_m_s2: np.ndarray, vd_m_s: float) -> None:
