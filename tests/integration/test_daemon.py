@@ -206,3 +206,27 @@ async def test_sigint_holds_then_lands_and_closes_the_log(tmp_path):
     assert np.all(end_of_hold < 0.5 * at_stop), (at_stop, end_of_hold)   # braking to a hold
     assert np.all(-pos[-1, :, 2] < 0.1)          # both on the ground at the end
     assert -pos[log.t_s <= stop_t][-1, :, 2].min() > 0.5   # they were flying when stopped
+
+
+SHORT = ("vehicle 1, start => (0, 0);\ntakeoff 1, alt => 1.0;\nhover 1, 1.0;\nland 1;\n")
+KEY = "a5" * 32
+
+
+async def _fly_signed(tmp_path, daemon_key):
+    tmp_path.mkdir()
+    path = tmp_path / "m.mission"
+    path.write_text(SHORT)
+    mocap_port = free_udp_port()
+    async with sitl_mock(path, mocap_port, ["--signing-key", KEY]) as ports:
+        settings = Settings(vehicles=(VehicleSettings(1, f"udpout:127.0.0.1:{ports[1]}"),),
+                            mocap=MocapSettings(listen=f"127.0.0.1:{mocap_port}"),
+                            log_dir=tmp_path, signing_key=daemon_key, connect_timeout_s=3.0)
+        return await run_daemon(settings, load_mission(path), log_path=tmp_path / "s.mcap")
+
+
+async def test_signed_link_flies_and_unsigned_commands_are_refused(tmp_path):
+    summary = await _fly_signed(tmp_path / "a", KEY)
+    assert summary["completed"] and summary["collisions"] == 0
+    # sitl-mock never answers a peer whose frames it refuses, so we never hear it either
+    with pytest.raises(MissionStartError, match="vehicle 1: no heartbeat"):
+        await _fly_signed(tmp_path / "b", None)
