@@ -94,8 +94,9 @@ def control_function(p_plus: np.ndarray, p_minus: np.ndarray, u_d: np.ndarray,
     F(eps, eps) = u_d, F(0, 0) = 0, F(eps, 0) = u_min, F(0, eps) = u_max.
     """
     u_min = -u_max
+    # (u_max + u_min) first: u_d - u_max - u_min would round a tiny u_d away.
     return (u_min / eps) * p_plus + (u_max / eps) * p_minus \
-        + ((u_d - u_max - u_min) / eps**2) * p_plus * p_minus
+        + ((u_d - (u_max + u_min)) / eps**2) * p_plus * p_minus
 
 
 def saturate(u_tn: np.ndarray, v_tn: np.ndarray, u_max: float, s_max: float) -> np.ndarray:
@@ -188,40 +189,51 @@ def _check_inputs(pos: np.ndarray, vel: np.ndarray, u_d: np.ndarray) -> int:
 
 def _pair_geometry(pos: np.ndarray, vel: np.ndarray, d_veh: np.ndarray,
                    i_idx: np.ndarray, j_idx: np.ndarray) -> dict[str, np.ndarray]:
-    """Collision cone quantities per directed pair (i, j), each (M,) or (M, 2)."""
+    """Collision cone quantities per directed pair (i, j), each (M,) or (M, 2).
+
+    Written per component (rx, ry, ...) rather than with axis sums: this is the hot path.
+    """
     rel_r = pos[j_idx] - pos[i_idx]          # r = r_j - r_i
     rel_v = vel[i_idx] - vel[j_idx]          # v = v_i - v_j (opposite sense)
+    rx, ry, vx, vy = rel_r[:, 0], rel_r[:, 1], rel_v[:, 0], rel_v[:, 1]
     d_pair = 0.5 * (d_veh[i_idx] + d_veh[j_idx])
-    r_hat, dist = _unit(rel_r)
-    v_norm = np.linalg.norm(rel_v, axis=1)
-    cross = rel_r[:, 0] * rel_v[:, 1] - rel_r[:, 1] * rel_v[:, 0]
-    beta = np.arctan2(cross, (rel_r * rel_v).sum(1))          # signed angle r -> v
+    dist = np.sqrt(rx * rx + ry * ry)
+    v_norm = np.sqrt(vx * vx + vy * vy)
+    beta = np.arctan2(rx * vy - ry * vx, rx * vx + ry * vy)     # signed angle r -> v
+    # Coincident vehicles have no bearing (atan2 of signed zeros would pick 0 or pi at random):
+    # call them head-on, so a moving pair maneuvers apart.
+    beta = np.where(dist > EPS, beta, 0.0)
     with np.errstate(all="ignore"):
-        alpha = np.arcsin(np.clip(d_pair / np.maximum(dist, EPS), 0.0, 1.0))
+        inv_dist = np.where(dist > EPS, 1.0 / dist, 0.0)
+        sin_a = np.minimum(d_pair * np.where(dist > EPS, inv_dist, np.inf), 1.0)
+    alpha = np.arcsin(sin_a)
     collision = dist < d_pair
     # A colliding pair has alpha = pi/2: closing counts as conflict, so the maneuver runs.
     maneuver = (v_norm > EPS) & (np.abs(beta) < alpha)
-    ang = np.where(beta >= 0, alpha, -alpha)                  # sgn(0) = +1
-    cos_a, sin_a = np.cos(ang), np.sin(ang)
-    c_vec = np.stack([cos_a * r_hat[:, 0] - sin_a * r_hat[:, 1],
-                      sin_a * r_hat[:, 0] + cos_a * r_hat[:, 1]], axis=1)
-    c_dot_v = (c_vec * rel_v).sum(1)
-    e_vec = np.where((c_dot_v <= 0)[:, None], rel_v, rel_v - c_dot_v[:, None] * c_vec)
+    sin_s = np.where(beta >= 0, sin_a, -sin_a)                  # sgn(0) = +1
+    cos_a = np.sqrt(1.0 - sin_a * sin_a)
+    ux, uy = rx * inv_dist, ry * inv_dist
+    cx, cy = cos_a * ux - sin_s * uy, sin_s * ux + cos_a * uy    # c = R(sgn(beta) alpha) r/|r|
+    c_dot_v = cx * vx + cy * vy
+    k = np.where(c_dot_v > 0, c_dot_v, 0.0)
+    e_vec = np.stack([vx - k * cx, vy - k * cy], axis=1)
     return {"dist": dist, "v": rel_v, "e": e_vec, "collision": collision, "maneuver": maneuver}
 
 
 def _p_extremes(e_vec: np.ndarray, t_ax: np.ndarray, n_ax: np.ndarray, i_idx: np.ndarray,
                 n_veh: int, eps: float) -> tuple[np.ndarray, np.ndarray]:
     """p+ and p- per vehicle and axis (thesis eq. 2.15-2.17), each (N, 2), in [0, eps]."""
-    e_sq = (e_vec * e_vec).sum(1)
+    ex, ey = e_vec[:, 0], e_vec[:, 1]
+    e_sq = ex * ex + ey * ey
+    # |e| = 0: the relative velocity sits on the cone (or its apex): no room either way.
+    on_cone = e_sq <= EPS * EPS
     p_plus = np.full((n_veh, 2), eps)
     p_minus = np.full((n_veh, 2), eps)
     for k, ax in enumerate((t_ax, n_ax)):
-        denom = (e_vec * ax[i_idx]).sum(1)
+        axi = ax[i_idx]
+        denom = ex * axi[:, 0] + ey * axi[:, 1]
         with np.errstate(all="ignore"):
             p = np.where(denom != 0, e_sq / np.where(denom != 0, denom, 1.0), np.inf)
-        # |e| = 0: the relative velocity sits on the cone (or its apex): no room either way.
-        on_cone = e_sq <= EPS * EPS
         pos_part = np.where(on_cone, 0.0, np.where(p > 0, p, np.inf))
         neg_part = np.where(on_cone, 0.0, np.where(p < 0, -p, np.inf))
         np.minimum.at(p_plus[:, k], i_idx, pos_part)

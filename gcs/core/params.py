@@ -33,10 +33,12 @@ class ParamError(ConfigError):
 def theorem1_spacing_m(speed_m_s: float, u_max_m_s2: float, d_sep_m: float) -> float:
     """Loiter spacing of thesis Theorem 1 for two equal vehicles [m].
 
-    Two vehicles turning at ``u_max`` with speed ``s`` fly circles of radius s/u; they never collide
-    if they start ``2 s_i/u_i + 2 s_j/u_j + d_sep`` apart.
+    A vehicle turning with normal acceleration ``u`` at speed ``s`` flies a circle of radius
+    s^2/u; two never collide if they start two diameters plus d_sep apart: 4 s^2/u + d_sep.
+    The thesis writes 2 s_i/u_i + 2 s_j/u_j + d with u a turn *rate* (Lalish's unicycle); with u
+    an acceleration [m/s^2] that is too small above 1 m/s (docs/drca.md; a property test found it).
     """
-    return 4.0 * speed_m_s / u_max_m_s2 + d_sep_m
+    return 4.0 * speed_m_s**2 / u_max_m_s2 + d_sep_m
 
 
 @dataclass(frozen=True, slots=True)
@@ -131,7 +133,7 @@ class DrcaParams:
             raise ParamError(
                 "gamma_m",
                 f"gamma {self.gamma_m:g} m must exceed the Theorem 1 loiter spacing "
-                f"4 s_max/u_max + d_sep = {spacing:.3f} m")
+                f"4 s_max^2/u_max + d_sep = {spacing:.3f} m")
         if self.turn not in TURNS:
             raise ParamError("turn", f"must be one of {TURNS}, got {self.turn!r}")
         if self.decomposition not in DECOMPOSITIONS:

@@ -49,6 +49,8 @@ def reference_step(pos, vel, u_d, params: DrcaParams, active=None):
             in_bound = True
             alpha = math.asin(min(1.0, params.d_sep_m / max(dist, EPS)))
             beta = math.atan2(r[0] * v[1] - r[1] * v[0], _dot(r, v))
+            if dist <= EPS:
+                beta = 0.0
             if math.hypot(*v) > EPS and abs(beta) < alpha:
                 conflict = True
                 if dist < nearest[0]:

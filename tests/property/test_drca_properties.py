@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -34,6 +34,22 @@ def _distinct(pos: np.ndarray) -> bool:
     return bool(dist.min() > 1e-3)
 
 
+def _near_a_decision_boundary(pos: np.ndarray, vel: np.ndarray, tol: float = 1e-9) -> bool:
+    """A pair within rounding of gamma, or of a cone edge: two correct implementations may
+    legitimately decide differently there (one ulp), so the oracle comparison skips it."""
+    for i in range(len(pos)):
+        for j in range(len(pos)):
+            r, v = pos[j] - pos[i], vel[i] - vel[j]
+            dist = float(np.hypot(*r))
+            if i == j or dist < 1e-3:
+                continue
+            beta = np.arctan2(r[0] * v[1] - r[1] * v[0], r @ v)
+            alpha = np.arcsin(min(1.0, PARAMS.d_sep_m / dist))
+            if abs(dist - PARAMS.gamma_m) < tol or abs(abs(beta) - alpha) < 1e-7:
+                return True
+    return False
+
+
 def _distinct_distances(pos: np.ndarray) -> bool:
     """No two pairs equally far apart: the hovering rule's nearest conflict is then unique
     (exact ties are broken by vehicle index, which a permutation changes)."""
@@ -46,8 +62,7 @@ def _distinct_distances(pos: np.ndarray) -> bool:
 @given(fleets())
 def test_vectorized_matches_per_pair_reference(fleet):
     pos, vel, u_d = fleet
-    if not _distinct(pos):
-        return
+    assume(_distinct(pos) and not _near_a_decision_boundary(pos, vel))
     res = step(pos, vel, u_d, PARAMS)
     ref_u, ref_mode = reference_step(pos.tolist(), vel.tolist(), u_d.tolist(), PARAMS)
     np.testing.assert_allclose(res.u_ne_m_s2, np.array(ref_u), atol=1e-7)
@@ -172,10 +187,12 @@ def test_theorem1_loiter_spacing_never_collides(n, seed, speed_m_s):
     heading = rng.uniform(-np.pi, np.pi, n)
     state = PointState(pos, speed_m_s * np.stack([np.cos(heading), np.sin(heading)], 1))
     min_sep = np.inf
-    dt_s = 0.002
+    # Holding u for a step adds (u dt)^2 to |v|^2: the speed creeps up by 2 pi u dt / s per loop,
+    # the radius twice that. dt = 0.2 ms keeps that under 5 mm; the assertion allows 5 mm.
+    dt_s = 0.0002
     for _ in range(int(2 * np.pi * speed_m_s / PARAMS.u_max_m_s2 / dt_s) + 50):
         unit = state.vel_m_s / np.linalg.norm(state.vel_m_s, axis=1, keepdims=True)
         state = step_double_integrator(state, drca.turn_accel_ne(unit, PARAMS), dt_s)
         diff = state.pos_m[:, None] - state.pos_m[None]
         min_sep = min(min_sep, (np.linalg.norm(diff, axis=2) + np.eye(n) * 1e9).min())
-    assert min_sep >= PARAMS.d_sep_m - 1e-3
+    assert min_sep >= PARAMS.d_sep_m - 5e-3
