@@ -9,7 +9,7 @@ the start of the next datagram. Nothing raises: bad bytes are counted in :class:
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mav
@@ -74,33 +74,51 @@ class Codec:
         stats = self.stats
         stats.datagrams += 1
         self._reset_parser()
-        badsig_before = self.mav.signing.badsig_count
         bad = 0
-        try:
-            parsed = self.mav.parse_buffer(data) or []
-        except Exception:  # pymavlink should not raise in robust mode; never let it crash us
-            parsed, bad = [], 1
         out = []
-        for msg in parsed:
-            kind = msg.get_type()
-            if kind == "BAD_DATA":
-                if getattr(msg, "reason", "") == "Invalid signature":
-                    stats.signing_refused += 1
+        try:
+            for msg in self._frames(data):
+                kind = msg.get_type()
+                if kind == "BAD_DATA":
+                    if getattr(msg, "reason", "") == "Invalid signature":
+                        stats.signing_refused += 1
+                    else:
+                        bad += 1
+                elif kind.startswith("UNKNOWN"):
+                    stats.unknown_messages += 1
                 else:
-                    bad += 1
-            elif kind.startswith("UNKNOWN"):
-                stats.unknown_messages += 1
-            else:
-                out.append(msg)
+                    out.append(msg)
+        except Exception:  # pymavlink should not raise in robust mode; never let it crash us
+            bad += 1
         if self.mav.buf_len() > 0:  # a truncated frame at the end of the datagram
             bad += 1
         self._reset_parser()
-        stats.bad_signature += self.mav.signing.badsig_count - badsig_before
         if bad:
             stats.bad_datagrams += 1
             stats.bad_frames += bad
         stats.messages += len(out)
         return out
+
+    def _frames(self, data: bytes) -> Iterator[mav.MAVLink_message]:
+        """Frames of one datagram. With signing, a badly signed frame does not move the
+        stream's replay timestamp (pymavlink stores it before checking the signature, so a
+        forged frame could otherwise lock out the real sender)."""
+        signing = self.mav.signing
+        chunk = data
+        while True:
+            if signing.secret_key is None:
+                msg = self.mav.parse_char(chunk)
+            else:
+                before, badsig = dict(signing.stream_timestamps), signing.badsig_count
+                msg = self.mav.parse_char(chunk)
+                if signing.badsig_count != badsig:
+                    self.stats.bad_signature += signing.badsig_count - badsig
+                    signing.stream_timestamps.clear()
+                    signing.stream_timestamps.update(before)
+            chunk = b""
+            if msg is None:
+                return
+            yield msg
 
     def encode(self, messages: Iterable[mav.MAVLink_message]) -> bytes:
         """Packed (and, with a key, signed) frames, concatenated for one datagram."""

@@ -1,0 +1,1 @@
+"""Adapters between the ground station's core and the outside world (MAVLink, mocap, telemetry)."""
