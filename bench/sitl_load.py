@@ -26,8 +26,12 @@ import subprocess
 import sys
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mav
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from bench.report import write_section  # noqa: E402
 
 LOCALHOST = "127.0.0.1"
 LPN_ID = mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED
@@ -178,6 +182,7 @@ def main() -> None:
     p.add_argument("--vehicles", type=int, nargs="+", default=[25, 50, 100, 200])
     p.add_argument("--window-s", type=float, default=10.0)
     p.add_argument("--warmup-s", type=float, default=2.0)
+    p.add_argument("--write", type=Path, help="update this markdown file's sitl_load section")
     args = p.parse_args()
     rows = []
     for n in args.vehicles:
@@ -185,18 +190,25 @@ def main() -> None:
         rows.append(r)
         print(f"N={n}: {r.lpn_hz:.0f} LPN/s, CPU {100 * r.cpu_frac:.1f}% of a core",
               file=sys.stderr, flush=True)
-    print(f"`python bench/sitl_load.py --vehicles {' '.join(map(str, args.vehicles))} "
-          f"--window-s {args.window_s:g}` ({os.cpu_count()} CPUs, Python "
-          f"{sys.version.split()[0]})\n")
-    print("| vehicles | LPN received /s (target N x 50) | min per vehicle /s | datagrams /s | "
-          "sim time / wall | CPU (% of one core) | CPU per vehicle (% core) | tick overruns | "
-          "messages skipped by late ticks (whole run) |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    lines = [
+        "## sitl-mock load (`bench/sitl_load.py`)", "",
+        f"Command: `.venv/bin/python bench/sitl_load.py --vehicles "
+        f"{' '.join(map(str, args.vehicles))} --window-s {args.window_s:g}"
+        f"{' --write ' + str(args.write) if args.write else ''}` ({os.cpu_count()} CPUs, "
+        f"Python {sys.version.split()[0]}). Target: 100 vehicles with LOCAL_POSITION_NED at "
+        "50 Hz in real time below half a core.", "",
+        "| vehicles | LPN received /s (target N x 50) | min per vehicle /s | datagrams /s | "
+        "sim time / wall | CPU (% of one core) | CPU per vehicle (% core) | tick overruns | "
+        "messages skipped by late ticks (whole run) |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
-        print(f"| {r.n} | {r.lpn_hz:.0f} ({100 * r.lpn_hz / (50 * r.n):.1f}%) | "
-              f"{r.min_vehicle_hz:.1f} | {r.datagrams_hz:.0f} | {r.realtime:.3f} | "
-              f"{100 * r.cpu_frac:.1f} | {100 * r.cpu_frac / r.n:.3f} | {r.overruns} | "
-              f"{r.skipped} |")
+        lines.append(f"| {r.n} | {r.lpn_hz:.0f} ({100 * r.lpn_hz / (50 * r.n):.1f}%) | "
+                     f"{r.min_vehicle_hz:.1f} | {r.datagrams_hz:.0f} | {r.realtime:.3f} | "
+                     f"{100 * r.cpu_frac:.1f} | {100 * r.cpu_frac / r.n:.3f} | {r.overruns} | "
+                     f"{r.skipped} |")
+    print("\n".join(lines))
+    if args.write:
+        write_section(args.write, "sitl_load", "\n".join(lines))
 
 
 if __name__ == "__main__":
