@@ -31,7 +31,7 @@ from pathlib import Path
 from pymavlink.dialects.v20 import common as mav
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from bench.report import write_section  # noqa: E402
+from bench.report import write_section
 
 LOCALHOST = "127.0.0.1"
 LPN_ID = mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED
