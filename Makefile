@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench clean browser-deps dashboard-figure
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -12,19 +12,59 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test,bench]'
 	touch $(STAMP)
 
+# The main job on one machine: sitl-mock vehicles + mocap, the daemon over loopback UDP, in real
+# time, on the thesis's four-vehicle scenario; then the same mission in lockstep, overlaid.
 demo: $(STAMP)
-	$(BIN)/drca-gcs sim missions/scenario4_four_vehicle.mission --lockstep --log-dir logs
-	$(BIN)/drca-gcs plot logs/scenario4_four_vehicle.mcap --out logs/scenario4_plots
+	$(BIN)/drca-gcs sim missions/scenario4_four_vehicle.mission --log logs/scenario4_networked.mcap
+	$(BIN)/drca-gcs sim missions/scenario4_four_vehicle.mission --lockstep --log logs/scenario4_lockstep.mcap
+	$(BIN)/drca-gcs plot logs/scenario4_networked.mcap --overlay logs/scenario4_lockstep.mcap --out logs/scenario4_plots
 
-test: $(STAMP)
+# Debian's headless Chromium for the dashboard's browser test (Playwright drives it; its own
+# browser download is never used). Installs only when missing, and only as root.
+browser-deps:
+	@if [ ! -x /usr/bin/chromium ] && [ "$$(id -u)" = 0 ]; then \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; \
+	fi
+
+test: $(STAMP) browser-deps
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
+# Studies (docs/studies.md): method comparison, thesis section 5.2.5 sensitivity and delay sweeps.
+STUDY_OUT := docs/figures
+BENCH_MD := BENCHMARKS.md
+SCENARIO3 := missions/scenario3_static_obstacle.mission
+SWEEP3 = $(BIN)/drca-gcs sweep $(SCENARIO3) --out $(STUDY_OUT) --write $(BENCH_MD) --quiet
+BENCH_START := $(shell date +%s)
+
 bench: $(STAMP)
-	$(BIN)/python bench/drca_tick.py --write BENCHMARKS.md
+	$(BIN)/python bench/drca_tick.py --write $(BENCH_MD)
+	$(BIN)/drca-gcs compare --methods drca,drca_acc,orca,none --out $(STUDY_OUT) \
+		--write $(BENCH_MD) --quiet
+	$(SWEEP3) --param eps=0.2:1.6:0.2 --csv $(STUDY_OUT)/sweep_eps.csv
+	$(SWEEP3) --param dt_rel=0.01,0.02,0.03,0.05,0.07,0.1,0.15,0.2,0.3,0.4,0.5,0.7,1,1.4,2 \
+		--csv $(STUDY_OUT)/sweep_dt_rel.csv
+	$(SWEEP3) --param gamma=1:10:1 --csv $(STUDY_OUT)/sweep_gamma.csv
+	$(SWEEP3) --param d_sep=0.25:2.5:0.25 --csv $(STUDY_OUT)/sweep_d_sep.csv
+	$(SWEEP3) --param s_max=0.6:2.0:0.2 --csv $(STUDY_OUT)/sweep_s_max.csv
+	$(SWEEP3) --param s_max=1:2:0.2 --param dt=0.08828 --csv $(STUDY_OUT)/sweep_s_max_dt.csv
+	$(SWEEP3) --param u_max=2:10:1 --csv $(STUDY_OUT)/sweep_u_max.csv
+	$(SWEEP3) --param u_max=2:10:1 --param dt=0.08828 --csv $(STUDY_OUT)/sweep_u_max_dt.csv
+	$(SWEEP3) --delay 0:3:0.2 --csv $(STUDY_OUT)/sweep_delay.csv
+	$(SWEEP3) --param eps=0.2:1.0:0.2 --param dt_rel=0.2,0.4,0.7,1,1.4,2 \
+		--csv $(STUDY_OUT)/sweep_eps_dt_rel.csv
+	$(BIN)/drca-gcs sweep circle_10 --method orca --param orca_tau=1:12:1 --out $(STUDY_OUT) \
+		--write $(BENCH_MD) --quiet --csv $(STUDY_OUT)/sweep_circle_10_orca_tau.csv
+	$(BIN)/python bench/telemetry_cost.py --write $(BENCH_MD)
+	$(MAKE) dashboard-figure
+	$(BIN)/python bench/elapsed.py --start $(BENCH_START) --write $(BENCH_MD)
+
+# docs/figures/dashboard.png: the dashboard in headless Chromium during scenario 4 (networked).
+dashboard-figure: $(STAMP) browser-deps
+	$(BIN)/python bench/dashboard_figure.py --out $(STUDY_OUT)/dashboard.png
 
 clean:
 	rm -rf $(VENV) logs .pytest_cache .hypothesis

@@ -25,9 +25,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from bench.report import write_section  # noqa: E402
-from gcs.mission import load_mission  # noqa: E402
-from gcs.sim.networked import run_networked  # noqa: E402
+from bench.report import write_section
+from gcs.mission import load_mission
+from gcs.sim.networked import run_networked
 
 
 def grid_mission(n: int, spacing_m: float, hover_s: float) -> str:

@@ -27,6 +27,7 @@ from gcs.errors import ConfigError, GcsError, LinkTimeout
 from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapReceiver, MocapTracker
+from gcs.io.telemetry import daemon_telemetry
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import params_record
 from gcs.mission.model import Mission
@@ -170,6 +171,9 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
         writer = stack.enter_context(FlightLogWriter(log_path))
         writer.meta(_meta(settings, mission, params))
         loop = ControlLoop(settings, params, mission, links, tracker, clock, writer)
+        telemetry = (await stack.enter_async_context(daemon_telemetry(settings.zenoh, loop,
+                                                                      mission))
+                     if settings.zenoh.enabled else None)
         try:
             await asyncio.gather(*(link.wait_heartbeat(settings.connect_timeout_s)
                                    for link in links))
@@ -181,6 +185,8 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
             tasks = [group.create_task(heartbeats(links)),
                      group.create_task(loop.run_loop(clock.now_s())),
                      group.create_task(loop.run_commands())]
+            if telemetry is not None:
+                tasks.append(group.create_task(telemetry.run()))
             try:
                 await asyncio.sleep(0.5)          # setpoints stream before offboard (PX4 rule)
                 await _arm_all(links)

@@ -16,7 +16,8 @@ from gcs.commands.common import EXIT_BAD_INPUT
 from gcs.errors import GcsError
 
 COMMAND_MODULES = ("gcs.commands.sim", "gcs.commands.check", "gcs.commands.logs",
-                   "gcs.commands.run")
+                   "gcs.commands.run", "gcs.commands.compare", "gcs.commands.sweep",
+                   "gcs.commands.preflight", "gcs.commands.dashboard", "gcs.commands.watch")
 
 
 class _Parser(argparse.ArgumentParser):

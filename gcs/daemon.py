@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -42,12 +41,11 @@ AIRBORNE_ALT_M = 0.2
 GROUND_ALT_M, GROUND_VD_M_S = 0.08, 0.2
 
 
-def _num(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
-
-
-def _list(arr: np.ndarray) -> list[float | None]:
-    return [_num(float(x)) for x in arr]
+def _rows(arr: np.ndarray) -> list[Any]:
+    """(N, ...) array -> N Python values or nested lists, NaN/inf as None (JSON-ready)."""
+    arr = np.asarray(arr, dtype=float)
+    finite = np.isfinite(arr)
+    return arr.tolist() if finite.all() else np.where(finite, arr, None).tolist()
 
 
 def res_mode(mode: int) -> str:
@@ -251,12 +249,24 @@ class ControlLoop:
     def vehicle_views(self) -> list[dict[str, Any]]:
         """Per vehicle, what telemetry publishes: ``state`` and ``drca`` (docs/telemetry.md).
 
-        Built from the last tick's frozen snapshot and command output; JSON-ready.
+        Built from the last tick's frozen snapshot and command output; JSON-ready. Arrays are
+        converted once for the whole fleet (telemetry calls this at 20 Hz for N vehicles).
         """
         snap, out = self.snapshot, self.last_output
         if snap is None or out is None:
             return []
         res = out.drca
+        pos, vel, age, d_sep = (_rows(snap.pos_ned_m), _rows(snap.vel_ned_m_s),
+                                _rows(snap.age_s), _rows(snap.d_sep_m))
+        p_plus, p_minus, u_d, u = (_rows(res.p_plus), _rows(res.p_minus),
+                                   _rows(out.u_d_ne_m_s2), _rows(res.u_ne_m_s2))
+        dv_add, sp_vel, sp_acc = (_rows(out.dv_add_ned_m_s), _rows(out.setpoint_vel_ned_m_s),
+                                  _rows(out.setpoint_acc_ned_m_s2))
+        in_bound, conflict, collision = (np.asarray(res.in_bound, bool).tolist(),
+                                         np.asarray(res.conflict, bool).tolist(),
+                                         np.asarray(res.collision, bool).tolist())
+        modes = [res_mode(m) for m in res.mode]
+        t_s, gamma_m = self.state.t_s, self.params.gamma_m
         views = []
         for i, link in enumerate(self.links):
             sys_id = link.sys_id
@@ -265,22 +275,18 @@ class ControlLoop:
             views.append({
                 "id": sys_id,
                 "state": {
-                    "t_s": self.state.t_s, "pos_ned_m": _list(snap.pos_ned_m[i]),
-                    "vel_ned_m_s": _list(snap.vel_ned_m_s[i]), "source": snap.source[i],
-                    "age_s": _num(snap.age_s[i]), "mode": res_mode(res.mode[i]),
+                    "t_s": t_s, "pos_ned_m": pos[i], "vel_ned_m_s": vel[i],
+                    "source": snap.source[i], "age_s": age[i], "mode": modes[i],
                     "armed": link.telemetry.armed, "link": link_state,
                     "alarm": sys_id in self.state.alarms,
                 },
                 "drca": {
-                    "t_s": self.state.t_s, "in_bound": bool(res.in_bound[i]),
-                    "conflict": bool(res.conflict[i]), "collision": bool(res.collision[i]),
-                    "mode": res_mode(res.mode[i]), "p_plus": _list(res.p_plus[i]),
-                    "p_minus": _list(res.p_minus[i]), "u_d_ne_m_s2": _list(out.u_d_ne_m_s2[i]),
-                    "u_ne_m_s2": _list(res.u_ne_m_s2[i]),
-                    "dv_add_ned_m_s": _list(out.dv_add_ned_m_s[i]),
-                    "setpoint_vel_ned_m_s": _list(out.setpoint_vel_ned_m_s[i]),
-                    "setpoint_acc_ned_m_s2": _list(out.setpoint_acc_ned_m_s2[i]),
-                    "d_sep_m": _num(snap.d_sep_m[i]), "gamma_m": self.params.gamma_m,
+                    "t_s": t_s, "in_bound": in_bound[i], "conflict": conflict[i],
+                    "collision": collision[i], "mode": modes[i], "p_plus": p_plus[i],
+                    "p_minus": p_minus[i], "u_d_ne_m_s2": u_d[i], "u_ne_m_s2": u[i],
+                    "dv_add_ned_m_s": dv_add[i], "setpoint_vel_ned_m_s": sp_vel[i],
+                    "setpoint_acc_ned_m_s2": sp_acc[i], "d_sep_m": d_sep[i],
+                    "gamma_m": gamma_m,
                 },
             })
         return views

@@ -102,15 +102,30 @@ class ZenohSettings:
     mode: str = "peer"
     """"peer" (embedded, no router) or "client" (to the routers in ``connect``)."""
     connect: tuple[str, ...] = ()
+    """Zenoh endpoints to connect to, e.g. ``tcp/router:7447`` (client mode needs one)."""
     listen: tuple[str, ...] = ()
+    """Zenoh endpoints to listen on, e.g. ``tcp/0.0.0.0:7447`` (peer mode)."""
     multicast_scouting: bool = True
+    """Find peers and routers on the LAN by UDP multicast. Off: only ``connect`` endpoints."""
     rate_hz: float = 20.0
+    """Publication rate of every ``vehicle/<id>/state`` key [Hz]."""
+    drca_rate_hz: float | None = None
+    """Publication rate of every ``vehicle/<id>/drca`` key [Hz]; None: ``rate_hz``."""
+    connect_timeout_s: float = 10.0
+    """Client mode: the daemon fails at start if no router answers within this [s]."""
 
     def __post_init__(self) -> None:
         if self.mode not in ("peer", "client"):
             raise ConfigError(f"zenoh.mode: must be 'peer' or 'client', got {self.mode!r}")
-        if self.rate_hz <= 0:
-            raise ConfigError(f"zenoh.rate_hz: must be > 0, got {self.rate_hz}")
+        for name in ("rate_hz", "drca_rate_hz", "connect_timeout_s"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"zenoh.{name}: must be > 0, got {value}")
+        if self.mode == "client" and not self.connect:
+            raise ConfigError("zenoh.connect: client mode needs at least one router endpoint")
+        if not self.fleet or any(c in self.fleet for c in "/*$?#"):
+            raise ConfigError(f"zenoh.fleet: must be one key segment (no / * $ ? #), "
+                              f"got {self.fleet!r}")
 
 
 @dataclass(frozen=True, slots=True)

@@ -40,6 +40,8 @@ EVENT_BACKLOG = 1000
 #: Vehicles published per slice: between slices the publisher yields to the event loop, so a
 #: large fleet's cycle never holds up a control tick for long.
 CHUNK_VEHICLES = 20
+#: Timings kept for the bench and the tests (the most recent ones).
+TIMING_HISTORY = 10_000
 
 
 class TelemetrySource(Protocol):
@@ -123,11 +125,11 @@ class TelemetryPublisher:
         """Liveliness tokens: 0 is the daemon's, others are vehicles' (ids are 1..254)."""
         self.published = 0
         """Samples put so far (state, drca and events)."""
-        self.cycle_s: list[float] = []
-        """Duration of each publishing cycle, first to last put [s]."""
-        self.hold_s: list[float] = []
-        """How long each slice of work held the event loop [s] (a cycle yields to the loop
-        every CHUNK_VEHICLES vehicles)."""
+        self.cycle_s: collections.deque[float] = collections.deque(maxlen=TIMING_HISTORY)
+        """Duration of each recent publishing cycle, first to last put [s]."""
+        self.hold_s: collections.deque[float] = collections.deque(maxlen=TIMING_HISTORY)
+        """How long each recent slice of work held the event loop [s] (a cycle yields to the
+        loop every CHUNK_VEHICLES vehicles)."""
 
     async def __aenter__(self) -> TelemetryPublisher:
         loop = asyncio.get_running_loop()

@@ -1,34 +1,54 @@
 """Lockstep simulation: a mission flown on the quadrotor model, deterministic, fast.
 
 Each control tick (params.rate_hz, 50 Hz by default), from one frozen snapshot:
-mission executor -> v_d -> command path (u_d -> DRCA -> setpoint) -> quadrotor model, which is
+mission executor -> v_d -> avoidance method -> setpoint -> quadrotor model, which is
 integrated in ``physics_substeps`` steps per tick with the setpoint held. Every tick of every
 vehicle goes to the flight log. No sockets, no clock.
+
+Avoidance methods (``SimOptions.method``), each on the same vehicle model, encounters and rate:
+
+* ``"drca"``: the command path (u_d -> DRCA -> setpoint; ``SimOptions.path``).
+* ``"orca"``: RVO2's ORCA (gcs/sim/orca.py); its new velocity is the horizontal velocity setpoint.
+* ``"none"``: the horizontal velocity setpoint is v_d (no avoidance; the baseline).
+
+``orca`` and ``none`` always send velocity setpoints (``path`` applies to DRCA only). Their log
+rows keep DRCA's geometric flags (in_bound, conflict, collision, p+/p-), computed with DRCA
+inactive, so that separation metrics and conflict re-entries are defined the same way for every
+method; their ``u_ne_m_s2`` is the acceleration the sent setpoint amounts to on the additive path,
+(setpoint - v)/dt, and their mode is "free". The wall time of the avoidance call alone (DRCA's
+command path, ORCA's step including its Python marshalling, or the copy of v_d) is measured per
+tick with ``perf_counter`` and summarised in :class:`SimSummary` (``compute_ms_*``).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from gcs.core.command import run_path
+from gcs.core import drca
+from gcs.core.command import CommandOutput, apply_geofence, run_path
 from gcs.core.params import DrcaParams
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import params_record, tick_record
 from gcs.mission.executor import MissionExecutor
 from gcs.mission.model import Mission
 from gcs.sim.metrics import SeparationTracker
+from gcs.sim.orca import TIME_HORIZON_S as ORCA_TIME_HORIZON_S
 from sitl_mock.dynamics import Command, QuadParams, QuadState, set_armed, step_quad
 
 #: Height above ground from which a vehicle takes part in avoidance and in the metrics [m].
 AIRBORNE_ALT_M = 0.2
 
-#: The avoidance algorithms a lockstep run has active (logged: the thesis ran two unknowingly).
-ALGORITHMS = ("drca",)
+#: Avoidance methods of a lockstep run.
+METHODS = ("drca", "orca", "none")
+#: The avoidance algorithms each method has active (logged: the thesis ran two unknowingly).
+ALGORITHMS: dict[str, tuple[str, ...]] = {"drca": ("drca",), "orca": ("orca",), "none": ()}
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,12 +66,21 @@ class SimSummary:
     max_speed_m_s: float
     log: str | None
     failed: str | None = None
+    method: str = "drca"
+    """Avoidance method flown: "drca", "orca" or "none"."""
+    compute_ms_mean: float = float("nan")
+    """Mean wall time of the avoidance call per tick, all vehicles together [ms]."""
+    compute_ms_median: float = float("nan")
+    """Median of the same [ms]."""
+    compute_ms_p99: float = float("nan")
+    """99th percentile of the same [ms]."""
 
     def to_json(self) -> dict[str, Any]:
         out = dataclasses.asdict(self)
-        for key in ("min_separation_m", "min_margin_m"):
+        for key in ("min_separation_m", "min_margin_m", "compute_ms_mean", "compute_ms_median",
+                    "compute_ms_p99"):
             if not np.isfinite(out[key]):
-                out[key] = None  # no two vehicles were ever airborne together
+                out[key] = None  # undefined: no airborne pair, or no tick
         return out
 
 
@@ -64,10 +93,41 @@ class SimOptions:
     quad: QuadParams = field(default_factory=QuadParams)
     physics_substeps: int = 4
     max_duration_s: float = 600.0
-    drca_enabled: bool = True
-    """False flies every vehicle with no avoidance (comparison baseline)."""
+    method: str = "drca"
+    """Avoidance method: "drca", "orca" or "none" (no avoidance: the comparison baseline)."""
     command_delay_s: float = 0.0
-    """Setpoints reach the vehicle this late (the thesis's delay study); a multiple of the tick."""
+    """Horizontal setpoints reach the vehicle this late (the thesis's delay study: "storing each
+    vehicle's velocity command for a finite time"); a multiple of the tick. The vertical setpoint
+    is not delayed: a delayed altitude loop oscillates through the ground and the airborne
+    height, which is not what the study is about. Until the first delayed setpoint arrives the
+    vehicle holds zero horizontal velocity."""
+    orca_time_horizon_s: float = ORCA_TIME_HORIZON_S
+    """ORCA only: its time horizon [s] (gcs/sim/orca.py explains the default)."""
+    observer: Callable[[TickSample], None] | None = None
+    """Called once per tick with what the tick flew (studies record trajectories with it)."""
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class TickSample:
+    """One tick as seen by an observer. Arrays are the run's own: do not modify them."""
+
+    t_s: float
+    pos_ned_m: np.ndarray
+    """(N, 3) position [m; NED]."""
+    vel_ned_m_s: np.ndarray
+    """(N, 3) velocity [m/s; NED]."""
+    acc_ned_m_s2: np.ndarray
+    """(N, 3) achieved acceleration of the vehicle model [m/s^2; NED]."""
+    present: np.ndarray
+    """(N,) bool: airborne, taking part in avoidance and metrics."""
+    phase: tuple[str, ...]
+    """Per vehicle mission phase ("ground", "takeoff", "goto", "hover", "land", "idle")."""
+    output: CommandOutput
+    """What the avoidance method commanded this tick."""
 
 
 def run_lockstep(mission: Mission, params: DrcaParams, *, options: SimOptions | None = None,
@@ -94,7 +154,9 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
     tick_s = params.tick_s
     state = _start_state(mission)
     executor = MissionExecutor(mission, s_max_m_s=params.s_max_m_s)
-    active = np.array([v.drca for v in mission.vehicles]) & options.drca_enabled
+    active = np.array([v.drca for v in mission.vehicles], dtype=bool)
+    orca = _make_orca(options, n, params)
+    compute_s: list[float] = []
     tracker = SeparationTracker(n, params.d_sep_m, radius_m=params.gamma_m)
     delay_ticks = round(options.command_delay_s / tick_s)
     pending: list[Command] = []
@@ -108,8 +170,8 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
         guidance = executor.tick(t_s, state.pos_ned_m, state.vel_ned_m_s, state.on_ground)
         state = _apply_actions(state, guidance.actions, writer, t_s, mission)
         present = -state.pos_ned_m[:, 2] > AIRBORNE_ALT_M
-        out = run_path(options.path, state.pos_ned_m, state.vel_ned_m_s,
-                       guidance.vel_des_ned_m_s, params, active=active, present=present)
+        out = _avoid(options, state, guidance.vel_des_ned_m_s, params, active, present, orca,
+                     compute_s)
         res = out.drca
         for i, j in tracker.update(state.pos_ned_m[:, :2], present, res.in_bound, res.conflict):
             if writer is not None:
@@ -119,12 +181,17 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
         if writer is not None:
             writer.tick(t_s, tick_record(out, state.pos_ned_m, state.vel_ned_m_s, present,
                                          guidance.phase))
+        if options.observer is not None:
+            options.observer(TickSample(t_s, state.pos_ned_m, state.vel_ned_m_s,
+                                        state.acc_ned_m_s2, present, guidance.phase, out))
         if guidance.failed is not None or guidance.completed:
             completed, failed = guidance.completed and guidance.failed is None, guidance.failed
             break
-        pending.append(Command(np.nan_to_num(out.setpoint_vel_ned_m_s, nan=0.0),
-                               out.setpoint_acc_ned_m_s2))
-        command = pending.pop(0) if len(pending) > delay_ticks else Command.hold(n)
+        current = Command(np.nan_to_num(out.setpoint_vel_ned_m_s, nan=0.0),
+                          out.setpoint_acc_ned_m_s2)
+        pending.append(current)
+        command = _delayed(pending.pop(0) if len(pending) > delay_ticks else Command.hold(n),
+                           current)
         for _ in range(options.physics_substeps):
             state = step_quad(state, command, tick_s / options.physics_substeps, options.quad)
     return SimSummary(
@@ -132,7 +199,76 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
         collisions=tracker.collisions, min_separation_m=tracker.min_separation_m,
         min_margin_m=tracker.min_margin_m, conflict_reentries=tracker.conflict_reentries,
         max_speed_m_s=max_speed, log=str(writer.path) if writer is not None else None,
-        failed=failed)
+        failed=failed, method=options.method, **_compute_stats_ms(compute_s))
+
+
+def _delayed(horizontal: Command, vertical: Command) -> Command:
+    """The horizontal setpoints of one command with the vertical ones of another."""
+    if horizontal is vertical:
+        return vertical
+    vel = horizontal.vel_ned_m_s.copy()
+    vel[:, 2] = vertical.vel_ned_m_s[:, 2]
+    if horizontal.acc_ned_m_s2 is None and vertical.acc_ned_m_s2 is None:
+        return Command(vel)
+    acc = np.full_like(vel, np.nan) if horizontal.acc_ned_m_s2 is None \
+        else horizontal.acc_ned_m_s2.copy()
+    acc[:, 2] = np.nan if vertical.acc_ned_m_s2 is None else vertical.acc_ned_m_s2[:, 2]
+    return Command(vel, acc)
+
+
+def _make_orca(options: SimOptions, n: int, params: DrcaParams) -> Any:
+    if options.method != "orca":
+        return None
+    from gcs.sim.orca import OrcaAvoider
+
+    return OrcaAvoider(n, params, time_horizon_s=options.orca_time_horizon_s,
+                       rng=np.random.default_rng(0))  # seeded: a run is reproducible
+
+
+def _avoid(options: SimOptions, state: QuadState, vel_des_ned_m_s: np.ndarray,
+           params: DrcaParams, active: np.ndarray, present: np.ndarray, orca: Any,
+           compute_s: list[float]) -> CommandOutput:
+    """One tick of the avoidance method; appends the timed call's wall time to compute_s."""
+    pos, vel = state.pos_ned_m, state.vel_ned_m_s
+    if options.method == "drca":
+        t0 = time.perf_counter()
+        out = run_path(options.path, pos, vel, vel_des_ned_m_s, params, active=active,
+                       present=present)
+        compute_s.append(time.perf_counter() - t0)
+        return out
+    t0 = time.perf_counter()
+    v_d = apply_geofence(pos, vel_des_ned_m_s, params.geofence)
+    if orca is not None:
+        vel_new_ne = orca.step(pos[:, :2], vel[:, :2], v_d[:, :2], present=present)
+        vel_new_ne = np.where((active & present)[:, None], vel_new_ne, v_d[:, :2])
+    else:
+        vel_new_ne = v_d[:, :2].copy()
+    compute_s.append(time.perf_counter() - t0)
+    return _baseline_output(pos, vel, v_d, vel_new_ne, params, present)
+
+
+def _baseline_output(pos: np.ndarray, vel: np.ndarray, v_d: np.ndarray, vel_new_ne: np.ndarray,
+                     params: DrcaParams, present: np.ndarray) -> CommandOutput:
+    """CommandOutput of a non-DRCA tick: DRCA's geometric flags (DRCA inactive), our setpoint."""
+    gain_s = params.dt_gain_s
+    u_d = (v_d[:, :2] - vel[:, :2]) / gain_s
+    flags = drca.step(pos[:, :2], vel[:, :2], u_d, params,
+                      active=np.zeros(len(pos), bool), present=present)
+    setpoint = v_d.copy()
+    setpoint[:, :2] = vel_new_ne
+    u_equiv = (vel_new_ne - vel[:, :2]) / gain_s
+    result = dataclasses.replace(flags, u_ne_m_s2=u_equiv)
+    return CommandOutput("velocity", v_d, u_d, result, setpoint.copy(), setpoint - v_d,
+                         setpoint_vel_ned_m_s=setpoint,
+                         setpoint_acc_ned_m_s2=np.full_like(v_d, np.nan))
+
+
+def _compute_stats_ms(compute_s: list[float]) -> dict[str, float]:
+    if not compute_s:
+        return {}
+    ms = np.asarray(compute_s) * 1e3
+    return {"compute_ms_mean": float(ms.mean()), "compute_ms_median": float(np.median(ms)),
+            "compute_ms_p99": float(np.percentile(ms, 99))}
 
 
 def _apply_actions(state: QuadState, actions: tuple[tuple[int, str], ...],
@@ -159,11 +295,14 @@ def _meta(mission: Mission, params: DrcaParams, options: SimOptions) -> dict[str
         "vehicles": {"sys_id": [v.sys_id for v in mission.vehicles],
                      "drca": [bool(v.drca) for v in mission.vehicles]},
         "params": params_record(params),
-        "algorithms": list(ALGORITHMS) if options.drca_enabled else [],
-        "command_path": options.path,
+        "algorithms": list(ALGORITHMS[options.method]),
+        "method": options.method,
+        "command_path": options.path if options.method == "drca" else "velocity",
         "rate_hz": params.rate_hz,
         "quad_model": dataclasses.asdict(options.quad),
         "command_delay_s": options.command_delay_s,
+        **({"orca_time_horizon_s": options.orca_time_horizon_s}
+           if options.method == "orca" else {}),
     }
 
 

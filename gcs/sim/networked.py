@@ -17,7 +17,7 @@ from typing import Any
 from gcs.app import run_daemon
 from gcs.errors import GcsError
 from gcs.mission.model import Mission
-from gcs.settings import MocapSettings, Settings, VehicleSettings
+from gcs.settings import MocapSettings, Settings, VehicleSettings, ZenohSettings
 
 SITL_START_TIMEOUT_S = 15.0
 
@@ -66,13 +66,21 @@ async def sitl_mock(mission_path: Path, mocap_port: int,
 async def run_networked(mission: Mission, *, log_path: Path,
                         overrides: dict[str, object] | None = None,
                         command_path: str = "velocity",
-                        sitl_args: Sequence[str] = ()) -> dict[str, Any]:
-    """Fly ``mission`` on sitl-mock through the daemon; returns the daemon's JSON summary."""
+                        sitl_args: Sequence[str] = (),
+                        zenoh: ZenohSettings | None = None,
+                        stop: asyncio.Event | None = None) -> dict[str, Any]:
+    """Fly ``mission`` on sitl-mock through the daemon; returns the daemon's JSON summary.
+
+    ``zenoh``: telemetry settings (default: off); ``stop``: set it to end the run early (the
+    daemon's SIGINT path: hold, then land).
+    """
     mocap_port = free_udp_port()
     async with sitl_mock(Path(mission.path), mocap_port, sitl_args) as ports:
         settings = Settings(
             vehicles=tuple(VehicleSettings(sys_id, f"udpout:127.0.0.1:{port}")
                            for sys_id, port in sorted(ports.items())),
             mocap=MocapSettings(source="udp", listen=f"127.0.0.1:{mocap_port}"),
-            command_path=command_path, log_dir=log_path.parent)
-        return await run_daemon(settings, mission, log_path=log_path, overrides=overrides)
+            command_path=command_path, log_dir=log_path.parent,
+            zenoh=zenoh or ZenohSettings())
+        return await run_daemon(settings, mission, log_path=log_path, overrides=overrides,
+                                stop=stop)

@@ -46,7 +46,7 @@ def test_scenario_completes_without_collision(name, path, tmp_path):
 def test_no_avoidance_baseline_collides(tmp_path):
     """The encounters are real: with DRCA off, scenarios 1 and 4 collide."""
     for name in ("scenario1_head_on", "scenario4_four_vehicle"):
-        summary, _ = fly(name, tmp_path, SimOptions(drca_enabled=False))
+        summary, _ = fly(name, tmp_path, SimOptions(method="none"))
         assert summary.collisions > 0, name
 
 
@@ -97,5 +97,7 @@ def test_hovering_drca_vehicle_moves_out_of_the_way(tmp_path):
 def test_lockstep_is_deterministic(tmp_path):
     a, log_a = fly("scenario4_four_vehicle", tmp_path / "a")
     b, log_b = fly("scenario4_four_vehicle", tmp_path / "b")
-    assert a.to_json() | {"log": None} == b.to_json() | {"log": None}
+    wall_clock = {"log": None, "compute_ms_mean": None, "compute_ms_median": None,
+                  "compute_ms_p99": None}  # the avoidance call's wall time is not deterministic
+    assert a.to_json() | wall_clock == b.to_json() | wall_clock
     np.testing.assert_array_equal(log_a.fields["pos_ned_m"], log_b.fields["pos_ned_m"])
