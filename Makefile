@@ -59,6 +59,8 @@ bench: $(STAMP)
 	$(BIN)/drca-gcs sweep circle_10 --method orca --param orca_tau=1:12:1 --out $(STUDY_OUT) \
 		--write $(BENCH_MD) --quiet --csv $(STUDY_OUT)/sweep_circle_10_orca_tau.csv
 	$(BIN)/python bench/telemetry_cost.py --write $(BENCH_MD)
+	$(BIN)/python bench/loop_latency.py --sizes 4,25,100 --write $(BENCH_MD)
+	$(BIN)/python bench/sitl_load.py --vehicles 25 50 100 200 --write $(BENCH_MD)
 	$(MAKE) dashboard-figure
 	$(BIN)/python bench/elapsed.py --start $(BENCH_START) --write $(BENCH_MD)
 

@@ -159,7 +159,7 @@ def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
     conflict = np.bincount(i_idx, weights=pair["maneuver"], minlength=n_veh) > 0
     nearest_m = _min_per_vehicle(n_veh, i_idx, pair["dist"], np.inf)
 
-    p_plus, p_minus = _p_extremes(pair["e"], t_ax, n_ax, i_idx, n_veh, eps)
+    p_plus, p_minus = _p_extremes(pair, t_ax, n_ax, i_idx, n_veh, eps)
     u_maintain = control_function(p_plus, p_minus, u_d_tn, u_max, eps)
     u_maneuver = _maneuver_tn(vel, pair, i_idx, n_veh, conflict, params, t_ax, n_ax)
 
@@ -217,16 +217,29 @@ def _pair_geometry(pos: np.ndarray, vel: np.ndarray, d_veh: np.ndarray,
     c_dot_v = cx * vx + cy * vy
     k = np.where(c_dot_v > 0, c_dot_v, 0.0)
     e_vec = np.stack([vx - k * cx, vy - k * cy], axis=1)
-    return {"dist": dist, "v": rel_v, "e": e_vec, "collision": collision, "maneuver": maneuver}
+    # Where e = 0 (v at the apex or on an edge), the inward direction into the cone there:
+    # the axis of the cone at the apex, the edge's inward normal on an edge.
+    at_apex = v_norm <= EPS
+    inward = np.where(at_apex[:, None], np.stack([ux, uy], axis=1),
+                      np.stack([ux - (ux * cx + uy * cy) * cx, uy - (ux * cx + uy * cy) * cy], 1))
+    return {"dist": dist, "v": rel_v, "e": e_vec, "collision": collision, "maneuver": maneuver,
+            "at_apex": at_apex, "inward": inward, "cos_alpha": cos_a}
 
 
-def _p_extremes(e_vec: np.ndarray, t_ax: np.ndarray, n_ax: np.ndarray, i_idx: np.ndarray,
-                n_veh: int, eps: float) -> tuple[np.ndarray, np.ndarray]:
-    """p+ and p- per vehicle and axis (thesis eq. 2.15-2.17), each (N, 2), in [0, eps]."""
+def _p_extremes(pair: dict[str, np.ndarray], t_ax: np.ndarray, n_ax: np.ndarray,
+                i_idx: np.ndarray, n_veh: int, eps: float) -> tuple[np.ndarray, np.ndarray]:
+    """p+ and p- per vehicle and axis (thesis eq. 2.15-2.17), each (N, 2), in [0, eps].
+
+    p = |e|^2/(e.ax) is the distance along the axis to the plane through the nearest cone
+    point, normal to e. Where e = 0 (v at the cone's apex, i.e. the pair at rest relative to each
+    other, or exactly on an edge) that plane does not exist; the exact distance along an axis is
+    then 0 in a direction that enters the cone and infinite in one that does not (the cone is
+    convex): a pair at rest blocks only the half-axes pointing into its cone (docs/drca.md).
+    """
+    e_vec = pair["e"]
     ex, ey = e_vec[:, 0], e_vec[:, 1]
     e_sq = ex * ex + ey * ey
-    # |e| = 0: the relative velocity sits on the cone (or its apex): no room either way.
-    on_cone = e_sq <= EPS * EPS
+    degenerate = e_sq <= EPS * EPS
     p_plus = np.full((n_veh, 2), eps)
     p_minus = np.full((n_veh, 2), eps)
     for k, ax in enumerate((t_ax, n_ax)):
@@ -234,8 +247,14 @@ def _p_extremes(e_vec: np.ndarray, t_ax: np.ndarray, n_ax: np.ndarray, i_idx: np
         denom = ex * axi[:, 0] + ey * axi[:, 1]
         with np.errstate(all="ignore"):
             p = np.where(denom != 0, e_sq / np.where(denom != 0, denom, 1.0), np.inf)
-        pos_part = np.where(on_cone, 0.0, np.where(p > 0, p, np.inf))
-        neg_part = np.where(on_cone, 0.0, np.where(p < 0, -p, np.inf))
+        pos_part = np.where(p > 0, p, np.inf)
+        neg_part = np.where(p < 0, -p, np.inf)
+        if degenerate.any():
+            along = pair["inward"][:, 0] * axi[:, 0] + pair["inward"][:, 1] * axi[:, 1]
+            limit = np.where(pair["at_apex"], pair["cos_alpha"], 0.0)
+            # +ax enters the cone: no room to increase v_ax (p-); -ax enters: p+.
+            pos_part = np.where(degenerate, np.where(-along > limit, 0.0, np.inf), pos_part)
+            neg_part = np.where(degenerate, np.where(along > limit, 0.0, np.inf), neg_part)
         np.minimum.at(p_plus[:, k], i_idx, pos_part)
         np.minimum.at(p_minus[:, k], i_idx, neg_part)
     return p_plus, p_minus

@@ -59,9 +59,19 @@ def reference_step(pos, vel, u_d, params: DrcaParams, active=None):
             cv = _dot(c, v)
             e = v if cv <= 0 else (v[0] - cv * c[0], v[1] - cv * c[1])
             e_sq = _dot(e, e)
+            r_hat = (r[0] / dist, r[1] / dist)
+            if math.hypot(*v) <= EPS:          # at the apex: the cone's axis, cos(alpha)
+                inward, limit = r_hat, math.cos(alpha)
+            else:                              # on an edge: its inward normal
+                k_c = _dot(r_hat, c)
+                inward, limit = (r_hat[0] - k_c * c[0], r_hat[1] - k_c * c[1]), 0.0
             for k, ax in enumerate((t_ax, n_ax)):
                 if e_sq <= EPS * EPS:
-                    p_plus[k] = p_minus[k] = 0.0
+                    along = _dot(inward, ax)
+                    if -along > limit:
+                        p_plus[k] = 0.0
+                    if along > limit:
+                        p_minus[k] = 0.0
                     continue
                 den = _dot(e, ax)
                 if den == 0:

@@ -35,8 +35,9 @@ def _distinct(pos: np.ndarray) -> bool:
 
 
 def _near_a_decision_boundary(pos: np.ndarray, vel: np.ndarray, tol: float = 1e-9) -> bool:
-    """A pair within rounding of gamma, or of a cone edge: two correct implementations may
-    legitimately decide differently there (one ulp), so the oracle comparison skips it."""
+    """A pair within rounding of gamma, or of a cone edge (there |e| ~ |v| sin(|beta| - alpha)
+    is a difference of nearly equal numbers): two correct implementations may legitimately
+    differ there, so the oracle comparison skips it."""
     for i in range(len(pos)):
         for j in range(len(pos)):
             r, v = pos[j] - pos[i], vel[i] - vel[j]
@@ -45,8 +46,11 @@ def _near_a_decision_boundary(pos: np.ndarray, vel: np.ndarray, tol: float = 1e-
                 continue
             beta = np.arctan2(r[0] * v[1] - r[1] * v[0], r @ v)
             alpha = np.arcsin(min(1.0, PARAMS.d_sep_m / dist))
-            if abs(dist - PARAMS.gamma_m) < tol or abs(abs(beta) - alpha) < 1e-7:
+            if abs(dist - PARAMS.gamma_m) < tol or abs(abs(beta) - alpha) < 1e-6 \
+                    or abs(dist - PARAMS.d_sep_m) < tol:
                 return True
+            if np.hypot(*v) < 1e-9 and np.any(np.abs(np.abs(r / dist) - np.cos(alpha)) < 1e-9):
+                return True          # at rest, an axis exactly on the cone's edge
     return False
 
 

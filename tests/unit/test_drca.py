@@ -124,3 +124,46 @@ def test_body_decomposition_uses_velocity_axes():
     t_ax, n_ax = drca.axes(np.array([[0.0, 1.0], [0.0, 0.0]]), params)
     np.testing.assert_allclose(t_ax, [[0, 1], [1, 0]])        # moving east; hoverer: world
     np.testing.assert_allclose(n_ax, [[1, 0], [0, 1]])        # left of east is north
+
+
+def test_pair_at_rest_blocks_only_the_half_axes_into_its_cone():
+    # Vehicle 1 due north of vehicle 0, both at rest: 0 must not accelerate north, may go east.
+    pos = np.array([[0.0, 0.0], [3.0, 0.0]])
+    u_d = np.array([[2.0, 1.5], [0.0, -1.0]])
+    res = drca.step(pos, np.zeros((2, 2)), u_d, P)
+    assert list(res.mode) == [MODE_MAINTAIN, MODE_MAINTAIN]
+    assert res.p_minus[0, 0] == 0.0 and res.p_plus[0, 0] == P.eps_m_s      # north blocked
+    assert res.p_plus[0, 1] == res.p_minus[0, 1] == P.eps_m_s            # east/west free
+    assert res.u_ne_m_s2[0, 0] < 0 < res.u_ne_m_s2[0, 1]                 # pushed away, goes east
+    expected = np.array([P.u_max_m_s2, -1.0])                            # 1: away north, west,
+    np.testing.assert_allclose(res.u_ne_m_s2[1], expected * P.u_max_m_s2 / np.linalg.norm(
+        expected))                                                       # scaled into |u|<=u_max
+
+
+def test_pair_at_rest_off_axis_is_free_to_follow_its_desired_control():
+    # The other vehicle 3 m to the north-east: no axis direction enters its 19.5 deg cone.
+    pos = np.array([[0.0, 0.0], [2.12, 2.12]])
+    u_d = np.array([[-1.0, 0.5], [0.5, 0.5]])
+    res = drca.step(pos, np.zeros((2, 2)), u_d, P)
+    np.testing.assert_allclose(res.u_ne_m_s2, u_d)
+
+
+def test_vehicles_at_rest_within_gamma_do_not_deadlock():
+    """Two hovering vehicles 4 m apart set off and pass each other.
+
+    They cannot then stop at their goals while still within gamma of each other (thesis 6.4:
+    the maintenance equilibrium keeps the relative velocity inside the buffer), so only the
+    passing is asserted.
+    """
+    from sitl_mock.dynamics import PointState, step_double_integrator
+
+    goal = np.array([[4.0, 0.3], [0.0, 0.0]])
+    state = PointState(np.array([[0.0, 0.0], [4.0, 0.3]]), np.zeros((2, 2)))
+    min_sep = np.inf
+    for _ in range(1500):
+        u_d = 1.5 * (goal - state.pos_m) - 2.0 * state.vel_m_s
+        res = drca.step(state.pos_m, state.vel_m_s, u_d, P)
+        state = step_double_integrator(state, res.u_ne_m_s2, 0.02)
+        min_sep = min(min_sep, float(np.linalg.norm(state.pos_m[0] - state.pos_m[1])))
+    assert state.pos_m[0, 0] > 3.5 and state.pos_m[1, 0] < 0.5      # north positions traded
+    assert min_sep >= P.d_sep_m
