@@ -1,6 +1,7 @@
 """The web dashboard in real headless Chromium (Debian's) during a networked mission.
 
-Chromium comes from ``make browser-deps`` (apt); the test is skipped, saying so, if it is absent.
+Chromium comes from ``make browser-deps`` (apt), a prerequisite of ``make test``; without it
+the test fails, naming the missing binary.
 """
 
 from __future__ import annotations
@@ -16,13 +17,12 @@ from gcs.mission import load_mission
 from gcs.sim.networked import run_networked
 from tests.integration.zenoh_helpers import FLEET, daemon_zenoh, endpoint
 
-pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(120),
-              pytest.mark.skipif(shutil.which(CHROMIUM) is None,
-                                 reason=f"{CHROMIUM} missing: run `make browser-deps`")]
+pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(120)]
 MISSION = Path(__file__).resolve().parents[2] / "missions" / "scenario1_head_on.mission"
 
 
 async def test_dashboard_draws_every_vehicle_moving(tmp_path):
+    assert shutil.which(CHROMIUM), f"{CHROMIUM} missing: run `make browser-deps` (as root)"
     daemon_ep = endpoint()
     stop = asyncio.Event()
     daemon = asyncio.create_task(run_networked(

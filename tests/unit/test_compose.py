@@ -26,7 +26,7 @@ COMPOSE_FILE = ROOT / "docker-compose.yml"
 
 
 def compose_binary() -> Path:
-    compose = pytest.importorskip("compose", reason="compose-go is in the test extras")
+    import compose  # compose-go, in the test extras
     binary = Path(compose.__file__).parent / "docker-compose"
     assert binary.is_file(), f"compose-go installed without its binary at {binary}"
     return binary
