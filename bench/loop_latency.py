@@ -10,7 +10,8 @@ and the arrival of the newest mocap datagram. Reported, median and p99:
   the 50 Hz tick, so up to one period by design);
 and the daemon's CPU (this process's CPU time over wall time; sitl-mock is not counted).
 
-    .venv/bin/python bench/loop_latency.py [--sizes 4,25,100] [--hover-s 8] [--write BENCHMARKS.md]
+    .venv/bin/python bench/loop_latency.py [--sizes 4,25,100] [--hover-s 8]
+        [--realtime-priority 10] [--write BENCHMARKS.md]
 """
 
 from __future__ import annotations
@@ -40,12 +41,13 @@ def grid_mission(n: int, spacing_m: float, hover_s: float) -> str:
     return "\n".join(lines) + "\n"
 
 
-async def measure(n: int, hover_s: float, tmp: Path) -> dict:
+async def measure(n: int, hover_s: float, tmp: Path, realtime_priority: int = 0) -> dict:
     path = tmp / f"grid{n}.mission"
     path.write_text(grid_mission(n, 3.0, hover_s))
     mission = load_mission(path)
     wall0, cpu0 = time.perf_counter(), time.process_time()
-    summary = await run_networked(mission, log_path=tmp / f"grid{n}.mcap")
+    summary = await run_networked(mission, log_path=tmp / f"grid{n}.mcap",
+                                  realtime_priority=realtime_priority)
     summary["daemon_cpu_share"] = (time.process_time() - cpu0) / (time.perf_counter() - wall0)
     return summary
 
@@ -54,30 +56,36 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="4,25,100")
     ap.add_argument("--hover-s", type=float, default=8.0)
+    ap.add_argument("--realtime-priority", type=int, default=10,
+                    help="SCHED_FIFO priority of the second run per size (0: skip it)")
     ap.add_argument("--write", type=Path)
     args = ap.parse_args()
     rows = []
+    schedulers = [("default", 0)] + ([(f"SCHED_FIFO {args.realtime_priority}",
+                                       args.realtime_priority)] if args.realtime_priority else [])
     with tempfile.TemporaryDirectory() as tmp:
         for n in [int(s) for s in args.sizes.split(",")]:
-            s = asyncio.run(measure(n, args.hover_s, Path(tmp)))
-            rows.append((n, s))
-            print(n, {k: s.get(k) for k in ("completed", "ticks", "overruns", "jitter_p99_ms",
-                                             "tick_p99_ms", "mocap_to_setpoint_p99_ms",
-                                             "daemon_cpu_share")})
+            for label, prio in schedulers:       # side by side in one run
+                s = asyncio.run(measure(n, args.hover_s, Path(tmp), prio))
+                rows.append((n, label, s))
+                print(n, label, {k: s.get(k) for k in ("completed", "ticks", "overruns",
+                                                       "tick_p99_ms", "daemon_cpu_share")})
     lines = [
         "## Daemon loop latency (`bench/loop_latency.py`)",
         "",
         f"Command: `.venv/bin/python bench/loop_latency.py --sizes {args.sizes} "
-        f"--hover-s {args.hover_s:g} --write BENCHMARKS.md`. The daemon and sitl-mock share "
-        "the 2 cores. Target at 100 vehicles: p99 (tick) under 5 ms, no overruns at 50 Hz.",
+        f"--hover-s {args.hover_s:g} --realtime-priority {args.realtime_priority} "
+        "--write BENCHMARKS.md`. The daemon and sitl-mock share the 2 cores. Target at 100 "
+        "vehicles: p99 (tick) under 5 ms, no overruns at 50 Hz. Each size runs twice: the "
+        "default scheduler, then `gcs.realtime_priority` (SCHED_FIFO for the daemon's thread).",
         "",
-        "| N | ticks | overruns | jitter p50 / p99 [ms] | tick p50 / p99 [ms] "
+        "| N | scheduler | ticks | overruns | jitter p50 / p99 [ms] | tick p50 / p99 [ms] "
         "| mocap -> setpoint p50 / p99 [ms] | daemon CPU [% of a core] |",
-        "|---:|---:|---:|---:|---:|---:|---:|",
+        "|---:|---|---:|---:|---:|---:|---:|---:|",
     ]
-    for n, s in rows:
+    for n, label, s in rows:
         lines.append(
-            f"| {n} | {s['ticks']} | {s['overruns']} | {s['jitter_p50_ms']} / "
+            f"| {n} | {label} | {s['ticks']} | {s['overruns']} | {s['jitter_p50_ms']} / "
             f"{s['jitter_p99_ms']} | {s['tick_p50_ms']} / {s['tick_p99_ms']} | "
             f"{s['mocap_to_setpoint_p50_ms']} / {s['mocap_to_setpoint_p99_ms']} | "
             f"{100 * s['daemon_cpu_share']:.0f} |")

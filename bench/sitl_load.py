@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import random
 import signal
 import socket
 import struct
@@ -32,6 +31,7 @@ from pymavlink.dialects.v20 import common as mav
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from bench.report import write_section
+from gcs.sim.networked import free_udp_ports
 
 LOCALHOST = "127.0.0.1"
 LPN_ID = mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED
@@ -39,23 +39,6 @@ ACK_ID = mav.MAVLINK_MSG_ID_COMMAND_ACK
 RATE_HZ = 50.0
 
 
-def free_ports(n: int) -> int:
-    """First of n consecutive free UDP ports on 127.0.0.1."""
-    for _ in range(500):
-        base = random.randint(20000, 60000 - n)
-        socks = []
-        try:
-            for port in range(base, base + n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind((LOCALHOST, port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free ports")
 
 
 def cpu_s(pid: int) -> float:
@@ -89,8 +72,8 @@ class Result:
 
 
 def run(n: int, window_s: float, warmup_s: float) -> Result:
-    gcs_port = free_ports(1)
-    base = free_ports(n)
+    gcs_port = free_udp_ports(1)
+    base = free_udp_ports(n)
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
     rx.bind((LOCALHOST, gcs_port))

@@ -15,10 +15,13 @@ import contextlib
 import dataclasses
 import logging
 import math
+import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mav
 
 from gcs.checks import params_for_mission
 from gcs.clock import Clock, MonotonicClock
@@ -55,7 +58,8 @@ def vehicles_for(settings: Settings, mission: Mission) -> list[VehicleSettings]:
 
 async def open_adapters(stack: contextlib.AsyncExitStack, settings: Settings,
                         vehicles: list[VehicleSettings], clock: Clock,
-                        tlog_path: Path) -> tuple[list[VehicleLink], MocapTracker | None]:
+                        tlog_path: Path
+                        ) -> tuple[list[VehicleLink], MocapTracker | None, TlogWriter]:
     """Open the .tlog, one link per vehicle and the mocap source, owned by ``stack``."""
     key = bytes.fromhex(settings.signing_key) if settings.signing_key else None
     tlog = stack.enter_context(TlogWriter(tlog_path))
@@ -64,20 +68,22 @@ async def open_adapters(stack: contextlib.AsyncExitStack, settings: Settings,
         link_timeout_s=settings.link_timeout_s, tlog=tlog, signing_key=key))
         for v in vehicles]
     if settings.mocap.source == "none":
-        return links, None
+        return links, None, tlog
     tracker = MocapTracker([v.body_id for v in vehicles], settings.mocap, clock.now_s)
     receiver = await stack.enter_async_context(MocapReceiver(tracker, settings.mocap.listen))
     if settings.mocap.source == "motioncapture":
         from gcs.io.motioncapture_bridge import start_bridge
         await stack.enter_async_context(start_bridge(settings.mocap, receiver.port))
-    return links, tracker
+    return links, tracker, tlog
 
 
-async def heartbeats(links: list[VehicleLink]) -> None:
-    """GCS HEARTBEAT to every vehicle at 1 Hz, forever."""
+async def heartbeats(links: list[VehicleLink], tlog: TlogWriter | None = None) -> None:
+    """GCS HEARTBEAT to every vehicle at 1 Hz, forever (and the .tlog written out)."""
     while True:
         for link in links:
             link.send_heartbeat()
+        if tlog is not None:
+            tlog.flush_if_due()
         await asyncio.sleep(1.0)
 
 
@@ -91,6 +97,22 @@ async def _wait_states(loop: ControlLoop, timeout_s: float) -> None:
         missing = [loop.ids[i] for i in np.flatnonzero(~loop.snapshot.fresh)]
         raise MissionStartError(f"vehicle(s) {missing}: no position from mocap or telemetry "
                                 f"within {timeout_s:g} s") from exc
+
+
+#: What the daemon reads from each vehicle, and the streams it stops (it never reads them).
+TELEMETRY_RATES_HZ = {
+    mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 30.0,
+    mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
+    mav.MAVLINK_MSG_ID_ATTITUDE: 0.0,
+    mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.0,
+}
+
+
+async def _request_streams(links: list[VehicleLink]) -> None:
+    for link, refused in zip(links, await asyncio.gather(
+            *(link.request_streams(TELEMETRY_RATES_HZ) for link in links)), strict=True):
+        for reason in refused:
+            log.warning("vehicle %d: stream request refused: %s", link.sys_id, reason)
 
 
 async def _arm_all(links: list[VehicleLink]) -> None:
@@ -154,6 +176,29 @@ def _meta(settings: Settings, mission: Mission, params: Any) -> dict[str, Any]:
     }
 
 
+@contextlib.contextmanager
+def realtime(priority: int) -> Iterator[None]:
+    """SCHED_FIFO for this thread while inside, then the scheduler it had.
+
+    Entered after the adapters are open, so Zenoh's threads and child processes keep the default
+    scheduler (they would inherit it).
+    """
+    if priority <= 0:
+        yield
+        return
+    old_policy, old_param = os.sched_getscheduler(0), os.sched_getparam(0)
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError as exc:
+        log.warning("gcs.realtime_priority %d refused (%s): default scheduler", priority, exc)
+        yield
+        return
+    try:
+        yield
+    finally:
+        os.sched_setscheduler(0, old_policy, old_param)
+
+
 async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
                      stop: asyncio.Event | None = None, clock: Clock | None = None,
                      overrides: dict[str, object] | None = None) -> dict[str, Any]:
@@ -166,11 +211,11 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
     params = params_for_mission(mission, overrides, base=settings.drca)
     vehicles = vehicles_for(settings, mission)
     async with contextlib.AsyncExitStack() as stack:
-        links, tracker = await open_adapters(stack, settings, vehicles, clock,
-                                             log_path.with_suffix(".tlog"))
+        links, tracker, tlog = await open_adapters(stack, settings, vehicles, clock,
+                                                   log_path.with_suffix(".tlog"))
         writer = stack.enter_context(FlightLogWriter(log_path))
         writer.meta(_meta(settings, mission, params))
-        loop = ControlLoop(settings, params, mission, links, tracker, clock, writer)
+        loop = ControlLoop(settings, params, mission, links, tracker, clock, writer, tlog)
         telemetry = (await stack.enter_async_context(daemon_telemetry(settings.zenoh, loop,
                                                                       mission))
                      if settings.zenoh.enabled else None)
@@ -179,10 +224,12 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
                                    for link in links))
         except LinkTimeout as exc:
             raise MissionStartError(f"mission cannot start: {exc}") from exc
+        await _request_streams(links)
         await _wait_states(loop, settings.connect_timeout_s)
         start_error: MissionStartError | None = None
+        stack.enter_context(realtime(settings.realtime_priority))
         async with asyncio.TaskGroup() as group:
-            tasks = [group.create_task(heartbeats(links)),
+            tasks = [group.create_task(heartbeats(links, tlog)),
                      group.create_task(loop.run_loop(clock.now_s())),
                      group.create_task(loop.run_commands())]
             if telemetry is not None:

@@ -25,6 +25,7 @@ from gcs.core.monitor import VelocityMonitor
 from gcs.core.params import DrcaParams
 from gcs.errors import GcsError
 from gcs.io.mavlink.link import VehicleLink
+from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import tick_record
@@ -94,9 +95,10 @@ class ControlLoop:
 
     def __init__(self, settings: Settings, params: DrcaParams, mission: Mission,
                  links: list[VehicleLink], tracker: MocapTracker | None, clock: Clock,
-                 writer: FlightLogWriter | None) -> None:
+                 writer: FlightLogWriter | None, tlog: TlogWriter | None = None) -> None:
         self.settings, self.params, self.mission = settings, params, mission
         self.links, self.tracker, self.clock, self.writer = links, tracker, clock, writer
+        self.tlog = tlog
         n = len(links)
         self.ids = [link.sys_id for link in links]
         self.executor = MissionExecutor(mission, s_max_m_s=params.s_max_m_s)
@@ -190,6 +192,8 @@ class ControlLoop:
             self._event(t_s, "conflict_entered" if conflict[i] else "conflict_left",
                         vehicle=self.ids[i])
         self._conflict = conflict.copy()
+        if self.tlog is not None:
+            self.tlog.flush_if_due()     # after the setpoints are out, in the tick's slack
 
     def _usable(self, snap: FleetSnapshot) -> np.ndarray:
         """Vehicles that get setpoints: fresh state, link up, no alarm, not lost or landing."""

@@ -151,6 +151,9 @@ class Settings:
     """Hex MAVLink 2 signing key (32 bytes), or None."""
     mission: Path | None = None
     """Mission flown when ``drca-gcs run`` is given none."""
+    realtime_priority: int = 0
+    """Linux SCHED_FIFO priority (1..99) for the daemon's thread; 0 leaves the default
+    scheduler. Needs root or CAP_SYS_NICE; refused, it is a warning, not an error."""
 
     def __post_init__(self) -> None:
         if not self.vehicles:
@@ -169,6 +172,9 @@ class Settings:
         for name in ("link_timeout_s", "telemetry_timeout_s", "connect_timeout_s"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ConfigError(f"gcs.{name}: must be > 0, got {getattr(self, name)}")
+        if not 0 <= self.realtime_priority <= 99:
+            raise ConfigError(f"gcs.realtime_priority: must be in 0..99, got "
+                              f"{self.realtime_priority}")
         if self.signing_key is not None:
             try:
                 key = bytes.fromhex(self.signing_key)
@@ -185,7 +191,7 @@ _GCS_KEYS = {"system_id": "gcs_system_id", "command_path": "command_path", "log_
              "on_shutdown": "on_shutdown", "link_timeout_s": "link_timeout_s",
              "telemetry_timeout_s": "telemetry_timeout_s",
              "connect_timeout_s": "connect_timeout_s", "signing_key": "signing_key",
-             "mission": "mission",
+             "mission": "mission", "realtime_priority": "realtime_priority",
              "rate_hz": None}
 _TOP_KEYS = {"gcs", "vehicle", "mocap", "drca", "geofence", "zenoh"}
 

@@ -50,10 +50,10 @@ async def _run(settings, vehicles):
     clock = MonotonicClock()
     results = []
     async with contextlib.AsyncExitStack() as stack:
-        links, tracker = await open_adapters(stack, settings, vehicles, clock,
-                                             settings.log_dir / "preflight.tlog")
+        links, tracker, tlog = await open_adapters(stack, settings, vehicles, clock,
+                                                   settings.log_dir / "preflight.tlog")
         async with asyncio.TaskGroup() as group:
-            beat = group.create_task(heartbeats(links))
+            beat = group.create_task(heartbeats(links, tlog))
             try:
                 for link in links:
                     await link.wait_heartbeat(settings.connect_timeout_s)

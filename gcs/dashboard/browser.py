@@ -15,6 +15,8 @@ import tempfile
 from collections.abc import AsyncIterator, Sequence
 from typing import Any
 
+from gcs.procs import terminate
+
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu",
                   "--disable-background-networking", "--disable-component-update",
@@ -36,14 +38,7 @@ async def dashboard_process(zenoh_args: Sequence[str]) -> AsyncIterator[str]:
             raise RuntimeError(f"dashboard did not start: {(await proc.stderr.read()).decode()}")
         yield line[1]
     finally:
-        if proc.returncode is None:
-            proc.terminate()
-            try:
-                async with asyncio.timeout(10.0):
-                    await proc.wait()
-            except TimeoutError:
-                proc.kill()
-                await proc.wait()
+        await terminate(proc, 10.0)
 
 
 @contextlib.asynccontextmanager

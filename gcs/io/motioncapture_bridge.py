@@ -27,6 +27,7 @@ import numpy as np
 
 from gcs.errors import LinkError
 from gcs.io.mocap_wire import encode_frame
+from gcs.procs import terminate
 from gcs.settings import MocapSettings
 
 _DIGITS = re.compile(r"(\d+)$")
@@ -65,14 +66,7 @@ async def start_bridge(settings: MocapSettings, port: int) -> AsyncIterator[None
             raise LinkError(f"mocap: motioncapture bridge ({settings.type}) exited: {err}")
         yield
     finally:
-        if proc.returncode is None:
-            proc.terminate()
-            try:
-                async with asyncio.timeout(3.0):
-                    await proc.wait()
-            except TimeoutError:
-                proc.kill()
-                await proc.wait()
+        await terminate(proc, 3.0)
 
 
 def _pair(text: str) -> tuple[str, str]:

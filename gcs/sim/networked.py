@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import random
 import socket
 import sys
 from collections.abc import AsyncIterator, Sequence
@@ -17,6 +18,7 @@ from typing import Any
 from gcs.app import run_daemon
 from gcs.errors import GcsError
 from gcs.mission.model import Mission
+from gcs.procs import terminate
 from gcs.settings import MocapSettings, Settings, VehicleSettings, ZenohSettings
 
 SITL_START_TIMEOUT_S = 15.0
@@ -27,6 +29,26 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind((host, 0))
         return int(sock.getsockname()[1])
+
+
+def free_udp_ports(n: int, host: str = "127.0.0.1") -> int:
+    """First of ``n`` consecutive UDP ports free right now (sitl-mock's base port scheme)."""
+    rng = random.Random()
+    for _ in range(500):
+        base = rng.randint(20000, 60000 - n)
+        socks: list[socket.socket] = []
+        try:
+            for port in range(base, base + n):
+                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(sock)
+                sock.bind((host, port))
+            return base
+        except OSError:
+            continue
+        finally:
+            for sock in socks:
+                sock.close()
+    raise OSError(f"no {n} consecutive free UDP ports on {host}")
 
 
 @contextlib.asynccontextmanager
@@ -53,14 +75,7 @@ async def sitl_mock(mission_path: Path, mocap_port: int,
                     break
         yield ports
     finally:
-        if proc.returncode is None:
-            proc.terminate()
-            try:
-                async with asyncio.timeout(5.0):
-                    await proc.wait()
-            except TimeoutError:
-                proc.kill()
-                await proc.wait()
+        await terminate(proc)
 
 
 async def run_networked(mission: Mission, *, log_path: Path,
@@ -68,11 +83,12 @@ async def run_networked(mission: Mission, *, log_path: Path,
                         command_path: str = "velocity",
                         sitl_args: Sequence[str] = (),
                         zenoh: ZenohSettings | None = None,
-                        stop: asyncio.Event | None = None) -> dict[str, Any]:
+                        stop: asyncio.Event | None = None,
+                        realtime_priority: int = 0) -> dict[str, Any]:
     """Fly ``mission`` on sitl-mock through the daemon; returns the daemon's JSON summary.
 
     ``zenoh``: telemetry settings (default: off); ``stop``: set it to end the run early (the
-    daemon's SIGINT path: hold, then land).
+    daemon's SIGINT path: hold, then land); ``realtime_priority``: gcs.realtime_priority.
     """
     mocap_port = free_udp_port()
     async with sitl_mock(Path(mission.path), mocap_port, sitl_args) as ports:
@@ -81,6 +97,6 @@ async def run_networked(mission: Mission, *, log_path: Path,
                            for sys_id, port in sorted(ports.items())),
             mocap=MocapSettings(source="udp", listen=f"127.0.0.1:{mocap_port}"),
             command_path=command_path, log_dir=log_path.parent,
-            zenoh=zenoh or ZenohSettings())
+            zenoh=zenoh or ZenohSettings(), realtime_priority=realtime_priority)
         return await run_daemon(settings, mission, log_path=log_path, overrides=overrides,
                                 stop=stop)

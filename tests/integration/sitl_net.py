@@ -4,35 +4,15 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import random
-import socket
 from collections.abc import AsyncIterator, Callable
 from typing import TypeVar
 
+from gcs.sim.networked import free_udp_ports  # noqa: F401 (re-exported for the tests)
 from sitl_mock.config import ServerConfig
 from sitl_mock.server import SitlServer
 
 T = TypeVar("T")
 LOCALHOST = "127.0.0.1"
-
-
-def free_udp_ports(n: int = 1) -> int:
-    """First of n consecutive UDP ports free on 127.0.0.1 right now."""
-    for _ in range(200):
-        base = random.randint(20000, 60000 - n)
-        socks = []
-        try:
-            for port in range(base, base + n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind((LOCALHOST, port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free UDP ports")
 
 
 @contextlib.asynccontextmanager

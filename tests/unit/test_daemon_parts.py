@@ -145,3 +145,29 @@ def test_mocap_tracker_converts_z_up_to_ned_and_counts_bad_datagrams():
                               quat[:1]))
     assert tracker.stats.bad_datagrams == 1 and tracker.stats.dropped_frames == 3
     assert tracker.filter.vel_m_s[1, 0] > 0    # moving north
+
+
+def test_realtime_priority_is_scoped_and_restored():
+    import os
+
+    from gcs.app import realtime
+
+    before = os.sched_getscheduler(0)
+    with realtime(0):
+        assert os.sched_getscheduler(0) == before
+    try:
+        with realtime(5):
+            inside = os.sched_getscheduler(0)
+    finally:
+        after = os.sched_getscheduler(0)
+    assert after == before
+    # root (CI, this lab machine) gets SCHED_FIFO; without the right it stays as it was
+    assert inside == (os.SCHED_FIFO if os.geteuid() == 0 else before)
+
+
+def test_realtime_priority_range_is_checked(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text("[gcs]\nrealtime_priority = 120\n[[vehicle]]\nsystem_id = 1\n"
+                    "endpoint = 'udpout:h:1'\n")
+    with pytest.raises(ConfigError, match=r"gcs.realtime_priority: must be in 0..99, got 120"):
+        load_settings(path)

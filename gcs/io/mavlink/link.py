@@ -266,6 +266,21 @@ class VehicleLink:
         if result != mav.MAV_RESULT_ACCEPTED:
             raise CommandRejected(self.sys_id, _command_name(command), _result_name(result))
 
+    async def request_streams(self, rates_hz: dict[int, float]) -> list[str]:
+        """SET_MESSAGE_INTERVAL for each message id (rate <= 0 stops it); returns the refusals.
+
+        ArduPilot streams nothing by default, so LOCAL_POSITION_NED must be asked for; stopping
+        what the ground station never reads saves its decoding (docs/daemon.md).
+        """
+        refused = []
+        for msg_id, hz in rates_hz.items():
+            interval_us = -1.0 if hz <= 0 else 1e6 / hz
+            try:
+                await self.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval_us)
+            except (CommandRejected, LinkTimeout) as exc:
+                refused.append(str(exc))
+        return refused
+
     async def arm(self, armed: bool = True) -> None:
         await self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if armed else 0.0)
 

@@ -1,7 +1,9 @@
 """Raw MAVLink traffic log (.tlog, as MAVProxy and QGroundControl write it).
 
 Each record is an 8-byte big-endian timestamp [µs since the Unix epoch] followed by the raw
-bytes of one datagram (one or more MAVLink frames), in both directions. Flushed every second.
+bytes of one datagram (one or more MAVLink frames), in both directions. ``write`` only appends
+to memory (it sits in the setpoint send path); ``flush_if_due`` writes the buffer to the file at
+most every ``flush_every_s`` and is called by the control loop after its setpoints are out.
 """
 
 from __future__ import annotations
@@ -11,28 +13,42 @@ import time
 from pathlib import Path
 from typing import IO
 
+_STAMP = struct.Struct(">Q")
+
 
 class TlogWriter:
-    """Appends datagrams to a .tlog file; ``close()`` (or the context manager) flushes."""
+    """Appends datagrams to a .tlog file; ``close()`` (or the context manager) writes the rest."""
 
-    def __init__(self, path: str | Path, flush_every_s: float = 1.0) -> None:
+    def __init__(self, path: str | Path, flush_every_s: float = 0.5) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file: IO[bytes] = open(self.path, "ab")
         self._flush_every_s = flush_every_s
         self._last_flush = time.monotonic()
+        self._pending: list[bytes] = []
         self.records = 0
 
     def write(self, data: bytes) -> None:
-        self._file.write(struct.pack(">Q", int(time.time() * 1e6)) + data)
+        self._pending.append(_STAMP.pack(int(time.time() * 1e6)))
+        self._pending.append(data)
         self.records += 1
+
+    def flush_if_due(self) -> None:
+        """Write what is buffered if the last write is ``flush_every_s`` old."""
         now = time.monotonic()
         if now - self._last_flush >= self._flush_every_s:
-            self._file.flush()
+            self.flush()
             self._last_flush = now
+
+    def flush(self) -> None:
+        if self._pending and not self._file.closed:
+            self._file.write(b"".join(self._pending))
+            self._file.flush()
+        self._pending.clear()
 
     def close(self) -> None:
         if not self._file.closed:
+            self.flush()
             self._file.close()
 
     def __enter__(self) -> TlogWriter:
