@@ -39,18 +39,18 @@ async def test_networked_scenario_matches_lockstep(name, tmp_path):
     mission = load_mission(MISSIONS / f"{name}.mission")
     summary = await run_networked(mission, log_path=tmp_path / "net.mcap")
     assert summary["completed"], summary
-    assert summary["collisions"] == 0
+    assert summary["collisions"] == 0, summary
     # The loop keeps its deadline: a test shares 2 cores with whatever else runs (a fresh CI
     # clone compiles every module on first import), so allow 1 % skipped ticks here; the strict
     # no-overrun target is bench/loop_latency.py's.
     assert summary["overruns"] <= 0.01 * summary["ticks"], summary
     lock = run_lockstep(mission, params_for_mission(mission), log_path=tmp_path / "lock.mcap")
     net_log, lock_log = read_log(tmp_path / "net.mcap"), read_log(tmp_path / "lock.mcap")
-    assert set(net_log.labels["source"][-1]) == {"mocap"}
+    assert set(net_log.labels["source"][-1]) == {"mocap"}, net_log.labels["source"][-1]
     for i in range(len(mission.vehicles)):
         dev = _hausdorff_m(_airborne_path(net_log, i), _airborne_path(lock_log, i))
         assert dev < PATH_TOLERANCE_M, f"vehicle {i + 1}: {dev:.3f} m from lockstep"
-    assert lock.completed
+    assert lock.completed, lock
 
 
 TWO_PASS = """\
