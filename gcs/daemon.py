@@ -20,7 +20,7 @@ import numpy as np
 from gcs.clock import Clock
 from gcs.core.command import run_path
 from gcs.core.drca import MODE_NAMES
-from gcs.core.fleet_state import FleetSnapshot, StateFusion
+from gcs.core.fleet_state import FleetSnapshot, StateFusion, airborne
 from gcs.core.monitor import VelocityMonitor
 from gcs.core.params import DrcaParams
 from gcs.errors import GcsError
@@ -36,8 +36,6 @@ from gcs.sim.metrics import SeparationTracker
 
 log = logging.getLogger(__name__)
 
-#: Height above ground from which a vehicle takes part in avoidance [m] (as the lockstep sim).
-AIRBORNE_ALT_M = 0.2
 #: Below this height and vertical speed a vehicle counts as on the ground [m], [m/s].
 GROUND_ALT_M, GROUND_VD_M_S = 0.08, 0.2
 
@@ -112,6 +110,10 @@ class ControlLoop:
         self.max_speed_m_s = 0.0
         self._was_up = np.ones(n, bool)
         self.link_up = np.zeros(n, bool)
+        self.tel_vel_ned_m_s = np.full((n, 3), np.nan)
+        """(N, 3) each vehicle's own reported velocity, as of the last snapshot [m/s; NED]."""
+        self.tel_age_s = np.full(n, np.inf)
+        """(N,) age of each vehicle's last LOCAL_POSITION_NED, as of the last snapshot [s]."""
         """(N,) heartbeat within link_timeout_s, as of the last snapshot."""
         self._conflict = np.zeros(n, bool)
         self._start_ne = np.array([[*v.start_ne_m, -v.start_alt_m] for v in mission.vehicles])
@@ -137,13 +139,13 @@ class ControlLoop:
             m_pos, m_vel, m_age = np.zeros((n, 3)), np.zeros((n, 3)), np.full(n, np.inf)
         tel = [link.telemetry for link in self.links]
         self.link_up = np.array([link.link_up() for link in self.links])
+        self.tel_vel_ned_m_s = np.array([t.vel_ned_m_s for t in tel])
+        self.tel_age_s = np.array([now - t.position_t_s for t in tel])
         snap = self.fusion.fuse(
             now, mocap_pos=m_pos.copy(), mocap_vel=m_vel.copy(), mocap_age_s=m_age,
             mocap_timeout_s=self.settings.mocap.timeout_s,
-            tel_pos=np.array([t.pos_ned_m for t in tel]),
-            tel_vel=np.array([t.vel_ned_m_s for t in tel]),
-            tel_age_s=np.array([now - t.position_t_s for t in tel]),
-            tel_timeout_s=self.settings.telemetry_timeout_s,
+            tel_pos=np.array([t.pos_ned_m for t in tel]), tel_vel=self.tel_vel_ned_m_s,
+            tel_age_s=self.tel_age_s, tel_timeout_s=self.settings.telemetry_timeout_s,
             link_up=self.link_up)
         self.snapshot = snap
         return snap
@@ -170,7 +172,7 @@ class ControlLoop:
                 self.state.done.set()
         else:
             v_d, phase = np.zeros_like(pos), ("ground",) * len(pos)
-        present = (-pos[:, 2] > AIRBORNE_ALT_M) & np.isfinite(snap.pos_ned_m).all(axis=1)
+        present = airborne(snap.pos_ned_m)
         out = run_path(self.settings.command_path, pos, vel, v_d, self.params,
                        active=self.active, present=present, d_sep_m=snap.d_sep_m)
         self._check_velocity(snap)
@@ -225,10 +227,8 @@ class ControlLoop:
     def _check_velocity(self, snap: FleetSnapshot) -> None:
         if self.tracker is None:
             return
-        reported = np.array([link.telemetry.vel_ned_m_s[:2] for link in self.links])
-        now = self.clock.now_s()
-        tel_fresh = np.array([now - link.telemetry.position_t_s <=
-                              self.settings.telemetry_timeout_s for link in self.links])
+        reported = self.tel_vel_ned_m_s[:, :2]          # read by take_snapshot this tick
+        tel_fresh = self.tel_age_s <= self.settings.telemetry_timeout_s
         valid = tel_fresh & (np.array(snap.source) == "mocap") & np.isfinite(reported).all(1)
         raised = self.monitor.update(np.nan_to_num(reported), snap.vel_ned_m_s[:, :2], valid,
                                      self.params.tick_s)
@@ -275,7 +275,7 @@ class ControlLoop:
         for i, link in enumerate(self.links):
             sys_id = link.sys_id
             link_state = ("lost" if sys_id in self.state.lost else
-                          "up" if link.link_up() else "down")
+                          "up" if self.link_up[i] else "down")
             views.append({
                 "id": sys_id,
                 "state": {

@@ -18,6 +18,15 @@ import numpy as np
 
 SOURCES = ("mocap", "telemetry", "last_known", "none")
 
+#: Height above ground from which a vehicle takes part in avoidance and in the metrics [m]
+#: (the lockstep simulation and the daemon both use it: docs/daemon.md, Limits).
+AIRBORNE_ALT_M = 0.2
+
+
+def airborne(pos_ned_m: np.ndarray) -> np.ndarray:
+    """(N,) bool: higher than AIRBORNE_ALT_M above the ground (down = 0); NaN is not."""
+    return -np.asarray(pos_ned_m)[:, 2] > AIRBORNE_ALT_M
+
 
 @dataclass(frozen=True, slots=True)
 class FleetSnapshot:

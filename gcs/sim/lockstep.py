@@ -33,6 +33,7 @@ import numpy as np
 
 from gcs.core import drca
 from gcs.core.command import CommandOutput, apply_geofence, run_path
+from gcs.core.fleet_state import airborne
 from gcs.core.params import DrcaParams
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import params_record, tick_record
@@ -41,9 +42,6 @@ from gcs.mission.model import Mission
 from gcs.sim.metrics import SeparationTracker
 from gcs.sim.orca import TIME_HORIZON_S as ORCA_TIME_HORIZON_S
 from sitl_mock.dynamics import Command, QuadParams, QuadState, set_armed, step_quad
-
-#: Height above ground from which a vehicle takes part in avoidance and in the metrics [m].
-AIRBORNE_ALT_M = 0.2
 
 #: Avoidance methods of a lockstep run.
 METHODS = ("drca", "orca", "none")
@@ -169,7 +167,7 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
         t_s = k * tick_s
         guidance = executor.tick(t_s, state.pos_ned_m, state.vel_ned_m_s, state.on_ground)
         state = _apply_actions(state, guidance.actions, writer, t_s, mission)
-        present = -state.pos_ned_m[:, 2] > AIRBORNE_ALT_M
+        present = airborne(state.pos_ned_m)
         out = _avoid(options, state, guidance.vel_des_ned_m_s, params, active, present, orca,
                      compute_s)
         res = out.drca
