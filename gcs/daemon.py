@@ -23,6 +23,7 @@ from gcs.core.drca import MODE_NAMES
 from gcs.core.fleet_state import FleetSnapshot, StateFusion, airborne
 from gcs.core.monitor import VelocityMonitor
 from gcs.core.params import DrcaParams
+from gcs.core.separation import SeparationTracker
 from gcs.errors import GcsError
 from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mavlink.tlog import TlogWriter
@@ -32,7 +33,6 @@ from gcs.log.records import tick_record
 from gcs.mission.executor import MissionExecutor
 from gcs.mission.model import Mission
 from gcs.settings import Settings
-from gcs.sim.metrics import SeparationTracker
 
 log = logging.getLogger(__name__)
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from sitl_mock.dynamics import QuadParams
+from drca_common.dynamics import QuadParams
 
 FLAVOURS = ("px4", "ardupilot")
 VELOCITY_BUGS = ("negate", "negate-xy", "swap-xy", "zero")

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from sitl_mock.dynamics import GRAVITY_M_S2, Command, QuadParams, QuadState, set_armed, step_quad
+from drca_common.dynamics import GRAVITY_M_S2, Command, QuadParams, QuadState, set_armed, step_quad
 
 GUIDANCE_WIDTH = 11
 KP_XY_1_S = 1.0

@@ -1,7 +1,7 @@
 """Motion-capture emulator: every vehicle as a rigid body, in a z-up mocap frame, over UDP.
 
 The pure part (:func:`ned_to_mocap`, :func:`body_quat_mocap`, :class:`MocapEmulator`) turns
-fleet state into wire frames (gcs/io/mocap_wire.py) with seeded noise and dropped frames; the
+fleet state into wire frames (drca_common/mocap_wire.py) with seeded noise and dropped frames; the
 :class:`MocapPublisher` sends them after the configured latency. Frames: docs/mocap.md.
 
 Mocap frame: z up, origin at NED ``origin_ned_m``, axes = ENU (x east, y north; VICON style)
@@ -19,7 +19,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from gcs.io.mocap_wire import encode_frame
+from drca_common.mocap_wire import encode_frame
 from sitl_mock.config import MocapConfig
 
 NED_TO_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])

@@ -3,7 +3,7 @@
 Vehicle ``s`` binds ``host:base_port + s - 1`` and talks MAVLink 2 there: it answers every
 peer it has heard a valid frame from and, with ``gcs`` configured, pushes telemetry to the GCS
 address from the start (as PX4 SITL pushes to 14540 + instance). pymavlink is only the codec
-(gcs/io/mavlink/codec.py, shared with the ground station); vehicle.py and fleet.py are pure;
+(drca_common/mavlink_codec.py, shared with the ground station); vehicle.py and fleet.py are pure;
 this module owns sockets, clock and tasks.
 """
 
@@ -18,7 +18,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from gcs.io.mavlink.codec import Codec
+from drca_common.mavlink_codec import Codec
 from sitl_mock.config import ServerConfig
 from sitl_mock.faults import Addr, FaultyLink
 from sitl_mock.fleet import Fleet

@@ -60,7 +60,7 @@ def turn_matrix(turn: str) -> np.ndarray:
 
 def turn_accel_ne(heading_ne: np.ndarray, params: DrcaParams) -> np.ndarray:
     """Maneuver acceleration u_max L h for unit headings h, (N, 2) [m/s^2; NE]."""
-    return params.u_max_m_s2 * heading_ne @ turn_matrix(params.turn).T
+    return np.asarray(params.u_max_m_s2 * heading_ne @ turn_matrix(params.turn).T)
 
 
 def _unit(vec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -95,8 +95,8 @@ def control_function(p_plus: np.ndarray, p_minus: np.ndarray, u_d: np.ndarray,
     """
     u_min = -u_max
     # (u_max + u_min) first: u_d - u_max - u_min would round a tiny u_d away.
-    return (u_min / eps) * p_plus + (u_max / eps) * p_minus \
-        + ((u_d - (u_max + u_min)) / eps**2) * p_plus * p_minus
+    return np.asarray((u_min / eps) * p_plus + (u_max / eps) * p_minus
+                      + ((u_d - (u_max + u_min)) / eps**2) * p_plus * p_minus)
 
 
 def saturate(u_tn: np.ndarray, v_tn: np.ndarray, u_max: float, s_max: float) -> np.ndarray:
@@ -184,7 +184,7 @@ def _check_inputs(pos: np.ndarray, vel: np.ndarray, u_d: np.ndarray) -> int:
     for name, arr in (("pos_ne_m", pos), ("vel_ne_m_s", vel), ("u_d_ne_m_s2", u_d)):
         if not np.all(np.isfinite(arr)):
             raise ValueError(f"{name} must be finite")
-    return pos.shape[0]
+    return int(pos.shape[0])
 
 
 def _pair_geometry(pos: np.ndarray, vel: np.ndarray, d_veh: np.ndarray,

@@ -37,7 +37,7 @@ class AlphaBetaFilter:
 
     @property
     def initialized(self) -> np.ndarray:
-        return np.isfinite(self.t_s)
+        return np.asarray(np.isfinite(self.t_s))
 
     def update(self, index: np.ndarray, pos_m: np.ndarray, t_s: float) -> None:
         """Fold in measurements ``pos_m`` (K, 3) of bodies ``index`` (K,) taken at ``t_s``."""

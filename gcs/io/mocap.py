@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drca_common.mocap_wire import decode_frame
 from gcs.core.estimation import AlphaBetaFilter
 from gcs.errors import LinkError
-from gcs.io.mocap_wire import decode_frame
 from gcs.settings import MocapSettings
 
 

@@ -25,8 +25,8 @@ from collections.abc import AsyncIterator
 
 import numpy as np
 
+from drca_common.mocap_wire import encode_frame
 from gcs.errors import LinkError
-from gcs.io.mocap_wire import encode_frame
 from gcs.procs import terminate
 from gcs.settings import MocapSettings
 

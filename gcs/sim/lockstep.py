@@ -31,17 +31,17 @@ from typing import Any
 
 import numpy as np
 
+from drca_common.dynamics import Command, QuadParams, QuadState, set_armed, step_quad
 from gcs.core import drca
 from gcs.core.command import CommandOutput, apply_geofence, run_path
 from gcs.core.fleet_state import airborne
 from gcs.core.params import DrcaParams
+from gcs.core.separation import SeparationTracker
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import params_record, tick_record
 from gcs.mission.executor import MissionExecutor
 from gcs.mission.model import Mission
-from gcs.sim.metrics import SeparationTracker
 from gcs.sim.orca import TIME_HORIZON_S as ORCA_TIME_HORIZON_S
-from sitl_mock.dynamics import Command, QuadParams, QuadState, set_armed, step_quad
 
 #: Avoidance methods of a lockstep run.
 METHODS = ("drca", "orca", "none")

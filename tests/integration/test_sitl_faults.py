@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from gcs.io.mocap_wire import decode_frame
+from drca_common.mocap_wire import decode_frame
 from sitl_mock.config import LinkFaults, MocapConfig, ServerConfig, VehicleConfig
 from tests.integration import mavutil_client as mc
 from tests.integration.sitl_net import LOCALHOST, free_udp_ports, running

@@ -7,10 +7,10 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from drca_common.dynamics import PointState, step_double_integrator
 from gcs.core import drca
 from gcs.core.drca import saturate, step
 from gcs.core.params import DrcaParams, theorem1_spacing_m
-from sitl_mock.dynamics import PointState, step_double_integrator
 from tests.property.reference_drca import reference_step
 
 PARAMS = DrcaParams()

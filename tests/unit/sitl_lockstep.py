@@ -12,7 +12,7 @@ from collections.abc import Callable
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
-from gcs.io.mavlink.codec import Codec
+from drca_common.mavlink_codec import Codec
 from sitl_mock.config import VehicleConfig
 from sitl_mock.fleet import Fleet
 from sitl_mock.vehicle import Msg, Vehicle

@@ -7,12 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from drca_common.mocap_wire import encode_frame
 from gcs.core.estimation import AlphaBetaFilter, finite_difference
 from gcs.core.fleet_state import StateFusion
 from gcs.core.monitor import VelocityMonitor
 from gcs.errors import ConfigError
 from gcs.io.mocap import MocapTracker
-from gcs.io.mocap_wire import encode_frame
 from gcs.settings import MocapSettings, load_settings
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -155,7 +155,7 @@ def test_vehicles_at_rest_within_gamma_do_not_deadlock():
     the maintenance equilibrium keeps the relative velocity inside the buffer), so only the
     passing is asserted.
     """
-    from sitl_mock.dynamics import PointState, step_double_integrator
+    from drca_common.dynamics import PointState, step_double_integrator
 
     goal = np.array([[4.0, 0.3], [0.0, 0.0]])
     state = PointState(np.array([[0.0, 0.0], [4.0, 0.3]]), np.zeros((2, 2)))

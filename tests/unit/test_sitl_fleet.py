@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from sitl_mock.dynamics import GRAVITY_M_S2
+from drca_common.dynamics import GRAVITY_M_S2
 from sitl_mock.fleet import GUIDANCE_WIDTH, Fleet, command_from_guidance, tilt_from_accel
 
 NAN = math.nan

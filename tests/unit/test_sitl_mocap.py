@@ -1,4 +1,4 @@
-"""Mocap wire format (gcs/io/mocap_wire.py) and the emulator's frame conversions."""
+"""Mocap wire format (drca_common/mocap_wire.py) and the emulator's frame conversions."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from gcs.io.mocap_wire import MAX_BODIES, decode_frame, encode_frame
+from drca_common.mocap_wire import MAX_BODIES, decode_frame, encode_frame
 from gcs.settings import ENU_TO_NED
 from sitl_mock.config import MocapConfig
 from sitl_mock.mocap import MocapEmulator, body_quat_mocap, ned_to_mocap, ned_to_mocap_rotation

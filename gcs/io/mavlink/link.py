@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
+from drca_common.mavlink_codec import Codec
 from gcs.errors import CommandRejected, LinkError, LinkTimeout
-from gcs.io.mavlink.codec import Codec
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.settings import VehicleSettings, parse_endpoint
 
