@@ -278,4 +278,17 @@ def _summary(loop: ControlLoop, mission: Mission, log_path: Path) -> dict[str, A
         "ticks": loop.stats.ticks, "overruns": loop.stats.overruns,
         "max_tick_ms": round(loop.stats.max_tick_s * 1e3, 3),
         **loop.stats.latency_ms(),
+        "rejected": _rejected(loop),
     }
+
+
+def _rejected(loop: ControlLoop) -> dict[str, int]:
+    """What the input gates dropped and the loop refused or survived, over the run."""
+    out = {"telemetry_samples": int(loop.fusion.rejected_telemetry.sum()),
+           "mocap_samples": int(loop.fusion.rejected_mocap.sum()), **loop.rejected}
+    if loop.tracker is not None:
+        st = loop.tracker.stats
+        out.update(mocap_bad_datagrams=st.bad_datagrams, mocap_future_frames=st.future_frames,
+                   mocap_late_frames=st.late_frames, mocap_implausible_bodies=st.implausible_bodies,
+                   mocap_clock_resyncs=st.clock_resyncs)
+    return out

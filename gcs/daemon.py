@@ -10,7 +10,9 @@ own task, so a slow vehicle never stalls the loop.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -18,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from gcs.clock import Clock
-from gcs.core.command import run_path
+from gcs.core.command import run_path, setpoints_sane
 from gcs.core.drca import MODE_NAMES
 from gcs.core.fleet_state import FleetSnapshot, StateFusion, airborne
 from gcs.core.monitor import VelocityMonitor
@@ -35,6 +37,12 @@ from gcs.mission.model import Mission
 from gcs.settings import Settings
 
 log = logging.getLogger(__name__)
+
+#: Ticks of timing kept for the latency percentiles (10 minutes at 50 Hz).
+TIMING_WINDOW_TICKS = 30_000
+
+#: Rate limit of events that can repeat every tick (setpoint_refused, send_failed, ...) [s].
+EVENT_INTERVAL_S = 1.0
 
 #: Below this height and vertical speed a vehicle counts as on the ground [m], [m/s].
 GROUND_ALT_M, GROUND_VD_M_S = 0.08, 0.2
@@ -57,8 +65,10 @@ class LoopStats:
     overruns: int = 0
     """Ticks skipped because the loop fell behind its deadline."""
     max_tick_s: float = 0.0
-    timing: list[tuple[float, float, float, float]] = field(default_factory=list)
-    """Per tick: (deadline, start, setpoints sent, newest mocap arrival) [s; loop clock]."""
+    timing: deque[tuple[float, float, float, float]] = field(
+        default_factory=lambda: deque(maxlen=TIMING_WINDOW_TICKS))
+    """Per tick of the last TIMING_WINDOW_TICKS: (deadline, start, setpoints sent, newest mocap
+    arrival) [s; loop clock]. A ring buffer: a daemon that runs for days keeps 10 minutes."""
 
     def latency_ms(self) -> dict[str, float | None]:
         """Medians and p99s of jitter, tick compute, and mocap arrival -> setpoints out."""
@@ -127,6 +137,9 @@ class ControlLoop:
         """Shutdown: the mission stops and every vehicle is commanded to hold still."""
         self.landing: set[int] = set()
         """Vehicles landing on their own (MAV_CMD_NAV_LAND): no more setpoints."""
+        self.rejected = {"setpoints": 0, "send_errors": 0, "tick_errors": 0}
+        """Counts of what the loop refused or survived (the summary's ``rejected``)."""
+        self._limited: dict[tuple[str, object], tuple[float, int]] = {}
 
     # ---- snapshot ------------------------------------------------------------------------
     def take_snapshot(self) -> FleetSnapshot:
@@ -156,8 +169,11 @@ class ControlLoop:
     # ---- one tick ------------------------------------------------------------------------
     def tick(self, t_s: float) -> None:
         snap = self.take_snapshot()
-        pos = np.where(np.isfinite(snap.pos_ned_m), snap.pos_ned_m, self._start_ne)
-        vel = snap.vel_ned_m_s
+        # The fusion gate lets only finite, plausible samples through; this is the last line:
+        # DRCA never sees a non-finite value (a vehicle never seen sits on its start pad).
+        known = np.isfinite(snap.pos_ned_m).all(axis=1) & np.isfinite(snap.vel_ned_m_s).all(axis=1)
+        pos = np.where(known[:, None], snap.pos_ned_m, self._start_ne)
+        vel = np.where(known[:, None], snap.vel_ned_m_s, 0.0)
         self._watch_links(t_s)
         on_ground = (-pos[:, 2] < GROUND_ALT_M) & (np.abs(vel[:, 2]) < GROUND_VD_M_S)
         if self.state.started and not self.hold_all:
@@ -172,10 +188,10 @@ class ControlLoop:
                 self.state.done.set()
         else:
             v_d, phase = np.zeros_like(pos), ("ground",) * len(pos)
-        present = airborne(snap.pos_ned_m)
+        present = airborne(pos) & known
         out = run_path(self.settings.command_path, pos, vel, v_d, self.params,
                        active=self.active, present=present, d_sep_m=snap.d_sep_m)
-        self._check_velocity(snap)
+        self._check_velocity(snap, out.setpoint_vel_ned_m_s[:, :2])
         self._send_setpoints(out, snap)
         self.sent_s = self.clock.now_s()
         started = self.metrics.update(pos[:, :2], present, out.drca.in_bound, out.drca.conflict)
@@ -204,12 +220,32 @@ class ControlLoop:
 
     def _send_setpoints(self, out, snap: FleetSnapshot) -> None:
         usable = self._usable(snap)
+        sane = setpoints_sane(out, self.params)
+        for i in np.flatnonzero(usable & ~sane):
+            self.rejected["setpoints"] += 1
+            self._event_limited(self.state.t_s, "setpoint_refused", vehicle=self.ids[i],
+                                reason="non-finite or absurd: zero-velocity hold sent")
         for i in np.flatnonzero(usable):
             link = self.links[i]
-            if out.path == "velocity":
-                link.send_velocity(out.setpoint_vel_ned_m_s[i])
-            else:
-                link.send_accel(out.setpoint_acc_ned_m_s2[i, :2], out.setpoint_vel_ned_m_s[i, 2])
+            try:
+                if not sane[i]:
+                    link.send_velocity(np.zeros(3))
+                elif out.path == "velocity":
+                    link.send_velocity(out.setpoint_vel_ned_m_s[i])
+                else:
+                    link.send_accel(out.setpoint_acc_ned_m_s2[i, :2],
+                                    out.setpoint_vel_ned_m_s[i, 2])
+            except Exception as exc:   # one vehicle's link must never stop the others' setpoints
+                self.rejected["send_errors"] += 1
+                self._event_limited(self.state.t_s, "send_failed", vehicle=self.ids[i],
+                                    error=f"{type(exc).__name__}: {exc}")
+
+    def _hold_everyone(self) -> None:
+        """Zero-velocity setpoints to every vehicle with a link (after a failed tick)."""
+        for link in self.links:
+            with contextlib.suppress(Exception):
+                if link.link_up():
+                    link.send_velocity(np.zeros(3))
 
     def _watch_links(self, t_s: float) -> None:
         up = self.link_up
@@ -224,14 +260,15 @@ class ControlLoop:
             self._event(t_s, "link_regained", vehicle=self.ids[i])
         self._was_up = up
 
-    def _check_velocity(self, snap: FleetSnapshot) -> None:
+    def _check_velocity(self, snap: FleetSnapshot, commanded_ne_m_s: np.ndarray) -> None:
         if self.tracker is None:
             return
         reported = self.tel_vel_ned_m_s[:, :2]          # read by take_snapshot this tick
         tel_fresh = self.tel_age_s <= self.settings.telemetry_timeout_s
-        valid = tel_fresh & (np.array(snap.source) == "mocap") & np.isfinite(reported).all(1)
+        valid = tel_fresh & (np.array(snap.source) == "mocap") & np.isfinite(reported).all(1) \
+            & (np.abs(reported) <= self.fusion.plausibility.max_speed_m_s).all(1)
         raised = self.monitor.update(np.nan_to_num(reported), snap.vel_ned_m_s[:, :2], valid,
-                                     self.params.tick_s)
+                                     self.params.tick_s, commanded_vel_ne_m_s=commanded_ne_m_s)
         for i in np.flatnonzero(raised):
             sys_id = self.ids[i]
             self.state.alarms.add(sys_id)
@@ -243,6 +280,17 @@ class ControlLoop:
                       "stopped, vehicle commanded to hold", sys_id, np.round(reported[i], 2),
                       np.round(snap.vel_ned_m_s[i, :2], 2))
             self._enqueue(i, "hold")
+
+    def _event_limited(self, t_s: float, kind: str, **fields: object) -> None:
+        """An event of a kind that can repeat every tick: at most one per kind and vehicle per
+        EVENT_INTERVAL_S, with the number left out since the last one."""
+        key = (kind, fields.get("vehicle"))
+        last_t, skipped = self._limited.get(key, (-np.inf, 0))
+        if t_s - last_t < EVENT_INTERVAL_S:
+            self._limited[key] = (last_t, skipped + 1)
+            return
+        self._limited[key] = (t_s, 0)
+        self._event(t_s, kind, **fields, suppressed=skipped)
 
     def _event(self, t_s: float, kind: str, **fields: object) -> None:
         if self.writer is not None:
@@ -311,7 +359,14 @@ class ControlLoop:
             await self.clock.sleep_until(deadline)
             start = self.clock.now_s()
             mocap_rx = self.tracker.last_rx_s if self.tracker is not None else np.nan
-            self.tick(k * period)
+            try:
+                self.tick(k * period)
+            except Exception as exc:   # the loop outlives any bug or input it did not foresee
+                self.rejected["tick_errors"] += 1
+                log.exception("tick at %.2f s failed; every vehicle is sent a hold", k * period)
+                self._event_limited(k * period, "tick_failed",
+                                    error=f"{type(exc).__name__}: {exc}")
+                self._hold_everyone()
             self.stats.ticks += 1
             self.stats.timing.append((deadline, start, self.sent_s, mocap_rx))
             elapsed = self.clock.now_s() - start

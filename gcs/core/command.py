@@ -94,3 +94,31 @@ def run_path(path: str, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
     sp_acc[:, 2] = np.nan
     return CommandOutput(path, v_d, u_d, result, nan3, nan3.copy(),
                          setpoint_vel_ned_m_s=sp_vel, setpoint_acc_ned_m_s2=sp_acc)
+
+
+#: A horizontal velocity setpoint above this many times s_max is refused as absurd.
+SETPOINT_SPEED_FACTOR = 2.0
+#: A vertical velocity setpoint above this is refused as absurd [m/s].
+SETPOINT_MAX_VERTICAL_M_S = 3.0
+#: An acceleration setpoint above this many times u_max is refused as absurd.
+SETPOINT_ACCEL_FACTOR = 2.0
+
+
+def setpoints_sane(out: CommandOutput, params: DrcaParams) -> np.ndarray:
+    """(N,) bool: each vehicle's setpoint is finite where it is used and within sane bounds.
+
+    The last gate before the radio: whatever went wrong upstream, a vehicle is never sent a
+    non-finite or absurd setpoint (the daemon sends a zero-velocity hold instead and counts it).
+    """
+    vel = out.setpoint_vel_ned_m_s
+    with np.errstate(invalid="ignore", over="ignore"):
+        vertical = np.isfinite(vel[:, 2]) & (np.abs(vel[:, 2]) <= SETPOINT_MAX_VERTICAL_M_S)
+        if out.path == "velocity":
+            h = vel[:, :2]
+            limit = SETPOINT_SPEED_FACTOR * params.s_max_m_s
+        else:
+            h = out.setpoint_acc_ned_m_s2[:, :2]
+            limit = SETPOINT_ACCEL_FACTOR * params.u_max_m_s2
+        finite = np.isfinite(h).all(axis=1)
+        norm = np.linalg.norm(np.where(finite[:, None], h, 0.0), axis=1)
+    return np.asarray(vertical & finite & (norm <= limit))

@@ -1,6 +1,8 @@
 """Which state each vehicle is flown on: mocap, its own telemetry, or where it may be.
 
-Rule (docs/daemon.md), per vehicle and tick:
+Rule (docs/daemon.md), per vehicle and tick; a sample is *usable* when it is fresh and passes the
+plausibility gate (gcs.core.plausibility: finite, inside the plausible volume, below the speed
+limit, no jump the speed limit forbids); rejected samples are counted per vehicle and source:
 1. mocap fresh (age <= mocap timeout): mocap position and mocap-derived velocity;
 2. else telemetry fresh and link up: the vehicle's LOCAL_POSITION_NED;
 3. else, if it was ever known: its last known position, zero velocity, and a separation
@@ -15,6 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from gcs.core.plausibility import Plausibility
 
 SOURCES = ("mocap", "telemetry", "last_known", "none")
 
@@ -46,20 +50,37 @@ class FleetSnapshot:
 class StateFusion:
     """Keeps the last fresh state of N vehicles between ticks."""
 
-    def __init__(self, n: int, d_sep_m: float, uncertainty_cap_m: float = 2.0) -> None:
+    def __init__(self, n: int, d_sep_m: float, uncertainty_cap_m: float = 2.0,
+                 plausibility: Plausibility | None = None) -> None:
         self.d_sep_m = d_sep_m
         self.cap_m = uncertainty_cap_m
+        self.plausibility = plausibility or Plausibility()
         self.last_pos = np.full((n, 3), np.nan)
         self.last_speed = np.zeros(n)
         self.last_fresh_t = np.full(n, -np.inf)
+        self.rejected_mocap = np.zeros(n, np.int64)
+        """(N,) fresh mocap samples the gate refused, per vehicle (counted once per tick)."""
+        self.rejected_telemetry = np.zeros(n, np.int64)
+        """(N,) fresh telemetry samples the gate refused, per vehicle (once per tick)."""
+
+    def _gate(self, now_s: float, pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
+        gate = self.plausibility
+        ok = gate.sample_ok(pos, vel) & gate.jump_ok(pos, self.last_pos,
+                                                     now_s - self.last_fresh_t)
+        return np.asarray(ok)
 
     def fuse(self, now_s: float, *, mocap_pos: np.ndarray, mocap_vel: np.ndarray,
              mocap_age_s: np.ndarray, mocap_timeout_s: float, tel_pos: np.ndarray,
              tel_vel: np.ndarray, tel_age_s: np.ndarray, tel_timeout_s: float,
              link_up: np.ndarray) -> FleetSnapshot:
-        use_mocap = mocap_age_s <= mocap_timeout_s
-        use_tel = ~use_mocap & (tel_age_s <= tel_timeout_s) & link_up \
-            & np.isfinite(tel_pos).all(axis=1)
+        mocap_fresh = mocap_age_s <= mocap_timeout_s
+        mocap_ok = self._gate(now_s, mocap_pos, mocap_vel)
+        use_mocap = mocap_fresh & mocap_ok
+        tel_fresh = ~use_mocap & (tel_age_s <= tel_timeout_s) & link_up
+        tel_ok = self._gate(now_s, tel_pos, tel_vel)
+        use_tel = tel_fresh & tel_ok
+        self.rejected_mocap += mocap_fresh & ~mocap_ok
+        self.rejected_telemetry += tel_fresh & ~tel_ok
         fresh = use_mocap | use_tel
         pos = np.where(use_mocap[:, None], mocap_pos, tel_pos)
         vel = np.where(use_mocap[:, None], mocap_vel, tel_vel)

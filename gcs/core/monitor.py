@@ -6,7 +6,11 @@ vehicle and per tick, the velocity the vehicle reports (MAVLink LOCAL_POSITION_N
 velocity estimated from mocap. While the vehicle moves (mocap speed above ``min_speed_m_s``), a
 tick is *bad* when the error exceeds ``max_error_m_s`` and half the mocap speed (a sign flip,
 swapped axes or a wrong frame all do). ``trip_after_s`` of consecutive bad ticks raises the alarm,
-which latches until ``reset()``: within a second at the defaults. Pure numpy.
+which latches until ``reset()``: within a second at the defaults.
+
+A *frozen* body is caught too: commanded to move and reporting that it moves (both above
+``min_speed_m_s``) while mocap says it stands still. A mocap system that keeps sending one pose
+(a lost marker set, a stuck frame) is then a disagreement like any other. Pure numpy.
 """
 
 from __future__ import annotations
@@ -33,14 +37,22 @@ class VelocityMonitor:
         self.alarm = np.zeros(self.n_vehicles, bool)
 
     def update(self, reported_vel_ne_m_s: np.ndarray, mocap_vel_ne_m_s: np.ndarray,
-               valid: np.ndarray, dt_s: float) -> np.ndarray:
+               valid: np.ndarray, dt_s: float,
+               commanded_vel_ne_m_s: np.ndarray | None = None) -> np.ndarray:
         """Add one tick; returns the (N,) mask of alarms raised by this tick.
 
         reported_vel_ne_m_s, mocap_vel_ne_m_s: (N, 2) [m/s; NE]. valid: (N,) both are fresh.
+        commanded_vel_ne_m_s: (N, 2) the velocity setpoint sent [m/s; NE]; with it, a body that
+        mocap shows standing still while it is commanded to move and says it moves is checked.
         """
         err = np.linalg.norm(reported_vel_ne_m_s - mocap_vel_ne_m_s, axis=1)
         speed = np.linalg.norm(mocap_vel_ne_m_s, axis=1)
         moving = valid & (speed > self.min_speed_m_s)
+        if commanded_vel_ne_m_s is not None:
+            commanded = np.linalg.norm(np.nan_to_num(commanded_vel_ne_m_s), axis=1)
+            reported = np.linalg.norm(reported_vel_ne_m_s, axis=1)
+            moving |= valid & (commanded > self.min_speed_m_s) \
+                & (reported > self.min_speed_m_s)
         bad = moving & (err > np.maximum(self.max_error_m_s, 0.5 * speed))
         good = moving & ~bad
         self.bad_for_s = np.where(bad, self.bad_for_s + dt_s, np.where(good, 0.0, self.bad_for_s))

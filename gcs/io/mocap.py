@@ -4,6 +4,12 @@ This adapter is the only place that converts the mocap frame: pos_ned = R @ pos_
 with R and offset from the config. The filter runs on the frames' own timestamps (the real
 frame-to-frame dt, gaps from dropped frames included); the age of each body is measured on the
 ground station's clock from the frame's arrival. Latest value wins; bad datagrams are counted.
+
+Every frame is checked before it is used (docs/mocap.md, "What is rejected"): its timestamp
+against the sender's clock as this receiver has learnt it (a frame stamped in the future or far
+in the past is dropped: one such frame must not freeze the filter, whose dt would go negative for
+every later frame), and every body's NED position against the plausibility gate (finite, inside
+the volume, no jump the speed limit forbids). A body's age counts only frames actually used.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ import numpy as np
 
 from drca_common.mocap_wire import decode_frame
 from gcs.core.estimation import AlphaBetaFilter
+from gcs.core.plausibility import Plausibility
 from gcs.errors import LinkError
 from gcs.settings import MocapSettings
 
@@ -27,13 +34,30 @@ class MocapStats:
     dropped_frames: int = 0
     """Gaps in the frame counter."""
     unknown_bodies: int = 0
+    future_frames: int = 0
+    """Frames stamped later than the sender's clock can be (dropped)."""
+    late_frames: int = 0
+    """Frames stamped too far in the past (delayed, replayed or reordered; dropped)."""
+    clock_resyncs: int = 0
+    """Times the sender's clock was learnt anew (it restarted: a run of consistent frames)."""
+    implausible_bodies: int = 0
+    """Body samples the plausibility gate refused (dropped)."""
+
+
+#: A frame may be stamped this much later than the learnt sender clock allows [s] (jitter).
+FUTURE_TOLERANCE_S = 0.05
+#: ... and this much earlier (a frame older than the mocap timeout is useless anyway) [s].
+LATE_TOLERANCE_S = 0.25
+#: Consecutive mutually consistent out-of-clock frames after which the sender's clock is
+#: learnt anew (the mocap system restarted); 0.5 s at 100 Hz.
+RESYNC_FRAMES = 50
 
 
 class MocapTracker:
     """NED state of the configured bodies, fed with decoded frames. Pure apart from ``now_s``."""
 
     def __init__(self, body_ids: list[int], settings: MocapSettings,
-                 now_s: Callable[[], float]) -> None:
+                 now_s: Callable[[], float], plausibility: Plausibility | None = None) -> None:
         self.body_ids = list(body_ids)
         self._index = {b: i for i, b in enumerate(self.body_ids)}
         self.rotation = np.array(settings.rotation, dtype=float)
@@ -44,11 +68,40 @@ class MocapTracker:
         self._now_s = now_s
         self._last_frame: int | None = None
         self.last_rx_s = -np.inf
-        """Arrival time of the newest frame [s; clock of now_s]."""
+        """Arrival time of the newest frame used [s; clock of now_s]."""
+        self.plausibility = plausibility or Plausibility()
+        self._offset_s: float | None = None
+        """Arrival time minus frame time, smallest seen: the sender's clock as learnt [s]."""
+        self._outliers: list[float] = []
+        """Offsets of the current run of out-of-clock frames (for a resync)."""
 
     def to_ned(self, pos_mocap_m: np.ndarray) -> np.ndarray:
         """(K, 3) mocap-frame positions -> NED [m]."""
         return pos_mocap_m @ self.rotation.T + self.offset_m
+
+    def _clock_ok(self, rx_s: float, frame_t_s: float) -> bool:
+        """Whether a frame's timestamp fits the sender's clock; learns and relearns that clock."""
+        offset = rx_s - frame_t_s
+        if self._offset_s is None or not np.isfinite(self._offset_s):
+            self._offset_s = offset
+            return True
+        if offset < self._offset_s - FUTURE_TOLERANCE_S:
+            self.stats.future_frames += 1
+        elif offset > self._offset_s + LATE_TOLERANCE_S:
+            self.stats.late_frames += 1
+        else:
+            self._offset_s = min(self._offset_s, offset)
+            self._outliers.clear()
+            return True
+        run = self._outliers
+        if run and abs(offset - run[0]) > FUTURE_TOLERANCE_S + LATE_TOLERANCE_S:
+            run.clear()
+        run.append(offset)
+        if len(run) >= RESYNC_FRAMES:
+            self._offset_s = min(run)
+            run.clear()
+            self.stats.clock_resyncs += 1
+        return False
 
     def feed(self, data: bytes) -> None:
         try:
@@ -57,6 +110,10 @@ class MocapTracker:
             self.stats.bad_datagrams += 1
             return
         self.stats.frames += 1
+        rx_s = self._now_s()
+        frame_t_s = frame.timestamp_us * 1e-6
+        if not self._clock_ok(rx_s, frame_t_s):
+            return
         if self._last_frame is not None:
             gap = (frame.frame_number - self._last_frame - 1) & 0xFFFFFFFF
             self.stats.dropped_frames += gap if gap < 1000 else 0
@@ -65,10 +122,20 @@ class MocapTracker:
         idx = np.array([self._index.get(int(b), -1) for b in frame.body_id[keep]], dtype=np.int64)
         self.stats.unknown_bodies += int(np.count_nonzero(idx < 0))
         known = idx >= 0
-        pos = self.to_ned(frame.pos_m[keep][known])
-        self.filter.update(idx[known], pos, frame.timestamp_us * 1e-6)
-        self.last_rx_s = self._now_s()
-        self.rx_t_s[idx[known]] = self.last_rx_s
+        idx = idx[known]
+        with np.errstate(over="ignore", invalid="ignore"):
+            pos = self.to_ned(frame.pos_m[keep][known].astype(float))
+        gate = self.plausibility
+        ok = gate.position_ok(pos) & gate.jump_ok(pos, np.where(
+            self.filter.initialized[idx, None], self.filter.pos_m[idx], np.nan),
+            frame_t_s - self.filter.t_s[idx])
+        self.stats.implausible_bodies += int(np.count_nonzero(~ok))
+        idx, pos = idx[ok], pos[ok]
+        if idx.size == 0:
+            return
+        self.filter.update(idx, pos, frame_t_s)
+        self.last_rx_s = rx_s
+        self.rx_t_s[idx] = rx_s
 
     def age_s(self) -> np.ndarray:
         """(N,) seconds since each body's last frame arrived (inf: never)."""
