@@ -176,6 +176,9 @@ def build_parser() -> argparse.ArgumentParser:
     a("--param", type=per_vehicle(param), action="append", default=[],
       metavar="[SYSID:]NAME=VALUE", help="parameter override at boot")
     a("--signing-key", type=signing_key, metavar="HEX", help="MAVLink 2 signing key (64 hex)")
+    a("--truth-log", metavar="PATH", default=None,
+      help="write every tick's true positions to PATH (drca_common/truth_log.py format): what "
+           "a networked run is graded on, beside the daemon's belief")
     a("--mocap", type=host_port, metavar="HOST:PORT", help="publish mocap frames here")
     a("--mocap-rate-hz", type=_number(1, 1000), default=100.0, metavar="HZ")
     a("--mocap-latency-ms", type=_number(0, 1000, 1e-3), default=0.010, metavar="MS")
@@ -266,7 +269,8 @@ def config_from_args(args: argparse.Namespace) -> ServerConfig:
         return ServerConfig(tuple(vehicles), host=args.host, base_port=args.base_port,
                             gcs=args.gcs, gcs_per_vehicle=args.gcs_mode == "per-vehicle",
                             signing_key=args.signing_key, tick_hz=args.tick_hz,
-                            speedup=args.speedup, home=home, mocap=mocap, seed=args.seed)
+                            speedup=args.speedup, home=home, mocap=mocap, seed=args.seed,
+                            truth_log=args.truth_log)
     except ValueError as exc:
         flags = {"base_port": "--base-port", "gcs port": "--gcs", "lat_deg": "--home",
                  "lon_deg": "--home", "alt_amsl_m": "--home", "vehicles": "--vehicles"}

@@ -155,6 +155,8 @@ class ServerConfig:
     quad: QuadParams = field(default_factory=QuadParams)
     seed: int = 0
     """Seed of the link-fault generators."""
+    truth_log: str | None = None
+    """Write every tick's true positions here (drca_common/truth_log.py); None: no file."""
 
     def __post_init__(self) -> None:
         _check(len(self.vehicles) >= 1, "vehicles", "must not be empty", len(self.vehicles))

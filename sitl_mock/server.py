@@ -15,9 +15,11 @@ import logging
 import socket
 from collections import OrderedDict
 from dataclasses import replace
+from typing import BinaryIO
 
 import numpy as np
 
+from drca_common import truth_log
 from drca_common.mavlink_codec import Codec
 from sitl_mock.config import ServerConfig
 from sitl_mock.faults import Addr, FaultyLink
@@ -108,12 +110,16 @@ class SitlServer:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._runner: asyncio.Task[None] | None = None
         self._stack = contextlib.AsyncExitStack()
+        self._truth: BinaryIO | None = None
 
     # --------------------------------------------------------------- lifecycle
     async def __aenter__(self) -> SitlServer:
         self._loop = loop = asyncio.get_running_loop()
         try:
             await self._bind(loop)
+            if self.cfg.truth_log is not None:
+                self._truth = self._stack.enter_context(open(self.cfg.truth_log, "wb"))
+                truth_log.write_header(self._truth, [v.sys_id for v in self.cfg.vehicles])
             if self.cfg.mocap is not None:
                 ids = np.array([v.sys_id for v in self.cfg.vehicles])
                 mocap_cfg = self.cfg.mocap
@@ -201,6 +207,8 @@ class SitlServer:
         armed = np.array([v.flight.armed for v in vehicles], dtype=bool)
         fleet.step(guidance, armed, dt_s)
         s = fleet.state
+        if self._truth is not None:
+            truth_log.write_record(self._truth, t_s, s.pos_ned_m)
         rows = zip(vehicles, self.endpoints, s.pos_ned_m.tolist(), s.vel_ned_m_s.tolist(),
                    fleet.roll_rad.tolist(), fleet.pitch_rad.tolist(), fleet.yaw_rad.tolist(),
                    fleet.yaw_rate_rad_s.tolist(), s.on_ground.tolist(),

@@ -15,11 +15,14 @@ from collections.abc import AsyncIterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from drca_common.truth_log import read_truth
 from gcs.app import run_daemon
+from gcs.checks import params_for_mission
 from gcs.errors import GcsError
 from gcs.mission.model import Mission
 from gcs.procs import terminate
 from gcs.settings import MocapSettings, Settings, VehicleSettings, ZenohSettings
+from gcs.sim.truth import belief_agrees, grade_truth
 
 SITL_START_TIMEOUT_S = 15.0
 
@@ -91,12 +94,32 @@ async def run_networked(mission: Mission, *, log_path: Path,
     daemon's SIGINT path: hold, then land); ``realtime_priority``: gcs.realtime_priority.
     """
     mocap_port = free_udp_port()
-    async with sitl_mock(Path(mission.path), mocap_port, sitl_args) as ports:
+    truth_path = log_path.with_suffix(".truth")
+    truth_path.parent.mkdir(parents=True, exist_ok=True)
+    truth_args = ("--truth-log", str(truth_path))
+    async with sitl_mock(Path(mission.path), mocap_port, (*sitl_args, *truth_args)) as ports:
         settings = Settings(
             vehicles=tuple(VehicleSettings(sys_id, f"udpout:127.0.0.1:{port}")
                            for sys_id, port in sorted(ports.items())),
             mocap=MocapSettings(source="udp", listen=f"127.0.0.1:{mocap_port}"),
             command_path=command_path, log_dir=log_path.parent,
             zenoh=zenoh or ZenohSettings(), realtime_priority=realtime_priority)
-        return await run_daemon(settings, mission, log_path=log_path, overrides=overrides,
-                                stop=stop)
+        summary = await run_daemon(settings, mission, log_path=log_path, overrides=overrides,
+                                   stop=stop)
+    return with_truth(summary, truth_path, mission, overrides)
+
+
+def with_truth(summary: dict[str, Any], truth_path: Path, mission: Mission,
+               overrides: dict[str, object] | None) -> dict[str, Any]:
+    """The daemon's summary with the truth's metrics beside it; completed needs both to agree."""
+    params = params_for_mission(mission, overrides)
+    try:
+        truth = read_truth(truth_path.read_bytes())
+    except (OSError, ValueError) as exc:
+        raise GcsError(f"{truth_path}: cannot grade the run on the truth: {exc}") from exc
+    summary = {**summary, **grade_truth(truth, [v.sys_id for v in mission.vehicles],
+                                        params.d_sep_m, params.gamma_m)}
+    summary["belief_agrees_with_truth"] = belief_agrees(summary)
+    summary["completed"] = bool(summary["completed"] and summary["belief_agrees_with_truth"]
+                                and summary["true_collisions"] == 0)
+    return summary
