@@ -265,9 +265,9 @@ class ControlLoop:
             return
         reported = self.tel_vel_ned_m_s[:, :2]          # read by take_snapshot this tick
         tel_fresh = self.tel_age_s <= self.settings.telemetry_timeout_s
-        valid = tel_fresh & (np.array(snap.source) == "mocap") & np.isfinite(reported).all(1) \
-            & (np.abs(reported) <= self.fusion.plausibility.max_speed_m_s).all(1)
-        raised = self.monitor.update(np.nan_to_num(reported), snap.vel_ned_m_s[:, :2], valid,
+        valid = tel_fresh & (np.array(snap.source) == "mocap") & self.fusion.telemetry_ok
+        reported = np.where(valid[:, None], reported, 0.0)   # only checked samples go on
+        raised = self.monitor.update(reported, snap.vel_ned_m_s[:, :2], valid,
                                      self.params.tick_s, commanded_vel_ne_m_s=commanded_ne_m_s)
         for i in np.flatnonzero(raised):
             sys_id = self.ids[i]

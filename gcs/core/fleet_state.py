@@ -62,6 +62,8 @@ class StateFusion:
         """(N,) fresh mocap samples the gate refused, per vehicle (counted once per tick)."""
         self.rejected_telemetry = np.zeros(n, np.int64)
         """(N,) fresh telemetry samples the gate refused, per vehicle (once per tick)."""
+        self.telemetry_ok = np.zeros(n, bool)
+        """(N,) the last fuse's telemetry sample passed the gate (the monitor uses no other)."""
 
     def _gate(self, now_s: float, pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
         gate = self.plausibility
@@ -78,6 +80,7 @@ class StateFusion:
         use_mocap = mocap_fresh & mocap_ok
         tel_fresh = ~use_mocap & (tel_age_s <= tel_timeout_s) & link_up
         tel_ok = self._gate(now_s, tel_pos, tel_vel)
+        self.telemetry_ok = tel_ok
         use_tel = tel_fresh & tel_ok
         self.rejected_mocap += mocap_fresh & ~mocap_ok
         self.rejected_telemetry += tel_fresh & ~tel_ok
