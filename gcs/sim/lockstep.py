@@ -32,14 +32,12 @@ from typing import Any
 import numpy as np
 
 from drca_common.dynamics import Command, QuadParams, QuadState, set_armed, step_quad
+from gcs.control.controller import Controller, Snapshot
 from gcs.core import drca
 from gcs.core.command import CommandOutput, apply_geofence, run_path
-from gcs.core.fleet_state import airborne
 from gcs.core.params import DrcaParams
-from gcs.core.separation import SeparationTracker
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import params_record, tick_record
-from gcs.mission.executor import MissionExecutor
 from gcs.mission.model import Mission
 from gcs.sim.orca import TIME_HORIZON_S as ORCA_TIME_HORIZON_S
 
@@ -151,39 +149,37 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
     n = len(mission.vehicles)
     tick_s = params.tick_s
     state = _start_state(mission)
-    executor = MissionExecutor(mission, s_max_m_s=params.s_max_m_s)
     active = np.array([v.drca for v in mission.vehicles], dtype=bool)
     orca = _make_orca(options, n, params)
     compute_s: list[float] = []
-    tracker = SeparationTracker(n, params.d_sep_m, radius_m=params.gamma_m)
+
+    def avoid(pos: np.ndarray, vel: np.ndarray, v_d: np.ndarray, present: np.ndarray,
+              d_sep_m: np.ndarray | None) -> CommandOutput:
+        return _avoid(options, pos, vel, v_d, params, active, present, orca, compute_s)
+
+    controller = Controller(mission, params, command_path=options.path, avoid=avoid)
+    controller.start()
     delay_ticks = round(options.command_delay_s / tick_s)
     pending: list[Command] = []
     if writer is not None:
         writer.meta(_meta(mission, params, options))
-    max_speed = 0.0
+    everyone = np.ones(n, bool)
     t_s = 0.0
-    completed, failed = False, None
     for k in range(int(options.max_duration_s / tick_s) + 1):
         t_s = k * tick_s
-        guidance = executor.tick(t_s, state.pos_ned_m, state.vel_ned_m_s, state.on_ground)
-        state = _apply_actions(state, guidance.actions, writer, t_s, mission)
-        present = airborne(state.pos_ned_m)
-        out = _avoid(options, state, guidance.vel_des_ned_m_s, params, active, present, orca,
-                     compute_s)
-        res = out.drca
-        for i, j in tracker.update(state.pos_ned_m[:, :2], present, res.in_bound, res.conflict):
-            if writer is not None:
-                writer.event(t_s, "separation_below_d_sep", vehicles=[
-                    mission.vehicles[i].sys_id, mission.vehicles[j].sys_id])
-        max_speed = max(max_speed, float(np.linalg.norm(state.vel_ned_m_s[:, :2], axis=1).max()))
+        tick = controller.step(Snapshot(t_s, state.pos_ned_m, state.vel_ned_m_s,
+                                        state.on_ground, fresh=everyone))
+        state = _apply_actions(state, tick.actions)
+        out = tick.command
         if writer is not None:
-            writer.tick(t_s, tick_record(out, state.pos_ned_m, state.vel_ned_m_s, present,
-                                         guidance.phase))
+            for kind, fields in tick.events:
+                writer.event(t_s, kind, **fields)
+            writer.tick(t_s, tick_record(out, tick.pos_ned_m, tick.vel_ned_m_s, tick.present,
+                                         tick.phase))
         if options.observer is not None:
             options.observer(TickSample(t_s, state.pos_ned_m, state.vel_ned_m_s,
-                                        state.acc_ned_m_s2, present, guidance.phase, out))
-        if guidance.failed is not None or guidance.completed:
-            completed, failed = guidance.completed and guidance.failed is None, guidance.failed
+                                        state.acc_ned_m_s2, tick.present, tick.phase, out))
+        if tick.done:
             break
         current = Command(np.nan_to_num(out.setpoint_vel_ned_m_s, nan=0.0),
                           out.setpoint_acc_ned_m_s2)
@@ -192,12 +188,14 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
                            current)
         for _ in range(options.physics_substeps):
             state = step_quad(state, command, tick_s / options.physics_substeps, options.quad)
+    tracker, outcome = controller.metrics, controller.outcome
     return SimSummary(
-        mission=mission.name, vehicles=n, duration_s=round(t_s, 6), completed=completed,
+        mission=mission.name, vehicles=n, duration_s=round(t_s, 6), completed=outcome.completed,
         collisions=tracker.collisions, min_separation_m=tracker.min_separation_m,
         min_margin_m=tracker.min_margin_m, conflict_reentries=tracker.conflict_reentries,
-        max_speed_m_s=max_speed, log=str(writer.path) if writer is not None else None,
-        failed=failed, method=options.method, **_compute_stats_ms(compute_s))
+        max_speed_m_s=controller.max_speed_m_s,
+        log=str(writer.path) if writer is not None else None,
+        failed=outcome.failure, method=options.method, **_compute_stats_ms(compute_s))
 
 
 def _delayed(horizontal: Command, vertical: Command) -> Command:
@@ -223,11 +221,10 @@ def _make_orca(options: SimOptions, n: int, params: DrcaParams) -> Any:
                        rng=np.random.default_rng(0))  # seeded: a run is reproducible
 
 
-def _avoid(options: SimOptions, state: QuadState, vel_des_ned_m_s: np.ndarray,
+def _avoid(options: SimOptions, pos: np.ndarray, vel: np.ndarray, vel_des_ned_m_s: np.ndarray,
            params: DrcaParams, active: np.ndarray, present: np.ndarray, orca: Any,
            compute_s: list[float]) -> CommandOutput:
     """One tick of the avoidance method; appends the timed call's wall time to compute_s."""
-    pos, vel = state.pos_ned_m, state.vel_ned_m_s
     if options.method == "drca":
         t0 = time.perf_counter()
         out = run_path(options.path, pos, vel, vel_des_ned_m_s, params, active=active,
@@ -269,8 +266,7 @@ def _compute_stats_ms(compute_s: list[float]) -> dict[str, float]:
             "compute_ms_p99": float(np.percentile(ms, 99))}
 
 
-def _apply_actions(state: QuadState, actions: tuple[tuple[int, str], ...],
-                   writer: FlightLogWriter | None, t_s: float, mission: Mission) -> QuadState:
+def _apply_actions(state: QuadState, actions: tuple[tuple[int, str], ...]) -> QuadState:
     """Arm/disarm as the mission asks; takeoff and land are carried by the guidance itself."""
     if not actions:
         return state
@@ -280,8 +276,6 @@ def _apply_actions(state: QuadState, actions: tuple[tuple[int, str], ...],
             armed[index] = True
         elif action == "disarm":
             armed[index] = False
-        if writer is not None:
-            writer.event(t_s, action, vehicle=mission.vehicles[index].sys_id)
     return set_armed(state, armed)
 
 
