@@ -6,9 +6,11 @@ Errors are MissionParseError pointing at the mission line that caused them, so t
 
 from __future__ import annotations
 
+import math
+
 from gcs.core.params import DrcaParams, ParamError, params_from_mapping
 from gcs.errors import MissionParseError
-from gcs.mission.model import Goto, Issue, Mission
+from gcs.mission.model import Goto, Issue, Land, Mission, Takeoff
 
 
 def params_for_mission(mission: Mission, overrides: dict[str, object] | None = None,
@@ -42,3 +44,51 @@ def _located(mission: Mission, param: str, message: str) -> MissionParseError:
     name = param.split(".")[0]
     line, col = mission.param_locations.get(name, (1, 1))
     return MissionParseError(str(mission.path), line, col, message)
+
+
+def check_pads(mission: Mission, d_sep_m: float) -> None:
+    """Reject start pads closer than ``d_sep_m`` and a goto or land onto an occupied pad.
+
+    A pad is occupied by a vehicle on the ground there: from its start (when it starts on the
+    ground) or its landing, until its next takeoff. The plan is walked in script order, which is
+    the order commands are issued; a command is taken as done when it is issued (see
+    docs/missions.md, "Pads").
+    """
+    path = str(mission.path)
+    vehicles = mission.vehicles
+    for i, b in enumerate(vehicles):
+        for a in vehicles[:i]:
+            dist = math.dist(a.start_ne_m, b.start_ne_m)
+            if dist < d_sep_m:
+                raise MissionParseError(
+                    path, b.line, b.col,
+                    f"vehicle {b.sys_id}: start pad {_ne(b.start_ne_m)} is {dist:.3g} m from "
+                    f"vehicle {a.sys_id}'s {_ne(a.start_ne_m)}, closer than d_sep {d_sep_m:g} m")
+    ground = {v.sys_id: v.start_ne_m for v in vehicles if v.start_alt_m == 0.0}
+    target = {v.sys_id: v.start_ne_m for v in vehicles}
+    for step in mission.plan:
+        if not isinstance(step, Issue):
+            continue
+        cmd, sys_id = step.command, step.sys_id
+        if isinstance(cmd, Takeoff):
+            ground.pop(sys_id, None)
+            continue
+        if not isinstance(cmd, Goto | Land):
+            continue
+        if isinstance(cmd, Goto):
+            target[sys_id] = (cmd.north_m, cmd.east_m)
+        where = target[sys_id]
+        for other, pad in ground.items():
+            dist = math.dist(pad, where)
+            if other != sys_id and dist < d_sep_m:
+                raise MissionParseError(
+                    path, cmd.line, cmd.col,
+                    f"{cmd.kind}: vehicle {sys_id}'s target {_ne(where)} is on vehicle {other}'s "
+                    f"pad {_ne(pad)} ({dist:.3g} m, closer than d_sep {d_sep_m:g} m) while "
+                    f"vehicle {other} is on the ground there")
+        if isinstance(cmd, Land):
+            ground[sys_id] = where
+
+
+def _ne(ne_m: tuple[float, float]) -> str:
+    return f"({ne_m[0]:g}, {ne_m[1]:g})"

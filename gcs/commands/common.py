@@ -29,11 +29,16 @@ def add_param_flag(parser: argparse.ArgumentParser) -> None:
 
 def load_checked(mission_path: Path,
                  overrides: list[tuple[str, object]]) -> tuple[Mission, DrcaParams]:
-    """Parse the mission and build its checked parameters; errors name file, line and rule."""
-    from gcs.checks import params_for_mission
+    """Parse the mission, build its checked parameters and check its pads (what ``check`` runs).
+
+    Every error is a GcsError whose message names file, line and rule.
+    """
+    from gcs.checks import check_pads, params_for_mission
     from gcs.mission import load_mission
 
     if not mission_path.is_file():
         raise FileNotFoundError(f"{mission_path}: no such mission file")
     mission = load_mission(mission_path)
-    return mission, params_for_mission(mission, dict(overrides))
+    params = params_for_mission(mission, dict(overrides))
+    check_pads(mission, params.d_sep_m)
+    return mission, params

@@ -18,13 +18,14 @@ from gcs.errors import MissionParseError
 from gcs.mission import model as m
 from gcs.mission import parser
 from gcs.mission import syntax as p
+from gcs.mission.limits import (
+    MAX_EVALUATIONS,
+    MAX_FILE_BYTES,
+    MAX_STATEMENTS,
+    MAX_WHILE_ITERATIONS,
+)
 
 __all__ = ["MAX_STATEMENTS", "MAX_WHILE_ITERATIONS", "elaborate", "load_mission", "parse_mission"]
-
-MAX_WHILE_ITERATIONS = 10_000
-"""A ``while`` loop running more often than this is an error (a loop that never ends)."""
-MAX_STATEMENTS = 100_000
-"""Statements plus loop iterations the interpreter may execute (a runaway-script guard)."""
 
 Value = float | str | tuple[float, ...]
 Node = p.Expr | p.Stmt | p.Option
@@ -58,18 +59,31 @@ _BINARY: dict[str, Callable[[float, float], float | bool]] = {
 def parse_mission(text: str, path: str = "<string>") -> m.Mission:
     """Parse, elaborate and statically check a mission script. Raises MissionParseError."""
     name = Path(path).stem if not path.startswith("<") else path.strip("<>")
+    if len(text) > MAX_FILE_BYTES or len(text.encode("utf-8", "surrogatepass")) > MAX_FILE_BYTES:
+        raise _too_large(path)
     return elaborate(parser.parse_program(text, path), name)
 
 
 def load_mission(path: str | Path) -> m.Mission:
-    """Read a ``.mission`` file (UTF-8) and parse it; ``Mission.name`` is the file stem."""
+    """Read a ``.mission`` file (UTF-8, at most MAX_FILE_BYTES) and parse it.
+
+    ``Mission.name`` is the file stem. A larger file is refused after reading MAX_FILE_BYTES + 1.
+    """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        with path.open("rb") as f:
+            data = f.read(MAX_FILE_BYTES + 1)
+        if len(data) > MAX_FILE_BYTES:
+            raise _too_large(str(path))
+        text = data.decode("utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         reason = exc.strerror if isinstance(exc, OSError) else str(exc)
         raise MissionParseError(str(path), 0, 0, f"cannot read mission file: {reason}") from exc
     return parse_mission(text, str(path))
+
+
+def _too_large(path: str) -> MissionParseError:
+    return MissionParseError(path, 0, 0, f"mission file larger than {MAX_FILE_BYTES} bytes")
 
 
 def elaborate(program: p.Program, name: str) -> m.Mission:
@@ -99,6 +113,7 @@ class _Elaborator:
         self.plan: list[m.Step] = []
         self.first_command: p.Command | None = None
         self.budget = MAX_STATEMENTS
+        self.evaluations = MAX_EVALUATIONS
 
     def error(self, node: Node, message: str) -> MissionParseError:
         return MissionParseError(self.path, node.line, node.col, message)
@@ -308,6 +323,10 @@ class _Elaborator:
 
     # -- expressions ----------------------------------------------------------------------------
     def value(self, expr: p.Expr) -> Value:
+        self.evaluations -= 1
+        if self.evaluations < 0:
+            raise self.error(expr, f"the script evaluates more than {MAX_EVALUATIONS} "
+                                   "expression terms")
         if isinstance(expr, p.Str):
             return expr.value
         if isinstance(expr, p.Var):

@@ -1,19 +1,22 @@
 """Tokenizer for the mission language (grammar in docs/missions.md).
 
-Token kinds: ``NUM`` (value float), ``STR`` (value str), ``VAR`` (``$name``, value ``name``),
-``IDENT`` (bare word: keyword, option or function name), ``OP`` (punctuation, value the text) and a
-final ``EOF``. ``#`` starts a comment that runs to the end of the line. Lines and columns are
-1-based; a tab counts as one column.
+Token kinds: ``NUM`` (value float, ASCII digits only), ``STR`` (value str), ``VAR`` (``$name``,
+value ``name``), ``IDENT`` (bare word: keyword, option or function name), ``OP`` (punctuation,
+value the text) and a final ``EOF``. ``#`` starts a comment that runs to the end of the line.
+Lines and columns are 1-based; a tab counts as one column. Tokens are produced lazily
+(:func:`iter_tokens`), so an error or a limit (:mod:`gcs.mission.limits`) stops reading at once.
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 from gcs.errors import MissionParseError
+from gcs.mission.limits import MAX_STRING_CHARS, MAX_TOKEN_CHARS, MAX_TOKENS
 
-__all__ = ["Token", "tokenize"]
+__all__ = ["Token", "iter_tokens", "tokenize"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,7 +61,7 @@ _TOKEN_RE = re.compile(
   | (?P<str>"(?:[^"\\\n]|\\.)*")
   | (?P<op>{ops})
     """.replace("{ops}", "|".join(re.escape(op) for op in _OPERATORS)),
-    re.VERBOSE,
+    re.VERBOSE | re.ASCII,  # \d is 0-9 only: "１" or "٧" is not a digit here
 )
 _ESCAPES = {"n": "\n", "t": "\t", '"': '"', "\\": "\\"}
 
@@ -78,16 +81,20 @@ def _unescape(body: str, path: str, line: int, col: int) -> str:
 
 
 def tokenize(text: str, path: str = "<string>") -> list[Token]:
-    """Split ``text`` into tokens, ending with one ``EOF`` token.
+    """Split ``text`` into tokens, ending with one ``EOF`` token (see :func:`iter_tokens`)."""
+    return list(iter_tokens(text, path))
 
-    Raises MissionParseError at the first character that starts no token.
+
+def iter_tokens(text: str, path: str = "<string>") -> Iterator[Token]:
+    """Yield the tokens of ``text`` one by one, ending with one ``EOF`` token.
+
+    Raises MissionParseError at the first character that starts no token, at a token longer
+    than its limit, or at the token past MAX_TOKENS.
     """
-    tokens: list[Token] = []
-    pos, line, line_start = 0, 1, 0
+    pos, line, line_start, count = 0, 1, 0, 0
     while pos < len(text):
         m = _TOKEN_RE.match(text, pos)
         col = pos - line_start + 1
-        end_col = col + (len(m.group()) if m else 0)
         if m is None:
             ch = text[pos]
             if ch == '"':
@@ -96,20 +103,30 @@ def tokenize(text: str, path: str = "<string>") -> list[Token]:
                 raise MissionParseError(path, line, col, "expected a variable name after '$'")
             raise MissionParseError(path, line, col, f"unexpected character {ch!r}")
         kind, lexeme = m.lastgroup, m.group()
-        if kind == "nl":
-            line, line_start = line + 1, m.end()
-        elif kind == "num":
-            tokens.append(Token("NUM", float(lexeme), line, col, end_col))
-        elif kind == "var":
-            tokens.append(Token("VAR", lexeme[1:], line, col, end_col))
-        elif kind == "ident":
-            tokens.append(Token("IDENT", lexeme, line, col, end_col))
-        elif kind == "str":
-            text_value = _unescape(lexeme[1:-1], path, line, col)
-            tokens.append(Token("STR", text_value, line, col, end_col))
-        elif kind == "op":
-            tokens.append(Token("OP", lexeme, line, col, end_col))
         pos = m.end()
+        if kind == "nl":
+            line, line_start = line + 1, pos
+            continue
+        if kind in ("ws", "comment"):
+            continue
+        count += 1
+        if count > MAX_TOKENS:
+            raise MissionParseError(path, line, col, f"more than {MAX_TOKENS} tokens in the script")
+        limit = MAX_STRING_CHARS + 2 if kind == "str" else MAX_TOKEN_CHARS
+        if len(lexeme) > limit:
+            what = f"string longer than {MAX_STRING_CHARS}" if kind == "str" \
+                else f"{'number' if kind == 'num' else 'name'} longer than {MAX_TOKEN_CHARS}"
+            raise MissionParseError(path, line, col, f"{what} characters")
+        end_col = col + len(lexeme)
+        if kind == "num":
+            yield Token("NUM", float(lexeme), line, col, end_col)
+        elif kind == "var":
+            yield Token("VAR", lexeme[1:], line, col, end_col)
+        elif kind == "ident":
+            yield Token("IDENT", lexeme, line, col, end_col)
+        elif kind == "str":
+            yield Token("STR", _unescape(lexeme[1:-1], path, line, col), line, col, end_col)
+        else:
+            yield Token("OP", lexeme, line, col, end_col)
     eof_col = pos - line_start + 1
-    tokens.append(Token("EOF", "", line, eof_col, eof_col))
-    return tokens
+    yield Token("EOF", "", line, eof_col, eof_col)

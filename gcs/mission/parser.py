@@ -1,15 +1,19 @@
 """Recursive-descent parser: tokens → syntax tree (grammar in EBNF in docs/missions.md).
 
 The tree (:mod:`gcs.mission.syntax`) is what the script *says*; :mod:`gcs.mission.elaborate` runs
-it to produce the flat, checked :class:`~gcs.mission.model.Mission` plan.
+it to produce the flat, checked :class:`~gcs.mission.model.Mission` plan. Tokens are pulled from
+the lexer as needed; nesting and statement count are bounded (:mod:`gcs.mission.limits`), so no
+input can exhaust the stack.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 from gcs.errors import MissionParseError
-from gcs.mission.lexer import Token, tokenize
+from gcs.mission.lexer import Token, iter_tokens
+from gcs.mission.limits import MAX_DEPTH, MAX_SOURCE_STATEMENTS
 from gcs.mission.syntax import (
     COMMANDS,
     COMPARISONS,
@@ -39,17 +43,21 @@ from gcs.mission.syntax import (
 
 __all__ = ["parse_program"]
 
+
 def parse_program(text: str, path: str = "<string>") -> Program:
     """Parse a whole mission script. Raises MissionParseError on the first syntax error."""
-    return _Parser(tokenize(text, path), path).program()
+    return _Parser(iter_tokens(text, path), path).program()
 
 
 class _Parser:
-    def __init__(self, tokens: list[Token], path: str) -> None:
-        self.tokens = tokens
+    def __init__(self, tokens: Iterator[Token], path: str) -> None:
+        self.source = tokens
+        self.tokens: list[Token] = [next(tokens)]
         self.path = path
         self.i = 0
         self.depth = 0  # block nesting: vehicle/param statements only at depth 0
+        self.nesting = 0  # blocks, parentheses, calls, signs, operator chains (MAX_DEPTH)
+        self.statements = 0
         self.keywords: dict[str, Callable[[Token], Stmt]] = {
             "vehicle": self.stmt_vehicle, "param": self.stmt_param, "my": self.stmt_my,
             "barrier": self.stmt_barrier, "sleep": self.stmt_sleep, "for": self.stmt_for,
@@ -61,13 +69,35 @@ class _Parser:
     def tok(self) -> Token:
         return self.tokens[self.i]
 
+    def _pull(self, index: int) -> Token:
+        """Token ``index``, lexing up to it (the last token is EOF, returned for any later one)."""
+        while index >= len(self.tokens) and self.tokens[-1].kind != "EOF":
+            self.tokens.append(next(self.source))
+        return self.tokens[min(index, len(self.tokens) - 1)]
+
     def peek(self, ahead: int = 1) -> Token:
-        return self.tokens[min(self.i + ahead, len(self.tokens) - 1)]
+        return self._pull(self.i + ahead)
 
     def advance(self) -> Token:
         tok = self.tokens[self.i]
+        self._pull(self.i + 1)
         self.i = min(self.i + 1, len(self.tokens) - 1)
         return tok
+
+    def deeper(self, tok: Token) -> None:
+        self.nesting += 1
+        if self.nesting > MAX_DEPTH:
+            raise self.error(tok, f"nested too deep: more than {MAX_DEPTH} levels of blocks, "
+                                  "parentheses, signs and operators")
+
+    @contextmanager
+    def nested(self, tok: Token) -> Iterator[None]:
+        """One more nesting level while parsing inside ``tok`` (a block, '(', a sign, ...)."""
+        self.deeper(tok)
+        try:
+            yield
+        finally:
+            self.nesting -= 1
 
     def error(self, tok: Token, message: str) -> MissionParseError:
         return MissionParseError(self.path, tok.line, tok.col, message)
@@ -102,19 +132,23 @@ class _Parser:
         return Program(self.path, tuple(statements))
 
     def block(self) -> tuple[Stmt, ...]:
-        self.expect_op("{", "to open a block")
+        opening = self.expect_op("{", "to open a block")
         self.depth += 1
         body: list[Stmt] = []
-        while not self.is_op("}"):
-            if self.tok.kind == "EOF":
-                raise self.error(self.tok, "expected '}' to close the block, found end of file")
-            body.append(self.statement())
+        with self.nested(opening):
+            while not self.is_op("}"):
+                if self.tok.kind == "EOF":
+                    raise self.error(self.tok, "expected '}' to close the block, found end of file")
+                body.append(self.statement())
         self.advance()
         self.depth -= 1
         return tuple(body)
 
     def statement(self) -> Stmt:
         tok = self.tok
+        self.statements += 1
+        if self.statements > MAX_SOURCE_STATEMENTS:
+            raise self.error(tok, f"more than {MAX_SOURCE_STATEMENTS} statements in the script")
         if tok.kind == "VAR":
             self.advance()
             self.expect_op("=", f"after ${tok.value}")
@@ -225,23 +259,29 @@ class _Parser:
         return left
 
     def additive(self) -> Expr:
-        left = self.term()
-        while self.is_op("+", "-"):
-            op = self.advance()
-            left = Binary(str(op.value), left, self.term(), op.line, op.col)
-        return left
+        return self.chain(("+", "-"), self.term)
 
     def term(self) -> Expr:
-        left = self.unary()
-        while self.is_op("*", "/"):
-            op = self.advance()
-            left = Binary(str(op.value), left, self.unary(), op.line, op.col)
+        return self.chain(("*", "/"), self.unary)
+
+    def chain(self, ops: tuple[str, ...], operand: Callable[[], Expr]) -> Expr:
+        """A left-associative chain ``a op b op c``: each operator nests the tree one deeper."""
+        left = operand()
+        start = self.nesting
+        try:
+            while self.is_op(*ops):
+                op = self.advance()
+                self.deeper(op)
+                left = Binary(str(op.value), left, operand(), op.line, op.col)
+        finally:
+            self.nesting = start
         return left
 
     def unary(self) -> Expr:
         if self.is_op("-", "+"):
             op = self.advance()
-            return Unary(str(op.value), self.unary(), op.line, op.col)
+            with self.nested(op):
+                return Unary(str(op.value), self.unary(), op.line, op.col)
         return self.primary()
 
     def primary(self) -> Expr:
@@ -259,10 +299,11 @@ class _Parser:
             return self.call()
         if self.is_op("("):
             self.advance()
-            items = [self.expr()]
-            while self.is_op(","):
-                self.advance()
-                items.append(self.expr())
+            with self.nested(tok):
+                items = [self.expr()]
+                while self.is_op(","):
+                    self.advance()
+                    items.append(self.expr())
             self.expect_op(")", "to close the parenthesis")
             return items[0] if len(items) == 1 else TupleExpr(tuple(items), tok.line, tok.col)
         raise self.error(tok, f"expected an expression, found {tok.describe()}")
@@ -278,10 +319,11 @@ class _Parser:
                         "a variable '$name')")
             raise self.error(tok, hint)
         self.expect_op("(", f"after {name}")
-        args = [self.expr()]
-        while self.is_op(","):
-            self.advance()
-            args.append(self.expr())
+        with self.nested(tok):
+            args = [self.expr()]
+            while self.is_op(","):
+                self.advance()
+                args.append(self.expr())
         self.expect_op(")", f"to close {name}(...)")
         if len(args) != FUNCTIONS[name]:
             raise self.error(tok, f"{name}() takes {FUNCTIONS[name]} argument(s), got {len(args)}")
