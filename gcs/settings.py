@@ -1,20 +1,25 @@
 """Daemon settings: frozen dataclasses read from a TOML file (docs/config.md, example in config/).
 
-Unknown keys are errors naming the file, the table and the key; every value is checked in
-``__post_init__`` with the rule it broke.
+:func:`load_settings` checks every key against the dataclasses' field annotations and
+:data:`RANGES` (:mod:`gcs.schema`): a new field is checked by adding it. Rules that tie values
+together stay in ``__post_init__``, whose messages start with ``table.key:``.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import re
 import tomllib
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gcs.core.params import DrcaParams, Geofence, ParamError, params_from_mapping
+from gcs.core.params import DrcaParams, Geofence, ParamError
 from gcs.errors import ConfigError
+from gcs.schema import Range, build, convert, show, table
 
 #: mocap frame (x east, y north, z up: VICON-style ENU) -> NED.
 ENU_TO_NED = ((0.0, 1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, -1.0))
@@ -22,14 +27,26 @@ MOCAP_SOURCES = ("udp", "motioncapture", "none")
 SHUTDOWN_ACTIONS = ("land", "hold")
 
 
+_PORT_RE = re.compile(r"[0-9]{1,5}", re.ASCII)
+_ZENOH_ENDPOINT_RE = re.compile(r"[a-z][a-z0-9]*/\S+", re.ASCII)
+
+
+def parse_host_port(text: str, what: str, *, allow_zero: bool = False) -> tuple[str, int]:
+    """``HOST:PORT`` (ASCII digits, 1..65535; 0 too with ``allow_zero``) -> parts."""
+    host, _, port = text.rpartition(":")
+    low = 0 if allow_zero else 1
+    if not host or not _PORT_RE.fullmatch(port) or not low <= int(port) <= 65535:
+        raise ConfigError(f"{what}: expected HOST:PORT with PORT in {low}..65535, got {text!r}")
+    return host, int(port)
+
+
 def parse_endpoint(text: str, what: str) -> tuple[str, str, int]:
     """``udpout:HOST:PORT`` (we send first) or ``udpin:HOST:PORT`` (we listen) -> parts."""
     mode, _, rest = text.partition(":")
-    host, _, port = rest.rpartition(":")
-    if mode not in ("udpin", "udpout") or not host or not port.isdigit() \
-            or not 0 < int(port) < 65536:
+    if mode not in ("udpin", "udpout"):
         raise ConfigError(f"{what}: expected udpout:HOST:PORT or udpin:HOST:PORT, got {text!r}")
-    return mode, host, int(port)
+    host, port = parse_host_port(rest, what)
+    return mode, host, port
 
 
 @dataclass(frozen=True, slots=True)
@@ -45,7 +62,7 @@ class VehicleSettings:
     def __post_init__(self) -> None:
         if not 1 <= self.system_id <= 254:
             raise ConfigError(f"vehicle.system_id: must be in 1..254, got {self.system_id}")
-        parse_endpoint(self.endpoint, f"vehicle {self.system_id} endpoint")
+        parse_endpoint(self.endpoint, "vehicle.endpoint")
 
     @property
     def body_id(self) -> int:
@@ -79,16 +96,21 @@ class MocapSettings:
     def __post_init__(self) -> None:
         if self.source not in MOCAP_SOURCES:
             raise ConfigError(f"mocap.source: must be one of {MOCAP_SOURCES}, got {self.source!r}")
+        parse_host_port(self.listen, "mocap.listen", allow_zero=True)
         rows = [tuple(float(x) for x in row) for row in self.rotation]
         if len(rows) != 3 or any(len(r) != 3 for r in rows):
             raise ConfigError("mocap.rotation: must be a 3x3 matrix")
+        if not all(math.isfinite(x) for row in rows for x in row):
+            raise ConfigError("mocap.rotation: must be finite")
         gram = [[sum(a * b for a, b in zip(r1, r2, strict=True)) for r2 in rows] for r1 in rows]
         if any(abs(gram[i][j] - (i == j)) > 1e-6 for i in range(3) for j in range(3)):
             raise ConfigError("mocap.rotation: must be orthonormal (a rotation or reflection)")
         object.__setattr__(self, "rotation", tuple(rows))
         if len(self.offset_m) != 3:
             raise ConfigError("mocap.offset_m: must have 3 elements [north, east, down]")
-        if self.timeout_s <= 0:
+        if not all(math.isfinite(x) for x in self.offset_m):
+            raise ConfigError(f"mocap.offset_m: must be finite, got {self.offset_m}")
+        if not (math.isfinite(self.timeout_s) and self.timeout_s > 0):
             raise ConfigError(f"mocap.timeout_s: must be > 0, got {self.timeout_s}")
 
 
@@ -121,6 +143,11 @@ class ZenohSettings:
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
                 raise ConfigError(f"zenoh.{name}: must be > 0, got {value}")
+        for name in ("connect", "listen"):
+            for i, endpoint in enumerate(getattr(self, name), 1):
+                if not isinstance(endpoint, str) or not _ZENOH_ENDPOINT_RE.fullmatch(endpoint):
+                    raise ConfigError(f"zenoh.{name}[{i}]: expected PROTOCOL/ADDRESS "
+                                      f"(e.g. tcp/router:7447), got {endpoint!r}")
         if self.mode == "client" and not self.connect:
             raise ConfigError("zenoh.connect: client mode needs at least one router endpoint")
         if not self.fleet or any(c in self.fleet for c in "/*$?#"):
@@ -187,70 +214,184 @@ class Settings:
         return [v.system_id for v in self.vehicles]
 
 
-_GCS_KEYS = {"system_id": "gcs_system_id", "command_path": "command_path", "log_dir": "log_dir",
-             "on_shutdown": "on_shutdown", "link_timeout_s": "link_timeout_s",
-             "telemetry_timeout_s": "telemetry_timeout_s",
-             "connect_timeout_s": "connect_timeout_s", "signing_key": "signing_key",
-             "mission": "mission", "realtime_priority": "realtime_priority",
-             "rate_hz": None}
-_TOP_KEYS = {"gcs", "vehicle", "mocap", "drca", "geofence", "zenoh"}
+#: Bounds of numbers, by ``table.key`` (an array's or a table's entries share their key's).
+RANGES: dict[str, Range] = {
+    "gcs.system_id": Range(1, 255),
+    "gcs.rate_hz": Range(0, 1000, lo_open=True),
+    "gcs.link_timeout_s": Range(0, 3600, lo_open=True),
+    "gcs.telemetry_timeout_s": Range(0, 3600, lo_open=True),
+    "gcs.connect_timeout_s": Range(0, 3600, lo_open=True),
+    "gcs.realtime_priority": Range(0, 99),
+    "vehicle.system_id": Range(1, 254),
+    "vehicle.mocap_id": Range(1, 65535),
+    "mocap.body_names": Range(1, 65535),
+    "mocap.rotation": Range(-1, 1),
+    "mocap.offset_m": Range(-1e6, 1e6),
+    "mocap.timeout_s": Range(0, 60, lo_open=True),
+    "zenoh.rate_hz": Range(0, 1000, lo_open=True),
+    "zenoh.drca_rate_hz": Range(0, 1000, lo_open=True),
+    "zenoh.connect_timeout_s": Range(0, 3600, lo_open=True),
+    "drca.rate_hz": Range(0, 1000, lo_open=True),
+    "drca.dt_s": Range(0, 60, lo_open=True),
+    "drca.accel_tau_s": Range(0, 60, lo_open=True),
+    "geofence.margin_m": Range(0, None),
+}
+MAX_CONFIG_BYTES = 1 << 20
+"""A config file larger than this (1 MiB) is refused before it is parsed."""
+
+#: [gcs] keys whose Settings field has another name; ``rate_hz`` goes to ``drca.rate_hz``.
+_GCS_RENAMES = {"system_id": "gcs_system_id"}
+_DRCA_FROM_GCS = "rate_hz"
 
 
-def _only(table: dict[str, Any], known: set[str], where: str, path: Path) -> None:
-    for key in table:
-        if key not in known:
-            raise ConfigError(f"{path}: [{where}] unknown key {key!r} "
-                              f"(known: {', '.join(sorted(known))})")
-
-
-def _fields(cls: type) -> set[str]:
-    return {f.name for f in dataclasses.fields(cls)}
+def _sub_tables() -> dict[str, type]:
+    """Settings fields that are their own TOML table (``[mocap]``, ``[zenoh]``, ...)."""
+    hints = typing.get_type_hints(Settings)
+    return {f.name: hints[f.name] for f in dataclasses.fields(Settings)
+            if dataclasses.is_dataclass(hints[f.name]) and f.name != "drca"}
 
 
 def load_settings(path: str | Path) -> Settings:
-    """Read and check a TOML config; every error names the file and the key."""
+    """Read and check a TOML config; every error is one line naming the file and the full key.
+
+    Everything is checked before anything opens a socket or a file: the schema (type, range,
+    finiteness of every key), uniqueness of system and mocap ids, and that ``gcs.log_dir`` can be
+    created and written. Relative paths resolve against the config file's directory.
+    """
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError as exc:
-        raise ConfigError(f"{path}: no such config file") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: {exc}") from exc
-    try:
-        return _build(data, path)
-    except (ConfigError, ParamError) as exc:
+        return _load(path)
+    except ConfigError as exc:
         message = str(exc)
-        raise ConfigError(message if message.startswith(str(path)) else f"{path}: {message}") \
+        raise ConfigError(message if message.startswith(f"{path}:") else f"{path}: {message}") \
             from exc
-    except TypeError as exc:
-        raise ConfigError(f"{path}: {exc}") from exc
 
 
-def _build(data: dict[str, Any], path: Path) -> Settings:
-    _only(data, _TOP_KEYS, "top level", path)
-    gcs = data.get("gcs", {})
-    _only(gcs, set(_GCS_KEYS), "gcs", path)
-    vehicles = []
-    for i, table in enumerate(data.get("vehicle", [])):
-        _only(table, _fields(VehicleSettings), f"vehicle #{i + 1}", path)
-        vehicles.append(VehicleSettings(**table))
-    mocap = data.get("mocap", {})
-    _only(mocap, _fields(MocapSettings), "mocap", path)
-    zenoh = data.get("zenoh", {})
-    _only(zenoh, _fields(ZenohSettings), "zenoh", path)
-    drca_table = dict(data.get("drca", {}))
-    if "rate_hz" in gcs:
-        drca_table["rate_hz"] = gcs["rate_hz"]
-    params = params_from_mapping(drca_table)
+def _load(path: Path) -> Settings:
+    try:
+        with path.open("rb") as f:
+            raw = f.read(MAX_CONFIG_BYTES + 1)
+    except FileNotFoundError as exc:
+        raise ConfigError("no such config file") from exc
+    except OSError as exc:
+        raise ConfigError(f"cannot read config file: {exc.strerror or exc}") from exc
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"config file larger than {MAX_CONFIG_BYTES} bytes")
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"not UTF-8 text (byte {raw[exc.start]:#04x} at offset "
+                          f"{exc.start})") from exc
+    except RecursionError as exc:
+        raise ConfigError("arrays or tables nested too deep") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"invalid TOML: {exc}".replace("\n", " ")) from exc
+    except ValueError as exc:  # an integer of more than sys.get_int_max_str_digits() digits
+        raise ConfigError("invalid TOML: an integer too long to convert") from exc
+    settings = _build(data, path.parent)
+    _check_writable_dir(settings.log_dir, "gcs.log_dir")
+    return settings
+
+
+def _build(data: dict[str, Any], base_dir: Path) -> Settings:
+    subs = _sub_tables()
+    known = {"gcs", "vehicle", "drca", "geofence", *subs}
+    for key in data:
+        if key not in known:
+            raise ConfigError(f"{key}: unknown table (known: {', '.join(sorted(known))})")
+    kw: dict[str, Any] = {"base_dir": base_dir, "ranges": RANGES}
+    gcs = table(data.get("gcs", {}), "gcs")
+    settings_kw = _gcs_kwargs(gcs, base_dir)
+    vehicles_raw = data.get("vehicle", [])
+    if not isinstance(vehicles_raw, list):
+        raise ConfigError(f"vehicle: must be an array of tables ([[vehicle]]), "
+                          f"got {show(vehicles_raw)}")
+    vehicles = tuple(_make(VehicleSettings, t, f"vehicle[{i + 1}]", "vehicle", kw)
+                     for i, t in enumerate(vehicles_raw))
+    _check_unique(vehicles)
+    for name, cls in subs.items():
+        if name in data:
+            settings_kw[name] = _make(cls, data[name], name, name, kw)
+    drca = build(DrcaParams, data.get("drca", {}), "drca", rule_prefix="drca",
+                 skip=frozenset({"geofence"}), **kw)
+    if _DRCA_FROM_GCS in gcs:
+        drca[_DRCA_FROM_GCS] = convert(gcs[_DRCA_FROM_GCS], float, f"gcs.{_DRCA_FROM_GCS}",
+                                       RANGES[f"gcs.{_DRCA_FROM_GCS}"], base_dir)
     if "geofence" in data:
-        _only(data["geofence"], _fields(Geofence), "geofence", path)
-        params = dataclasses.replace(params, geofence=Geofence(**data["geofence"]))
-    kwargs = {_GCS_KEYS[k]: v for k, v in gcs.items() if _GCS_KEYS[k] is not None}
-    for key in ("log_dir", "mission"):
-        if key in kwargs:
-            kwargs[key] = Path(kwargs[key])   # relative to the working directory
-    mocap_kw = {k: (tuple(map(tuple, v)) if k == "rotation" else tuple(v) if k == "offset_m"
-                    else v) for k, v in mocap.items()}
-    zenoh_kw = {k: (tuple(v) if k in ("connect", "listen") else v) for k, v in zenoh.items()}
-    return Settings(vehicles=tuple(vehicles), drca=params, mocap=MocapSettings(**mocap_kw),
-                    zenoh=ZenohSettings(**zenoh_kw), **kwargs)
+        drca["geofence"] = _make(Geofence, data["geofence"], "geofence", "geofence", kw)
+    try:
+        settings_kw["drca"] = DrcaParams(**drca)
+    except ParamError as exc:
+        raise ConfigError(f"drca.{exc}") from exc
+    return _construct(Settings, "gcs", "gcs", vehicles=vehicles, **settings_kw)
+
+
+def _gcs_kwargs(gcs: dict[str, Any], base_dir: Path) -> dict[str, Any]:
+    """[gcs] keys -> Settings keyword arguments (the scalar fields of Settings)."""
+    subs = _sub_tables()
+    fields = {_toml_name(f.name): f.name for f in dataclasses.fields(Settings)
+              if f.name not in subs and f.name not in ("vehicles", "drca")}
+    fields[_DRCA_FROM_GCS] = ""
+    hints = typing.get_type_hints(Settings)
+    out: dict[str, Any] = {}
+    for key, value in gcs.items():
+        if key not in fields:
+            raise ConfigError(f"gcs.{key}: unknown key (known: {', '.join(sorted(fields))})")
+        if fields[key]:
+            out[fields[key]] = convert(value, hints[fields[key]], f"gcs.{key}",
+                                       RANGES.get(f"gcs.{key}"), base_dir)
+    return out
+
+
+def _toml_name(field_name: str) -> str:
+    return next((k for k, v in _GCS_RENAMES.items() if v == field_name), field_name)
+
+
+def _make(cls: type, data: object, prefix: str, rule_prefix: str, kw: dict[str, Any]) -> Any:
+    return _construct(cls, prefix, rule_prefix, **build(cls, data, prefix, rule_prefix=rule_prefix,
+                                                        **kw))
+
+
+def _construct(cls: type, prefix: str, rule_prefix: str, **values: Any) -> Any:
+    """``cls(**values)``; its own checks' messages (``vehicle.endpoint: ...``) get ``prefix``."""
+    try:
+        return cls(**values)
+    except ParamError as exc:
+        raise ConfigError(str(exc) if exc.param.startswith(rule_prefix) else
+                          f"{prefix}.{exc}") from exc
+    except ConfigError as exc:
+        message = str(exc)
+        if message.startswith(f"{rule_prefix}.") and prefix != rule_prefix:
+            message = prefix + message[len(rule_prefix):]
+        raise ConfigError(message) from exc
+
+
+def _check_unique(vehicles: tuple[VehicleSettings, ...]) -> None:
+    """System ids and mocap body ids are each one vehicle's (full key of the second holder)."""
+    seen_sys: dict[int, int] = {}
+    seen_body: dict[int, int] = {}
+    for i, v in enumerate(vehicles, 1):
+        if v.system_id in seen_sys:
+            raise ConfigError(f"vehicle[{i}].system_id: {v.system_id} is also "
+                              f"vehicle[{seen_sys[v.system_id]}]'s")
+        seen_sys[v.system_id] = i
+        if v.body_id in seen_body:
+            key = "mocap_id" if v.mocap_id is not None else "system_id"
+            raise ConfigError(f"vehicle[{i}].{key}: mocap body {v.body_id} is also "
+                              f"vehicle[{seen_body[v.body_id]}]'s")
+        seen_body[v.body_id] = i
+
+
+def _check_writable_dir(directory: Path, key: str) -> None:
+    """``directory`` exists as a writable directory, or can be created (nothing is created)."""
+    probe = Path(os.path.abspath(directory))
+    while not probe.exists():
+        if probe.is_symlink() or probe.parent == probe:
+            raise ConfigError(f"{key}: {directory} cannot be created")
+        probe = probe.parent
+    if not probe.is_dir():
+        what = "is not a directory" if probe == Path(os.path.abspath(directory)) \
+            else f"cannot be created ({probe} is not a directory)"
+        raise ConfigError(f"{key}: {directory} {what}")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ConfigError(f"{key}: {directory} is not writable ({probe})")

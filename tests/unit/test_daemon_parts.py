@@ -22,16 +22,19 @@ def test_example_config_loads():
     s = load_settings(ROOT / "config" / "lab.toml")
     assert [v.system_id for v in s.vehicles] == [1, 2, 3, 4]
     assert s.drca.geofence is not None and s.drca.rate_hz == 50
-    assert s.mission == Path("missions/scenario4_four_vehicle.mission")
+    # relative paths resolve against the config file's directory, not the working directory
+    assert s.mission == ROOT / "missions" / "scenario4_four_vehicle.mission"
+    assert s.log_dir == ROOT / "logs"
 
 
 @pytest.mark.parametrize(("text", "pattern"), [
-    ("[gcs]\nsystem_idd = 3\n", r"\[gcs\] unknown key 'system_idd'"),
-    ("[mocap]\nlisen = 'x'\n", r"\[mocap\] unknown key 'lisen'"),
+    ("[gcs]\nsystem_idd = 3\n", r"gcs.system_idd: unknown key"),
+    ("[mocap]\nlisen = 'x'\n", r"mocap.lisen: unknown key"),
     ("[drca]\neps_m_s = 3.0\n[[vehicle]]\nsystem_id = 1\nendpoint = 'udpout:h:1'\n",
-     r"eps_m_s: eps 3 m/s must not exceed s_max"),
-    ("[[vehicle]]\nsystem_id = 1\nendpoint = 'tcp:h:1'\n", r"expected udpout:HOST:PORT"),
-    ("[[vehicle]]\nsystem_id = 1\nendpoint = 'udpout:h:1'\n[mocap]\nrotation = [[2,0,0],"
+     r"drca.eps_m_s: eps 3 m/s must not exceed s_max"),
+    ("[[vehicle]]\nsystem_id = 1\nendpoint = 'tcp:h:1'\n",
+     r"vehicle\[1\].endpoint: expected udpout:HOST:PORT"),
+    ("[[vehicle]]\nsystem_id = 1\nendpoint = 'udpout:h:1'\n[mocap]\nrotation = [[1,1,0],"
      "[0,1,0],[0,0,1]]\n", r"mocap.rotation: must be orthonormal"),
     ("[gcs]\n", r"at least one \[\[vehicle\]\]"),
     ("[gcs\n", r"c.toml: "),
@@ -169,5 +172,5 @@ def test_realtime_priority_range_is_checked(tmp_path):
     path = tmp_path / "c.toml"
     path.write_text("[gcs]\nrealtime_priority = 120\n[[vehicle]]\nsystem_id = 1\n"
                     "endpoint = 'udpout:h:1'\n")
-    with pytest.raises(ConfigError, match=r"gcs.realtime_priority: must be in 0..99, got 120"):
+    with pytest.raises(ConfigError, match=r"gcs.realtime_priority: must be 0..99, got 120"):
         load_settings(path)
