@@ -44,6 +44,7 @@ BENCH_START := $(shell date +%s)
 
 bench: $(STAMP)
 	$(BIN)/python bench/drca_tick.py --write $(BENCH_MD)
+	$(BIN)/python bench/fuzz.py --write $(BENCH_MD)
 	$(BIN)/drca-gcs compare --methods drca,drca_acc,orca,none --out $(STUDY_OUT) \
 		--write $(BENCH_MD) --quiet
 	$(SWEEP3) --param eps=0.2:1.6:0.2 --csv $(STUDY_OUT)/sweep_eps.csv
