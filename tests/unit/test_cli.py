@@ -50,6 +50,19 @@ def write(tmp_path: Path, text: str) -> Path:
      .replace("(-5, 0.5), speed => 1.0", "(-5, 0.5), speed => 0.5"), r":6:\d+: param eps_m_s"),
     (lambda s: "param gamma_m => 1.0;\n" + s, r":1:\d+: param gamma_m: .*Theorem 1"),
     (lambda s: "param epsilon => 1.0;\n" + s, r":1:\d+: param epsilon: unknown parameter"),
+    # pads: closer than d_sep at the start, or flown / landed onto while a vehicle sits there
+    (lambda s: s.replace("start => (5, 0.5)", "start => (-5, 0.6)"),
+     r":2:1: vehicle 2: start pad \(-5, 0.6\) is 0.6 m from vehicle 1's \(-5, 0\), closer "
+     r"than d_sep 1 m$"),
+    (lambda s: "param d_sep_m => 0.7;\n" + s.replace("start => (5, 0.5)", "start => (-5, 0.6)"),
+     r":3:1: vehicle 2: start pad .* closer than d_sep 0.7 m$"),
+    (lambda s: s.replace("takeoff 2, alt => 1.0;\n", "").replace("goto 2, (-5, 0.5), speed => "
+                         "1.0;\n", "").replace("arrive 2, timeout => 60;\n", "")
+     .replace("land 2;\n", ""),
+     r":5:1: goto: vehicle 1's target \(5, 0\) is on vehicle 2's pad \(5, 0.5\) \(0.5 m, "
+     r"closer than d_sep 1 m\) while vehicle 2 is on the ground there$"),
+    (lambda s: s.replace("(-5, 0.5), speed", "(5, 0.3), speed"),
+     r":12:1: land: vehicle 2's target \(5, 0.3\) is on vehicle 1's pad \(5, 0\)"),
 ])
 @pytest.mark.parametrize("command", ["check", "sim"])
 def test_bad_mission_one_line_error_exit_2_nothing_flown(mutate, pattern, command, tmp_path,

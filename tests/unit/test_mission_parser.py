@@ -327,6 +327,52 @@ def test_parse_error_is_a_gcs_error_and_a_value_error_and_pickles() -> None:
 
 
 # -- files ------------------------------------------------------------------------------------
+# -- limits (gcs/mission/limits.py, docs/missions.md "Limits") ---------------------------------
+LIMIT_ERRORS = [
+    (TWO + "sleep " + "(" * 65 + "1" + ")" * 65 + ";", 3, 71, "nested too deep: more than 64"),
+    (TWO + "repeat 1 {" * 65 + "}" * 65, 3, 650, "nested too deep"),
+    (TWO + "sleep " + "-" * 65 + "1;", 3, 71, "nested too deep"),
+    (TWO + "sleep " + "+".join(["1"] * 66) + ";", 3, 136, "nested too deep"),
+    (TWO + "sleep 0;" * 10_001, 3, 79_985, "more than 10000 statements in the script"),
+    (TWO + "barrier " + "1," * 25_000 + "1;", 3, 49_986, "more than 50000 tokens"),
+    (TWO + 'param s => "' + "a" * 1025 + '";', 3, 12, "string longer than 1024 characters"),
+    (TWO + "sleep " + "1" * 257 + ";", 3, 7, "number longer than 256 characters"),
+    (TWO + "my $" + "a" * 256 + " = 1;", 3, 4, "name longer than 256 characters"),
+    (TWO + "for my $i (1..20000) { sleep " + "+".join(["1"] * 10) + "; }", 3, 42,
+     "the script evaluates more than 200000 expression terms"),
+    ("vehicle \uff11, start => (0, 0);", 1, 9, "unexpected character '\uff11'"),
+    ("vehicle 1, start => (-\u0667.\u06f5, 0);", 1, 23, "unexpected character '\u0667'"),
+]
+
+
+@pytest.mark.parametrize(("text", "line", "col", "message"), LIMIT_ERRORS)
+def test_limits_are_located_one_line_errors(text: str, line: int, col: int, message: str) -> None:
+    expect_error(text, line, col, message)
+
+
+def test_limits_leave_room_for_what_they_bound() -> None:
+    ok = parse(TWO + "sleep " + "(" * 60 + "1" + ")" * 60 + ";\n" + "repeat 1 {" * 60 + "}" * 60)
+    assert ok.plan == (Sleep(1.0, 3, 1),)
+
+
+def test_text_and_file_over_one_mib_are_refused_before_parsing(tmp_path: Path) -> None:
+    big = TWO + "sleep 1; " * 120_000                                  # > 1 MiB
+    with pytest.raises(MissionParseError, match=r"^t.mission:0:0: mission file larger than "
+                                                r"1048576 bytes$"):
+        parse(big)
+    path = tmp_path / "big.mission"
+    path.write_text(big.replace("\n", " ") * 9)                       # 10 MB on one line
+    with pytest.raises(MissionParseError, match=r":0:0: mission file larger than"):
+        load_mission(path)
+
+
+def test_non_utf8_file_is_one_located_line(tmp_path: Path) -> None:
+    path = tmp_path / "bad.mission"
+    path.write_bytes(TWO.encode() + b"# \xff\n")
+    with pytest.raises(MissionParseError, match=r":0:0: cannot read mission file: 'utf-8' codec"):
+        load_mission(path)
+
+
 def test_load_mission_reads_file(tmp_path: Path) -> None:
     path = tmp_path / "hop.mission"
     path.write_text(UP + "land 1;\n", encoding="utf-8")
