@@ -16,10 +16,12 @@ def param_override(text: str) -> tuple[str, object]:
     name, sep, value = text.partition("=")
     if not sep or not name.strip():
         raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got {text!r}")
-    try:
-        return name.strip(), float(value)
-    except ValueError:
-        return name.strip(), value.strip()
+    if value.strip().isascii():   # float() would take "٠.٥" (ASCII digits only, as in missions)
+        try:
+            return name.strip(), float(value)
+        except ValueError:
+            pass
+    return name.strip(), value.strip()
 
 
 def add_param_flag(parser: argparse.ArgumentParser) -> None:
