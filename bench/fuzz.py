@@ -298,6 +298,8 @@ _BAD_CONFIG_ERRORS = {
     "drca_bool": "drca.eps_m_s: must be a number, got true",
     "mocap_options_int": "mocap.options.rate: must be a string",
     "gcs_system_id_true": "gcs.system_id: must be an integer, got true",
+    "log_dir_name_too_long": "gcs.log_dir: File name too long",
+    "offset_int_beyond_float": "mocap.offset_m[1]: must be a finite number, got inf",
 }
 _BAD_CONFIG_TEXTS: dict[str, str | bytes] = {
     "non_utf8": b"[gcs]\nsystem_id = 250\n# \xff\xfe\n" + _V.encode(),
@@ -332,6 +334,8 @@ _BAD_CONFIG_TEXTS: dict[str, str | bytes] = {
     "drca_bool": "[drca]\neps_m_s = true\n" + _V,
     "mocap_options_int": "[mocap]\noptions = {rate = 100}\n" + _V,
     "gcs_system_id_true": "[gcs]\nsystem_id = true\n" + _V,
+    "log_dir_name_too_long": '[gcs]\nlog_dir = "' + "a" * 5000 + '"\n' + _V,
+    "offset_int_beyond_float": "[mocap]\noffset_m = [1" + "0" * 400 + ", 0, 0]\n" + _V,
 }
 BAD_CONFIGS: dict[str, tuple[str, bytes]] = {
     name: (_BAD_CONFIG_ERRORS[name], text if isinstance(text, bytes) else text.encode())

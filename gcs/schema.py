@@ -50,7 +50,7 @@ class Range:
 
 
 def _num(value: float) -> str:
-    return str(value) if isinstance(value, int) else f"{value:g}"
+    return show(value) if isinstance(value, int) else f"{value:g}"
 
 
 def show(value: object) -> str:
@@ -59,6 +59,8 @@ def show(value: object) -> str:
         return "true" if value else "false"
     if isinstance(value, float):
         return repr(value)
+    if isinstance(value, int) and abs(value) >= 10**20:
+        return f"a {len(str(abs(value)))}-digit integer"
     if isinstance(value, str):
         text = value if len(value) <= 40 else value[:40] + "..."
         return repr(text)
@@ -134,7 +136,10 @@ def convert(value: object, tp: Any, key: str, rule: Range | None, base_dir: Path
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(f"{key}: must be a number, got {show(value)}")
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:       # a TOML integer beyond the float range
+            number = math.inf if value > 0 else -math.inf
         if not math.isfinite(number):
             raise ConfigError(f"{key}: must be a finite number, got {show(number)}")
         if rule is not None:

@@ -384,6 +384,13 @@ def _check_unique(vehicles: tuple[VehicleSettings, ...]) -> None:
 
 def _check_writable_dir(directory: Path, key: str) -> None:
     """``directory`` exists as a writable directory, or can be created (nothing is created)."""
+    try:
+        _probe_dir(directory, key)
+    except OSError as exc:  # e.g. a name too long to stat
+        raise ConfigError(f"{key}: {exc.strerror or exc}: {show(str(directory))}") from exc
+
+
+def _probe_dir(directory: Path, key: str) -> None:
     probe = Path(os.path.abspath(directory))
     while not probe.exists():
         if probe.is_symlink() or probe.parent == probe:

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from gcs.core.params import DrcaParams
+from gcs.errors import MissionParseError
 from gcs.mission.model import Mission
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -38,7 +39,12 @@ def load_checked(mission_path: Path,
     from gcs.checks import check_pads, params_for_mission
     from gcs.mission import load_mission
 
-    if not mission_path.is_file():
+    try:
+        is_file = mission_path.is_file()
+    except OSError as exc:  # e.g. a name too long to stat
+        raise MissionParseError(str(mission_path), 0, 0,
+                                f"cannot read mission file: {exc.strerror or exc}") from exc
+    if not is_file:
         raise FileNotFoundError(f"{mission_path}: no such mission file")
     mission = load_mission(mission_path)
     params = params_for_mission(mission, dict(overrides))

@@ -69,6 +69,17 @@ def test_config_that_is_a_directory_or_unreadable_is_one_line(tmp_path):
         load_settings(tmp_path)
     with pytest.raises(ConfigError, match=r"nope.toml: no such config file$"):
         load_settings(tmp_path / "nope.toml")
+    with pytest.raises(ConfigError, match=r"aaaa: cannot read config file: File name too long$"):
+        load_settings(tmp_path / ("a" * 5000))
+
+
+def test_mission_path_that_cannot_be_stat_ed_is_one_line(tmp_path):
+    from gcs.commands.common import load_checked
+    from gcs.errors import MissionParseError
+
+    with pytest.raises(MissionParseError, match=r"aaaa:0:0: cannot read mission file: File name "
+                                                r"too long$"):
+        load_checked(tmp_path / ("a" * 5000), [])
 
 
 def test_relative_paths_resolve_against_the_config_directory(tmp_path, monkeypatch):
