@@ -2,8 +2,10 @@
 
 Shared by the ground station (system 255, component 190) and sitl_mock's vehicles (component 1).
 
-One datagram is parsed on its own: the parser is reset first, so a truncated frame never eats
-the start of the next datagram. Nothing raises: bad bytes are counted in :class:`CodecStats`.
+One datagram is parsed on its own (``decode``): the parser is reset first, so a truncated frame
+never eats the start of the next datagram. A byte stream (TCP, serial) is parsed with
+``decode_stream`` by one Codec per connection: a frame split across reads is kept until its end
+arrives. Nothing raises: bad bytes are counted in :class:`CodecStats`.
 """
 
 from __future__ import annotations
@@ -71,9 +73,19 @@ class Codec:
 
     def decode(self, data: bytes) -> list[mav.MAVLink_message]:
         """Messages in one datagram; malformed parts are counted and dropped."""
+        self._reset_parser()
+        out = self._decode(data, datagram=True)
+        self._reset_parser()
+        return out
+
+    def decode_stream(self, data: bytes) -> list[mav.MAVLink_message]:
+        """Messages completed by one read of a byte stream; a frame's unfinished tail is kept
+        for the next read (a Codec per connection: reset it when the connection is new)."""
+        return self._decode(data, datagram=False)
+
+    def _decode(self, data: bytes, *, datagram: bool) -> list[mav.MAVLink_message]:
         stats = self.stats
         stats.datagrams += 1
-        self._reset_parser()
         bad = 0
         out = []
         try:
@@ -90,9 +102,9 @@ class Codec:
                     out.append(msg)
         except Exception:  # pymavlink should not raise in robust mode; never let it crash us
             bad += 1
-        if self.mav.buf_len() > 0:  # a truncated frame at the end of the datagram
+            self._reset_parser()
+        if datagram and self.mav.buf_len() > 0:  # a truncated frame at the end of the datagram
             bad += 1
-        self._reset_parser()
         if bad:
             stats.bad_datagrams += 1
             stats.bad_frames += bad
@@ -120,11 +132,13 @@ class Codec:
                 return
             yield msg
 
+    def encode_one(self, msg: mav.MAVLink_message) -> bytes:
+        """One packed (and, with a key, signed) frame."""
+        m = self.mav
+        data: bytes = msg.pack(m)
+        m.seq = (m.seq + 1) % 256
+        return data
+
     def encode(self, messages: Iterable[mav.MAVLink_message]) -> bytes:
         """Packed (and, with a key, signed) frames, concatenated for one datagram."""
-        parts = []
-        m = self.mav
-        for msg in messages:
-            parts.append(msg.pack(m))
-            m.seq = (m.seq + 1) % 256
-        return b"".join(parts)
+        return b"".join(self.encode_one(msg) for msg in messages)

@@ -29,6 +29,7 @@ from gcs.daemon import GROUND_ALT_M, ControlLoop
 from gcs.errors import ConfigError, GcsError, LinkTimeout
 from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mavlink.tlog import TlogWriter
+from gcs.io.mavlink.transport import Transports, link_stats
 from gcs.io.mocap import MocapReceiver, MocapTracker
 from gcs.io.telemetry import daemon_telemetry
 from gcs.log.flightlog import FlightLogWriter
@@ -60,12 +61,15 @@ async def open_adapters(stack: contextlib.AsyncExitStack, settings: Settings,
                         vehicles: list[VehicleSettings], clock: Clock,
                         tlog_path: Path
                         ) -> tuple[list[VehicleLink], MocapTracker | None, TlogWriter]:
-    """Open the .tlog, one link per vehicle and the mocap source, owned by ``stack``."""
+    """Open the .tlog, one transport per endpoint, one link per vehicle and the mocap source,
+    owned by ``stack``."""
     key = bytes.fromhex(settings.signing_key) if settings.signing_key else None
     tlog = stack.enter_context(TlogWriter(tlog_path))
+    transports = await stack.enter_async_context(
+        Transports(settings.gcs_system_id, key, tlog))
     links = [await stack.enter_async_context(VehicleLink(
-        v, now_s=clock.now_s, gcs_system_id=settings.gcs_system_id,
-        link_timeout_s=settings.link_timeout_s, tlog=tlog, signing_key=key))
+        v, await transports.get(v.endpoint, f"vehicle {v.system_id} endpoint"),
+        now_s=clock.now_s, link_timeout_s=settings.link_timeout_s))
         for v in vehicles]
     if settings.mocap.source == "none":
         return links, None, tlog
@@ -278,4 +282,6 @@ def _summary(loop: ControlLoop, mission: Mission, log_path: Path) -> dict[str, A
         "ticks": loop.stats.ticks, "overruns": loop.stats.overruns,
         "max_tick_ms": round(loop.stats.max_tick_s * 1e3, 3),
         **loop.stats.latency_ms(),
+        "link_stats": link_stats(list({id(link.transport): link.transport
+                                       for link in loop.links}.values())),
     }

@@ -7,6 +7,7 @@ Unknown keys are errors naming the file, the table and the key; every value is c
 from __future__ import annotations
 
 import dataclasses
+import ipaddress
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -22,14 +23,47 @@ MOCAP_SOURCES = ("udp", "motioncapture", "none")
 SHUTDOWN_ACTIONS = ("land", "hold")
 
 
+NET_ENDPOINTS = ("udpin", "udpout", "tcp", "tcpin")
+ENDPOINT_SPELLINGS = ("udpin:HOST:PORT", "udpout:HOST:PORT", "tcp:HOST:PORT", "tcpin:HOST:PORT",
+                      "serial:DEVICE:BAUD", "/dev/DEVICE:BAUD")
+
+
 def parse_endpoint(text: str, what: str) -> tuple[str, str, int]:
-    """``udpout:HOST:PORT`` (we send first) or ``udpin:HOST:PORT`` (we listen) -> parts."""
-    mode, _, rest = text.partition(":")
-    host, _, port = rest.rpartition(":")
-    if mode not in ("udpin", "udpout") or not host or not port.isdigit() \
-            or not 0 < int(port) < 65536:
-        raise ConfigError(f"{what}: expected udpout:HOST:PORT or udpin:HOST:PORT, got {text!r}")
-    return mode, host, int(port)
+    """A MAVLink endpoint in mavutil/MAVProxy spelling -> (kind, host or device, port or baud).
+
+    ``udpin:HOST:PORT`` (we listen), ``udpout:HOST:PORT`` (we send first), ``tcp:HOST:PORT``
+    (we connect), ``tcpin:HOST:PORT`` (we listen), ``serial:DEVICE:BAUD`` or ``DEVICE:BAUD``
+    with DEVICE an absolute path (``/dev/ttyUSB0:57600``; ``DEVICE,BAUD`` too, as MAVProxy).
+    """
+    if not isinstance(text, str):
+        raise ConfigError(f"{what}: expected one of {', '.join(ENDPOINT_SPELLINGS)}, "
+                          f"got {text!r}")
+    kind, _, rest = text.partition(":")
+    if kind in NET_ENDPOINTS:
+        host, _, port = rest.rpartition(":")
+        if host and port.isascii() and port.isdigit() and 0 < int(port) < 65536:
+            return kind, host, int(port)
+    else:
+        spec = rest if kind == "serial" else text
+        device, sep, baud = spec.rpartition(":")
+        if not sep:
+            device, _, baud = spec.rpartition(",")
+        if device.startswith("/") and baud.isascii() and baud.isdigit() \
+                and 50 <= int(baud) <= 20_000_000:
+            return "serial", device, int(baud)
+    raise ConfigError(f"{what}: expected one of {', '.join(ENDPOINT_SPELLINGS)}, got {text!r}")
+
+
+def parse_peer(text: str, what: str) -> tuple[str, int]:
+    """``HOST:PORT`` with a numeric IP address (compared with the datagrams' source)."""
+    host, _, port = str(text).rpartition(":")
+    try:
+        ipaddress.ip_address(host)
+    except ValueError:
+        host = ""
+    if not host or not (port.isascii() and port.isdigit() and 0 < int(port) < 65536):
+        raise ConfigError(f"{what}: expected a numeric IP HOST:PORT, got {text!r}")
+    return host, int(port)
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,13 +73,21 @@ class VehicleSettings:
     system_id: int
     """MAVLink system id (1..254); also its mocap rigid-body id unless ``mocap_id`` is set."""
     endpoint: str
-    """``udpout:HOST:PORT`` (the vehicle listens there, e.g. sitl-mock) or ``udpin:HOST:PORT``."""
+    """A MAVLink endpoint (``parse_endpoint``); vehicles may share one (routed by system id)."""
     mocap_id: int | None = None
+    peer: str | None = None
+    """``udpin`` only: the vehicle's source ``IP:PORT``; frames from any other address are
+    dropped. Unset: the link locks to the first address that heartbeats with ``system_id``."""
 
     def __post_init__(self) -> None:
         if not 1 <= self.system_id <= 254:
             raise ConfigError(f"vehicle.system_id: must be in 1..254, got {self.system_id}")
-        parse_endpoint(self.endpoint, f"vehicle {self.system_id} endpoint")
+        kind, _, _ = parse_endpoint(self.endpoint, f"vehicle {self.system_id} endpoint")
+        if self.peer is not None:
+            if kind != "udpin":
+                raise ConfigError(f"vehicle {self.system_id} peer: only for a udpin endpoint, "
+                                  f"not {kind}")
+            parse_peer(self.peer, f"vehicle {self.system_id} peer")
 
     @property
     def body_id(self) -> int:

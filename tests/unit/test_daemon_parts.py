@@ -30,7 +30,8 @@ def test_example_config_loads():
     ("[mocap]\nlisen = 'x'\n", r"\[mocap\] unknown key 'lisen'"),
     ("[drca]\neps_m_s = 3.0\n[[vehicle]]\nsystem_id = 1\nendpoint = 'udpout:h:1'\n",
      r"eps_m_s: eps 3 m/s must not exceed s_max"),
-    ("[[vehicle]]\nsystem_id = 1\nendpoint = 'tcp:h:1'\n", r"expected udpout:HOST:PORT"),
+    ("[[vehicle]]\nsystem_id = 1\nendpoint = 'tcp:h:99999'\n",
+     r"vehicle 1 endpoint: expected one of udpin:HOST:PORT, .*got 'tcp:h:99999'"),
     ("[[vehicle]]\nsystem_id = 1\nendpoint = 'udpout:h:1'\n[mocap]\nrotation = [[2,0,0],"
      "[0,1,0],[0,0,1]]\n", r"mocap.rotation: must be orthonormal"),
     ("[gcs]\n", r"at least one \[\[vehicle\]\]"),

@@ -1,10 +1,10 @@
-"""One vehicle's MAVLink link: asyncio UDP, pymavlink as codec only, commands with acknowledgement.
+"""One vehicle's MAVLink link: pymavlink as codec only, commands with acknowledgement.
 
-A link owns one UDP socket (async context manager). ``udpout:HOST:PORT`` sends to the vehicle's
-port and receives its replies on the same socket (sitl-mock, PX4 SITL's vehicle ports);
-``udpin:HOST:PORT`` listens and answers whoever spoke last. Only messages whose source system is
-this vehicle's are taken; the rest are counted and dropped (routing by system id). Telemetry is
-latest-value-wins. The link is *up* while HEARTBEATs arrive within ``link_timeout_s``.
+A link is one route on a transport (gcs/io/mavlink/transport.py: udpin, udpout, tcp, tcpin,
+serial; several vehicles may share one), attached while the link is entered (async context
+manager). The transport delivers only frames from this vehicle's system id and locked peer that
+are addressed to us. Telemetry is latest-value-wins. The link is *up* while HEARTBEATs arrive
+within ``link_timeout_s``.
 
 Wire units become SI here only (LOCAL_POSITION_NED is already m and m/s).
 """
@@ -20,12 +20,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
-from drca_common.mavlink_codec import Codec
-from gcs.errors import CommandRejected, LinkError, LinkTimeout
-from gcs.io.mavlink.tlog import TlogWriter
-from gcs.settings import VehicleSettings, parse_endpoint
+from gcs.errors import CommandRejected, LinkTimeout
+from gcs.io.mavlink.transport import LinkStats, Route, Transport
+from gcs.settings import VehicleSettings, parse_peer
 
-MAV_COMP_ID_MISSIONPLANNER = 190
 AUTOPILOT_PX4, AUTOPILOT_ARDUPILOT = 12, 3
 PX4_OFFBOARD = 6 << 16
 PX4_HOLD = (4 << 16) | (3 << 24)   # AUTO.LOITER
@@ -67,45 +65,19 @@ class Telemetry:
         return bool(self.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
 
 
-@dataclass
-class LinkStats:
-    sent: int = 0
-    received: int = 0
-    foreign: int = 0
-    """Messages from another system id, dropped."""
-    setpoints: int = 0
-
-
-class _Protocol(asyncio.DatagramProtocol):
-    def __init__(self, link: VehicleLink) -> None:
-        self.link = link
-
-    def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
-        self.link._on_datagram(data, addr)
-
-    def error_received(self, exc: Exception) -> None:
-        self.link.socket_errors += 1   # e.g. ICMP port unreachable after the vehicle died
-
-
 class VehicleLink:
     """The ground station's link to one vehicle."""
 
-    def __init__(self, vehicle: VehicleSettings, *, now_s: Callable[[], float],
-                 gcs_system_id: int = 255, link_timeout_s: float = 3.0,
-                 tlog: TlogWriter | None = None, signing_key: bytes | None = None) -> None:
+    def __init__(self, vehicle: VehicleSettings, transport: Transport, *,
+                 now_s: Callable[[], float], link_timeout_s: float = 3.0) -> None:
         self.vehicle = vehicle
         self.sys_id = vehicle.system_id
-        self.mode, host, port = parse_endpoint(vehicle.endpoint, f"vehicle {self.sys_id}")
-        self._addr = (host, port)
-        self._remote: tuple[str, int] | None = self._addr if self.mode == "udpout" else None
+        self.transport = transport
+        self._route: Route | None = None
         self._now_s = now_s
         self.link_timeout_s = link_timeout_s
-        self.codec = Codec(gcs_system_id, signing_key, component=MAV_COMP_ID_MISSIONPLANNER)
         self.telemetry = Telemetry()
         self.stats = LinkStats()
-        self.socket_errors = 0
-        self._tlog = tlog
-        self._transport: asyncio.DatagramTransport | None = None
         self._acks: dict[int, asyncio.Future[int]] = {}
         self._heartbeat_event = asyncio.Event()
         self._velocity_msg = mav.MAVLink_set_position_target_local_ned_message(
@@ -113,41 +85,23 @@ class VehicleLink:
             0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
 
     async def __aenter__(self) -> VehicleLink:
-        loop = asyncio.get_running_loop()
-        try:
-            if self.mode == "udpout":
-                transport, _ = await loop.create_datagram_endpoint(
-                    lambda: _Protocol(self), remote_addr=self._addr)
-            else:
-                transport, _ = await loop.create_datagram_endpoint(
-                    lambda: _Protocol(self), local_addr=self._addr)
-        except OSError as exc:
-            raise LinkError(f"vehicle {self.sys_id}: cannot open {self.vehicle.endpoint}: "
-                            f"{exc}") from exc
-        self._transport = transport
+        peer = self.vehicle.peer
+        self._route = self.transport.attach(
+            self.sys_id, self._on_message, self.stats,
+            None if peer is None else parse_peer(peer, f"vehicle {self.sys_id} peer"))
         return self
 
     async def __aexit__(self, *exc: object) -> None:
-        if self._transport is not None:
-            self._transport.close()
-            self._transport = None
+        self._route = None      # the route stays on the transport: its counters are the summary's
         for fut in self._acks.values():
             fut.cancel()
 
     # ---- receive -------------------------------------------------------------------------
-    def _on_datagram(self, data: bytes, addr: tuple[str, int]) -> None:
-        if self._tlog is not None:
-            self._tlog.write(data)
-        for msg in self.codec.decode(data):
-            if msg.get_srcSystem() != self.sys_id:
-                self.stats.foreign += 1
-                continue
-            if self.mode == "udpin":
-                self._remote = addr
-            self.stats.received += 1
-            handler = _HANDLERS.get(msg.get_type())
-            if handler is not None:
-                handler(self, msg)
+    def _on_message(self, msg: mav.MAVLink_message) -> None:
+        self.stats.received += 1
+        handler = _HANDLERS.get(msg.get_type())
+        if handler is not None:
+            handler(self, msg)
 
     def _on_heartbeat(self, msg: mav.MAVLink_heartbeat_message) -> None:
         if msg.get_srcComponent() != mav.MAV_COMP_ID_AUTOPILOT1:
@@ -194,8 +148,9 @@ class VehicleLink:
                             await self._heartbeat_event.wait()
                     self._heartbeat_event.clear()
         except TimeoutError as exc:
+            note = self.transport.last_error
             raise LinkTimeout(f"vehicle {self.sys_id}: no heartbeat on {self.vehicle.endpoint} "
-                              f"within {timeout_s:g} s") from exc
+                              f"within {timeout_s:g} s" + (f" ({note})" if note else "")) from exc
 
     @property
     def is_px4(self) -> bool:
@@ -208,16 +163,8 @@ class VehicleLink:
 
     # ---- send ----------------------------------------------------------------------------
     def _send(self, msg: mav.MAVLink_message) -> None:
-        if self._transport is None or self._remote is None:
-            return
-        data = self.codec.encode([msg])
-        if self._tlog is not None:
-            self._tlog.write(data)
-        if self.mode == "udpout":
-            self._transport.sendto(data)
-        else:
-            self._transport.sendto(data, self._remote)
-        self.stats.sent += 1
+        if self._route is not None and self.transport.send(self._route, msg):
+            self.stats.sent += 1
 
     def send_heartbeat(self) -> None:
         self._send(mav.MAVLink_heartbeat_message(

@@ -1,9 +1,12 @@
 """Raw MAVLink traffic log (.tlog, as MAVProxy and QGroundControl write it).
 
-Each record is an 8-byte big-endian timestamp [µs since the Unix epoch] followed by the raw
-bytes of one datagram (one or more MAVLink frames), in both directions. ``write`` only appends
-to memory (it sits in the setpoint send path); ``flush_if_due`` writes the buffer to the file at
-most every ``flush_every_s`` and is called by the control loop after its setpoints are out.
+Each record is an 8-byte big-endian timestamp [µs since the Unix epoch, wall clock] followed by
+the bytes of exactly one MAVLink frame (signature included), in both directions: every frame
+the transports accepted and every frame they sent (gcs/io/mavlink/transport.py). pymavlink's
+``mavlogdump.py`` and ``mavutil.mavlink_connection(path)`` read it. One file per run: an
+existing file of the same name is replaced, never appended to. ``write`` only appends to memory
+(it sits in the setpoint send path); ``flush_if_due`` writes the buffer to the file at most every
+``flush_every_s`` and is called by the control loop after its setpoints are out.
 """
 
 from __future__ import annotations
@@ -17,20 +20,21 @@ _STAMP = struct.Struct(">Q")
 
 
 class TlogWriter:
-    """Appends datagrams to a .tlog file; ``close()`` (or the context manager) writes the rest."""
+    """Writes frames to a new .tlog file; ``close()`` (or the context manager) writes the rest."""
 
     def __init__(self, path: str | Path, flush_every_s: float = 0.5) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file: IO[bytes] = open(self.path, "ab")
+        self._file: IO[bytes] = open(self.path, "wb")
         self._flush_every_s = flush_every_s
         self._last_flush = time.monotonic()
         self._pending: list[bytes] = []
         self.records = 0
 
-    def write(self, data: bytes) -> None:
+    def write(self, frame: bytes) -> None:
+        """One record: now, then one MAVLink frame."""
         self._pending.append(_STAMP.pack(int(time.time() * 1e6)))
-        self._pending.append(data)
+        self._pending.append(frame)
         self.records += 1
 
     def flush_if_due(self) -> None:
