@@ -96,8 +96,8 @@ class Hub:
         if self.write is None or cmd.target_system not in self.vehicles:
             return
         node = mav.MAVLink(None, srcSystem=cmd.target_system, srcComponent=1)
-        for _ in range(3):
-            self.write(mav.MAVLink_command_ack_message(
+        for _ in range(3):         # queued, so they never land inside a half-written frame
+            self.queue.put_nowait(mav.MAVLink_command_ack_message(
                 cmd.command, mav.MAV_RESULT_DENIED, 0, 0, 254, 190).pack(node))
             self.denied_sent += 1
 

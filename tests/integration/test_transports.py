@@ -185,6 +185,8 @@ async def test_serial_radio_and_tcpin_links_ignore_acks_meant_for_another_gcs(tm
         assert hub.commands_seen >= 4 and hub.denied_sent == 3 * hub.commands_seen
         # every one that arrived was dropped (the last commands' may still be in flight at exit)
         assert 12 <= vehicles[sys_id]["not_for_us"] <= hub.denied_sent, vehicles
+    for ep in summary["link_stats"]["endpoints"].values():
+        assert ep["bad_frames"] == 0 and ep["unrouted"] == 0, ep
     assert vehicles["1"]["endpoint"] == f"serial:{device}:57600"
     assert vehicles["2"]["peer"].startswith("127.0.0.1:")
     assert hub.split_writes > 100
