@@ -6,6 +6,7 @@ import argparse
 import asyncio
 import contextlib
 import json
+import sys
 from dataclasses import asdict
 from pathlib import Path
 
@@ -23,6 +24,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from gcs.io.mavlink.transport import unsigned_warning
     from gcs.settings import load_settings
 
     settings = load_settings(args.config)
@@ -31,6 +33,10 @@ def run(args: argparse.Namespace) -> int:
     vehicles = [v for v in settings.vehicles if not args.vehicle or v.system_id in args.vehicle]
     if not vehicles:
         raise ConfigError(f"--vehicle {args.vehicle}: none of these is in {args.config}")
+    warning = unsigned_warning({v.system_id: v.endpoint for v in vehicles},
+                               settings.signing_key is not None)
+    if warning is not None:
+        print(f"drca-gcs: warning: {warning}", file=sys.stderr)
     results = asyncio.run(_run(settings, vehicles))
     if args.json:
         print(json.dumps([asdict(r) for r in results]))
@@ -52,11 +58,11 @@ async def _run(settings, vehicles):
     async with contextlib.AsyncExitStack() as stack:
         links, tracker, tlog = await open_adapters(stack, settings, vehicles, clock,
                                                    settings.log_dir / "preflight.tlog")
+        for link in links:      # outside the task group: a timeout is one line, not a group
+            await link.wait_heartbeat(settings.connect_timeout_s)
         async with asyncio.TaskGroup() as group:
             beat = group.create_task(heartbeats(links, tlog))
             try:
-                for link in links:
-                    await link.wait_heartbeat(settings.connect_timeout_s)
                 for index, link in enumerate(links):
                     results += await check_vehicle(link, tracker, index, PreflightOptions())
             finally:

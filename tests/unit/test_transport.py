@@ -20,7 +20,7 @@ from pymavlink.dialects.v20 import common as mav
 from drca_common.mavlink_codec import Codec
 from gcs.errors import ConfigError
 from gcs.io.mavlink.tlog import TlogWriter
-from gcs.io.mavlink.transport import LinkStats, Transports, is_loopback
+from gcs.io.mavlink.transport import LinkStats, Transports, is_loopback, unsigned_warning
 from gcs.settings import VehicleSettings, parse_endpoint
 
 
@@ -60,6 +60,16 @@ def test_loopback_is_told_from_the_rest():
     assert not is_loopback("udpin:0.0.0.0:14550")
     assert not is_loopback("tcp:192.168.1.20:5760")
     assert not is_loopback("/dev/ttyUSB0:57600")
+
+
+def test_unsigned_links_off_this_host_get_one_warning_line():
+    endpoints = {1: "udpout:127.0.0.1:18570", 2: "udpin:0.0.0.0:14550", 3: "/dev/ttyUSB0:57600"}
+    line = unsigned_warning(endpoints, signed=False)
+    assert line is not None and "\n" not in line
+    assert "vehicle 2 (udpin:0.0.0.0:14550)" in line and "vehicle 3 (/dev/ttyUSB0:57600)" in line
+    assert "vehicle 1" not in line and "gcs.signing_key" in line
+    assert unsigned_warning(endpoints, signed=True) is None
+    assert unsigned_warning({1: "tcp:localhost:5760"}, signed=False) is None
 
 
 def _frames(sys_id: int, n: int) -> list[mav.MAVLink_message]:

@@ -109,6 +109,21 @@ def is_loopback(endpoint: str) -> bool:
         return False
 
 
+def unsigned_warning(endpoints: dict[int, str], signed: bool) -> str | None:
+    """One line naming the vehicles whose links leave this host unsigned, or None.
+
+    Without MAVLink 2 signing, anyone who can reach such a link can command the vehicle or
+    impersonate it on a shared bus; the peer lock only stops other addresses (docs/daemon.md).
+    """
+    if signed:
+        return None
+    remote = [f"vehicle {s} ({e})" for s, e in sorted(endpoints.items()) if not is_loopback(e)]
+    if not remote:
+        return None
+    return (f"unsigned MAVLink on non-loopback links: {', '.join(remote)}; anyone who can "
+            f"reach them can command the vehicles: set gcs.signing_key (docs/daemon.md)")
+
+
 class Transport:
     """One endpoint's socket or connections, shared by the routes attached to it."""
 
