@@ -404,7 +404,14 @@ class ConfigFuzz(FileCaseClass):
 
 
 CLASSES: list[type[CaseClass]] = [MissionFuzz, ConfigFuzz]
-"""Every case class; add one here (and it gets its own BENCHMARKS.md section)."""
+"""The file case classes; add one here (and it gets its own BENCHMARKS.md section)."""
+
+
+def all_classes() -> list[type[CaseClass]]:
+    """The file classes and the datagram classes (bench/fuzz_datagrams.py: MAVLink, mocap)."""
+    from bench.fuzz_datagrams import DATAGRAM_CLASSES
+
+    return [*CLASSES, *DATAGRAM_CLASSES]
 
 
 # -- running and reporting ----------------------------------------------------------------------
@@ -461,17 +468,18 @@ def report(cls: CaseClass, tally: Tally, n: int, seed: int, elapsed_s: float) ->
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--classes", default=",".join(c.name for c in CLASSES))
+    classes = all_classes()
+    ap.add_argument("--classes", default=",".join(c.name for c in classes))
     ap.add_argument("--cases", type=int, help="cases per class (default: each class's own)")
     ap.add_argument("--seed", type=int, default=10)
     ap.add_argument("--write", type=Path, help="update this markdown file's fuzz_* sections")
     args = ap.parse_args()
     wanted = args.classes.split(",")
-    unknown = set(wanted) - {c.name for c in CLASSES}
+    unknown = set(wanted) - {c.name for c in classes}
     if unknown:
         ap.error(f"unknown classes {sorted(unknown)}")
     bad = 0
-    for cls_type in CLASSES:
+    for cls_type in classes:
         if cls_type.name not in wanted:
             continue
         n = args.cases or cls_type.default_cases

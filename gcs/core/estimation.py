@@ -24,6 +24,9 @@ class AlphaBetaFilter:
     beta: float | None = None
     """Velocity gain; default alpha^2 / (2 - alpha) (critically damped)."""
     reset_after_s: float = 0.5
+    min_dt_s: float = 1e-3
+    """A measurement closer than this to the previous one is ignored (no mocap system runs
+    faster than 1 kHz; a frame 1 µs after the last one would turn noise into km/s)."""
 
     def __post_init__(self) -> None:
         if not 0 < self.alpha <= 1:
@@ -46,7 +49,7 @@ class AlphaBetaFilter:
             return
         z = np.asarray(pos_m, dtype=float)
         dt = t_s - self.t_s[index]
-        fresh = np.isfinite(dt) & (dt > 0) & (dt <= self.reset_after_s)
+        fresh = np.isfinite(dt) & (dt >= self.min_dt_s) & (dt <= self.reset_after_s)
         restart = ~np.isfinite(dt) | (dt > self.reset_after_s)
         i_f, d_f = index[fresh], dt[fresh][:, None]
         pred = self.pos_m[i_f] + self.vel_m_s[i_f] * d_f
@@ -57,7 +60,7 @@ class AlphaBetaFilter:
         self.pos_m[i_r] = z[restart]
         self.vel_m_s[i_r] = 0.0
         self.t_s[index[fresh | restart]] = t_s
-        # dt <= 0 (a repeated or reordered frame) is ignored.
+        # dt < min_dt_s (a repeated, reordered or corrupted frame) is ignored.
 
     def age_s(self, now_s: float) -> np.ndarray:
         """(N,) time since each body's last measurement [s] (inf if never seen)."""

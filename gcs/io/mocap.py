@@ -44,6 +44,9 @@ class MocapStats:
     """Body samples the plausibility gate refused (dropped)."""
 
 
+#: Mocap is millimetre-precise: a body may jump no more than the speed limit allows plus 5 cm
+#: (a marker swap farther than that is refused until the time since the last sample allows it).
+MOCAP_PLAUSIBILITY = Plausibility(jump_slack_m=0.05)
 #: A frame may be stamped this much later than the learnt sender clock allows [s] (jitter).
 FUTURE_TOLERANCE_S = 0.05
 #: ... and this much earlier (a frame older than the mocap timeout is useless anyway) [s].
@@ -69,7 +72,7 @@ class MocapTracker:
         self._last_frame: int | None = None
         self.last_rx_s = -np.inf
         """Arrival time of the newest frame used [s; clock of now_s]."""
-        self.plausibility = plausibility or Plausibility()
+        self.plausibility = plausibility or MOCAP_PLAUSIBILITY
         self._offset_s: float | None = None
         """Arrival time minus frame time, smallest seen: the sender's clock as learnt [s]."""
         self._outliers: list[float] = []

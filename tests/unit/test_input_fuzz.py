@@ -131,3 +131,17 @@ def test_cli_rejects_in_one_stderr_line_with_exit_2_under_the_memory_limit(
     assert code == 2 and out == "", (label, code, out, err)
     assert len(err) == 1 and err[0].startswith(f"drca-gcs: error: {path}:"), err
     assert peak_mb < LIMIT_MB, peak_mb
+
+
+@pytest.mark.parametrize("cls_name", ["MavlinkFuzz", "MocapFuzz"])
+def test_hostile_datagrams_cost_one_sample_never_the_state(tmp_path, cls_name):
+    """The datagram classes of bench/fuzz.py, fewer cases: no traceback, and the state a tick
+    would fly on stays finite and plausible after every datagram."""
+    import bench.fuzz_datagrams as datagrams
+
+    cls = getattr(datagrams, cls_name)(tmp_path)
+    tally = run_class(cls, 3_000, seed=20261216)
+    bad = {k: v for k, v in tally.counts.items() if k not in ("accepted", "rejected")}
+    assert not bad, f"{bad}; first of each: {tally.examples}"
+    assert tally.counts["rejected"] > 1_000, tally.counts     # the hostile cases reach the gates
+    assert cls.alive()            # and the genuine traffic between them still reaches state

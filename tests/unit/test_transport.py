@@ -48,9 +48,9 @@ def test_bad_spellings_are_one_line_errors_naming_the_key(text):
 
 def test_peer_only_for_udpin_and_numeric():
     assert VehicleSettings(1, "udpin:0.0.0.0:14550", peer="10.0.0.7:14555").peer
-    with pytest.raises(ConfigError, match="vehicle.peer: only for a udpin endpoint"):
+    with pytest.raises(ConfigError, match=r"vehicle\.peer: only for a udpin endpoint"):
         VehicleSettings(1, "tcp:127.0.0.1:5760", peer="10.0.0.7:14555")
-    with pytest.raises(ConfigError, match="vehicle.peer: expected a numeric IP HOST:PORT"):
+    with pytest.raises(ConfigError, match=r"vehicle\.peer: expected a numeric IP HOST:PORT"):
         VehicleSettings(1, "udpin:0.0.0.0:14550", peer="drone.local:14555")
 
 
