@@ -68,6 +68,10 @@ async def test_fuzzed_links_and_mocap_cost_samples_never_the_mission(tmp_path):
     assert rejected["mocap_future_frames"] > 0 and rejected["mocap_implausible_bodies"] > 0, \
         rejected
     assert rejected["mocap_bad_datagrams"] > 0 and rejected["tick_errors"] == 0, rejected
+    links = summary["link_stats"]
+    for sys_id in ("1", "2"):     # the DENIED acks for another ground station: counted, ignored
+        assert links["vehicles"][sys_id]["not_for_us"] > 0, links
+    assert sum(e["bad_frames"] for e in links["endpoints"].values()) > 0, links
 
     # nothing non-finite or absurd left the daemon, nor entered its flight log
     for proxy in proxies.values():
