@@ -16,12 +16,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from drca_common.truth_log import read_truth
 from gcs.app import run_daemon
+from gcs.checks import params_for_mission
 from gcs.log.flightlog import read_log
 from gcs.mission import load_mission
 from gcs.procs import terminate
 from gcs.settings import MocapSettings, Settings, VehicleSettings
 from gcs.sim.networked import free_udp_port, sitl_mock
+from gcs.sim.truth import grade_truth
 from tests.integration.stream_hub import Hub, pty_radio, tcp_client, tcp_server
 
 pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(120)]
@@ -135,7 +138,9 @@ async def test_a_spoofing_process_on_a_shared_udpin_port_changes_nothing(tmp_pat
     the daemon flies (locked to the first heartbeat): teleporting positions, DENIED acks."""
     path = _mission(tmp_path)
     gcs_port = free_udp_port()
-    shared = ["--gcs", f"127.0.0.1:{gcs_port}", "--gcs-mode", "shared"]
+    truth_path = tmp_path / "run.truth"
+    shared = ["--gcs", f"127.0.0.1:{gcs_port}", "--gcs-mode", "shared",
+              "--truth-log", str(truth_path)]
     spoofers = []
     async with sitl_mock(path, free_udp_port(), shared) as ports:
         try:
@@ -163,6 +168,13 @@ async def test_a_spoofing_process_on_a_shared_udpin_port_changes_nothing(tmp_pat
     pos = log.fields["pos_ned_m"][..., :2]
     assert np.all(np.abs(pos[np.isfinite(pos)]) < ENVELOPE_M), np.nanmax(np.abs(pos))
     assert set(log.labels["source"][-1]) == {"telemetry"}
+    # judged on sitl-mock's truth, not on the daemon's belief
+    params = params_for_mission(load_mission(path))
+    truth = grade_truth(read_truth(truth_path.read_bytes()), [1, 2], params.d_sep_m,
+                        params.gamma_m)
+    assert truth["true_collisions"] == 0, truth
+    assert truth["true_min_separation_m"] is not None
+    assert abs(truth["true_min_separation_m"] - summary["min_separation_m"]) < 0.25, truth
 
 
 async def test_serial_radio_and_tcpin_links_ignore_acks_meant_for_another_gcs(tmp_path):
