@@ -29,7 +29,7 @@ from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
 from gcs.log.flightlog import FlightLogWriter
-from gcs.log.records import tick_record
+from gcs.log.records import conflict_changes, tick_record
 from gcs.mission.executor import MissionExecutor
 from gcs.mission.model import Mission
 from gcs.settings import Settings
@@ -165,6 +165,7 @@ class ControlLoop:
             v_d, phase = guidance.vel_des_ned_m_s, guidance.phase
             for index, action in guidance.actions:
                 self._enqueue(index, action)
+                self._event(t_s, action, vehicle=self.ids[index])   # same events as lockstep
             if (guidance.completed or guidance.failed) and not self.state.done.is_set():
                 self.state.completed = guidance.completed and not self.state.lost \
                     and not self.state.alarms
@@ -190,9 +191,8 @@ class ControlLoop:
         for i, j in started:
             self._event(t_s, "separation_below_d_sep", vehicles=[self.ids[i], self.ids[j]])
         conflict = out.drca.conflict
-        for i in np.flatnonzero(conflict != self._conflict):
-            self._event(t_s, "conflict_entered" if conflict[i] else "conflict_left",
-                        vehicle=self.ids[i])
+        for i, kind in conflict_changes(self._conflict, conflict):
+            self._event(t_s, kind, vehicle=self.ids[i])
         self._conflict = conflict.copy()
         if self.tlog is not None:
             self.tlog.flush_if_due()     # after the setpoints are out, in the tick's slack

@@ -32,12 +32,18 @@ EXTRA_COLUMNS: tuple[tuple[str, str, int | None], ...] = (
     ("p_minus_t", "p_minus", 0), ("p_minus_n", "p_minus", 1),
     ("collision", "collision", None), ("present", "present", None),
 )
+#: Columns after ``phase, source`` (added, never renamed); source and age_s are empty for lockstep.
+TAIL_COLUMNS: tuple[tuple[str, str, int | None], ...] = (
+    ("age_s", "age_s", None), ("dv_add_d_m_s", "dv_add_ned_m_s", 2),
+    ("sp_ad_m_s2", "setpoint_acc_ned_m_s2", 2),
+)
 BOOL_FIELDS = {"in_bound", "conflict", "collision", "present"}
 
 
 def header() -> list[str]:
     return (["t_s", "vehicle"] + [c for c, _, _ in COLUMNS] + ["mode"]
-            + [c for c, _, _ in EXTRA_COLUMNS] + ["phase"])
+            + [c for c, _, _ in EXTRA_COLUMNS] + ["phase", "source"]
+            + [c for c, _, _ in TAIL_COLUMNS])
 
 
 def _cell(log: FlightLog, field: str, comp: int | None, k: int, i: int) -> str:
@@ -65,6 +71,7 @@ def write_csv(log: FlightLog, out: str | Path) -> int:
                     + [_cell(log, f, c, k, i) for _, f, c in COLUMNS]
                     + [log.labels["mode"][k, i]]
                     + [_cell(log, f, c, k, i) for _, f, c in EXTRA_COLUMNS]
-                    + [log.labels["phase"][k, i]])
+                    + [log.labels["phase"][k, i], log.labels["source"][k, i]]
+                    + [_cell(log, f, c, k, i) for _, f, c in TAIL_COLUMNS])
                 rows += 1
     return rows

@@ -39,3 +39,9 @@ def tick_record(out: CommandOutput, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarr
 def params_record(params: DrcaParams) -> dict[str, Any]:
     """DrcaParams as a JSON-ready dict (geofence nested or None)."""
     return dataclasses.asdict(params)
+
+
+def conflict_changes(before: np.ndarray, now: np.ndarray) -> list[tuple[int, str]]:
+    """(vehicle index, ``conflict_entered`` | ``conflict_left``) for each flag that changed."""
+    return [(int(i), "conflict_entered" if now[i] else "conflict_left")
+            for i in np.flatnonzero(np.asarray(now, bool) != np.asarray(before, bool))]

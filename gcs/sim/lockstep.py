@@ -38,7 +38,7 @@ from gcs.core.fleet_state import airborne
 from gcs.core.params import DrcaParams
 from gcs.core.separation import SeparationTracker
 from gcs.log.flightlog import FlightLogWriter
-from gcs.log.records import params_record, tick_record
+from gcs.log.records import conflict_changes, params_record, tick_record
 from gcs.mission.executor import MissionExecutor
 from gcs.mission.model import Mission
 from gcs.sim.orca import TIME_HORIZON_S as ORCA_TIME_HORIZON_S
@@ -158,8 +158,10 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
     tracker = SeparationTracker(n, params.d_sep_m, radius_m=params.gamma_m)
     delay_ticks = round(options.command_delay_s / tick_s)
     pending: list[Command] = []
+    conflict = np.zeros(n, bool)
     if writer is not None:
         writer.meta(_meta(mission, params, options))
+        writer.event(0.0, "mission_started")
     max_speed = 0.0
     t_s = 0.0
     completed, failed = False, None
@@ -177,6 +179,9 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
                     mission.vehicles[i].sys_id, mission.vehicles[j].sys_id])
         max_speed = max(max_speed, float(np.linalg.norm(state.vel_ned_m_s[:, :2], axis=1).max()))
         if writer is not None:
+            for i, kind in conflict_changes(conflict, res.conflict):
+                writer.event(t_s, kind, vehicle=mission.vehicles[i].sys_id)
+            conflict = res.conflict.copy()
             writer.tick(t_s, tick_record(out, state.pos_ned_m, state.vel_ned_m_s, present,
                                          guidance.phase))
         if options.observer is not None:
@@ -192,6 +197,8 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
                            current)
         for _ in range(options.physics_substeps):
             state = step_quad(state, command, tick_s / options.physics_substeps, options.quad)
+    if writer is not None:
+        writer.event(t_s, "run_finished", completed=completed, failure=failed)
     return SimSummary(
         mission=mission.name, vehicles=n, duration_s=round(t_s, 6), completed=completed,
         collisions=tracker.collisions, min_separation_m=tracker.min_separation_m,

@@ -1,32 +1,41 @@
-"""Flight log round trip, and reading a log cut short (the writer was killed)."""
+"""Flight log round trip, Foxglove channels, and reading a log cut short (the writer was killed)."""
 
 from __future__ import annotations
 
+import json
+import time
+
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 
 from gcs.errors import LogFormatError
 from gcs.log.flightlog import TICK_FIELDS, FlightLogWriter, read_log
 
 N = 3
+START_NS = 1_700_000_000_123_456_789
 
 
 def _record(k: int) -> dict:
     rec = {name: np.full((N, *shape), float(k)) for name, shape in TICK_FIELDS.items()}
     rec["setpoint_acc_ned_m_s2"] = np.full((N, 3), np.nan)
     rec["in_bound"] = np.array([True, False, k % 2 == 0])
+    rec["conflict"] = np.array([False, k >= 10, False])
+    rec["present"] = np.ones(N, bool)
     rec["mode"] = ["free", "maintain", "maneuver"]
     rec["phase"] = ["goto"] * N
     return rec
 
 
 def _write(path, ticks: int, close: bool = True) -> FlightLogWriter:
-    writer = FlightLogWriter(path, flush_every_s=0.5)
-    writer.meta({"vehicles": {"sys_id": [1, 2, 3]}, "params": {"d_sep_m": 1.0}})
+    writer = FlightLogWriter(path, flush_every_s=0.5, start_unix_ns=START_NS)
+    writer.meta({"vehicles": {"sys_id": [4, 2, 7]}, "params": {"d_sep_m": 1.0, "gamma_m": 6.0},
+                 "kind": "test"})
     for k in range(ticks):
         writer.tick(k * 0.02, _record(k))
         if k == 10:
             writer.event(k * 0.02, "conflict_entered", vehicle=2)
+            writer.statustext(k * 0.02, 7, 4, "Preflight Fail: baro")
     if close:
         writer.close()
     return writer
@@ -37,28 +46,78 @@ def test_round_trip(tmp_path):
     _write(path, 100)
     log = read_log(path)
     assert not log.truncated
-    assert log.vehicle_ids == [1, 2, 3]
+    assert log.vehicle_ids == [4, 2, 7]
     np.testing.assert_allclose(log.t_s, np.arange(100) * 0.02)
     assert log.fields["pos_ned_m"].shape == (100, N, 3)
     assert log.fields["pos_ned_m"][42, 1, 2] == 42.0
     assert np.isnan(log.fields["setpoint_acc_ned_m_s2"]).all()       # NaN survives as null
     assert list(log.fields["in_bound"][3]) == [1.0, 0.0, 0.0]
     assert list(log.labels["mode"][5]) == ["free", "maintain", "maneuver"]
-    assert log.events == [{"t_s": 0.2, "kind": "conflict_entered", "vehicle": 2}]
+    assert list(log.labels["source"][5]) == ["", "", ""]             # lockstep: no source
+    assert log.events == [
+        {"t_s": 0.2, "kind": "conflict_entered", "vehicle": 2},
+        {"t_s": 0.2, "kind": "statustext", "vehicle": 7, "severity": 4,
+         "text": "Preflight Fail: baro"}]
 
 
-@pytest.mark.parametrize("cut_fraction", [0.3, 0.77, 0.999])
-def test_log_cut_anywhere_reads_back_up_to_the_cut(tmp_path, cut_fraction):
+def test_foxglove_channels_schemas_and_unix_ns_times(tmp_path):
+    path = tmp_path / "f.mcap"
+    _write(path, 60)
+    with open(path, "rb") as fh:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        assert summary is not None and summary.chunk_indexes      # chunked, with an index
+        topics = {c.topic: summary.schemas[c.schema_id] for c in summary.channels.values()}
+        msgs = list(reader.iter_messages())
+    assert {t: s.name for t, s in topics.items()} == {
+        "/drca/meta": "drca.Meta", "/drca/events": "foxglove.Log", "/drca/fleet": "drca.Fleet",
+        "/tf": "foxglove.FrameTransform",
+        **{f"/drca/vehicle/{i}": "drca.VehicleState" for i in (4, 2, 7)},
+        **{f"/drca/vehicle/{i}/scene": "foxglove.SceneUpdate" for i in (4, 2, 7)}}
+    for schema in topics.values():
+        assert schema.encoding == "jsonschema"
+        body = json.loads(schema.data)
+        assert body["title"] == schema.name and body["properties"]   # a real schema
+    by_topic: dict[str, list] = {}
+    for _, channel, message in msgs:
+        by_topic.setdefault(channel.topic, []).append(message)
+        assert channel.message_encoding == "json"
+    state = [json.loads(m.data) for m in by_topic["/drca/vehicle/2"]]
+    assert [s["sys_id"] for s in state] == [2] * 60                  # rows by vehicle id
+    times = [m.log_time for m in by_topic["/drca/vehicle/2"]]
+    assert times[0] == START_NS and times[-1] == START_NS + round(59 * 0.02 * 1e9)
+    assert state[-1]["t_s"] == pytest.approx(59 * 0.02)              # loop time stays a field
+    scenes = [json.loads(m.data) for m in by_topic["/drca/vehicle/7/scene"]]
+    assert len(scenes) == 12                                         # 10 Hz over 1.2 s
+    ent = scenes[-1]["entities"][0]
+    assert ent["frame_id"] == "ned" and ent["spheres"][0]["pose"]["position"]["x"] == 55.0
+    assert sorted(c["size"]["x"] for c in ent["cylinders"]) == [2.0, 12.0]   # d_sep, gamma
+    assert ent["arrows"][0]["shaft_length"] == pytest.approx(np.hypot(55.0, 55.0))
+    logs = [json.loads(m.data) for m in by_topic["/drca/events"]]
+    assert [(x["level"], x["name"]) for x in logs] == [(2, "drca-gcs"), (3, "vehicle 7")]
+    assert logs[0]["timestamp"] == {"sec": (START_NS + 200_000_000) // 10**9,
+                                    "nsec": (START_NS + 200_000_000) % 10**9}
+    fleet = json.loads(by_topic["/drca/fleet"][-1].data)
+    assert fleet["min_separation_m"] == 0.0 and fleet["in_conflict"] == 1
+
+
+def test_log_cut_anywhere_reads_back_every_complete_chunk(tmp_path):
     path = tmp_path / "b.mcap"
     _write(path, 200)
     data = path.read_bytes()
-    cut = tmp_path / "cut.mcap"
-    cut.write_bytes(data[: int(len(data) * cut_fraction)])
-    log = read_log(cut)
-    assert log.truncated
-    assert 0 < len(log.t_s) <= 200
-    # every tick before the cut is there: the record sizes are equal, so about the fraction
-    assert len(log.t_s) >= int(200 * cut_fraction) - 2
+    with open(path, "rb") as fh:
+        chunks = make_reader(fh).get_summary().chunk_indexes
+    for cut_fraction in (0.3, 0.77, 0.999):
+        cut_at = int(len(data) * cut_fraction)
+        cut = tmp_path / "cut.mcap"
+        cut.write_bytes(data[:cut_at])
+        log = read_log(cut)
+        assert log.truncated
+        complete = [c for c in chunks if c.chunk_start_offset + c.chunk_length <= cut_at]
+        last_ns = max(c.message_end_time for c in complete)
+        assert len(log.t_s) > 0
+        np.testing.assert_allclose(log.t_s, np.arange(len(log.t_s)) * 0.02)   # a clean prefix
+        assert log.t_s[-1] >= round((last_ns - START_NS) / 1e9, 6) - 0.02 - 1e-9
 
 
 def test_unclosed_writer_loses_at_most_the_flush_interval(tmp_path):
@@ -68,6 +127,22 @@ def test_unclosed_writer_loses_at_most_the_flush_interval(tmp_path):
     assert log.truncated
     assert log.t_s[-1] >= 199 * 0.02 - 0.5 - 1e-9
     writer.close()
+
+
+def test_daemon_rate_cost_per_tick(tmp_path):
+    """100 vehicles at 50 Hz: writing a tick must stay well inside the 20 ms period."""
+    writer = FlightLogWriter(tmp_path / "big.mcap")
+    ids = list(range(1, 101))
+    writer.meta({"vehicles": {"sys_id": ids}, "params": {"d_sep_m": 1.0, "gamma_m": 6.0}})
+    rec = {name: np.random.default_rng(0).normal(size=(100, *shape))
+           for name, shape in TICK_FIELDS.items()}
+    rec.update(present=np.ones(100, bool), mode=["free"] * 100, phase=["goto"] * 100)
+    t0 = time.perf_counter()
+    for k in range(50):
+        writer.tick(k * 0.02, rec)
+    per_tick_ms = (time.perf_counter() - t0) / 50 * 1e3
+    writer.close()
+    assert per_tick_ms < 8.0, per_tick_ms
 
 
 def test_not_a_log(tmp_path):
