@@ -16,7 +16,7 @@ import dataclasses
 import logging
 import math
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -201,10 +201,12 @@ def realtime(priority: int) -> Iterator[None]:
 
 async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
                      stop: asyncio.Event | None = None, clock: Clock | None = None,
-                     overrides: dict[str, object] | None = None) -> dict[str, Any]:
+                     overrides: dict[str, object] | None = None,
+                     on_loop: Callable[[ControlLoop], None] | None = None) -> dict[str, Any]:
     """Fly ``mission`` on the configured vehicles; return the JSON summary (docs/cli.md).
 
     Parameters: the config's [drca], then the mission's ``param`` lines, then ``overrides``.
+    ``on_loop`` is called with the control loop once it exists (progress display).
     """
     clock = clock or MonotonicClock()
     stop = stop or asyncio.Event()
@@ -216,6 +218,9 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
         writer = stack.enter_context(FlightLogWriter(log_path))
         writer.meta(_meta(settings, mission, params))
         loop = ControlLoop(settings, params, mission, links, tracker, clock, writer, tlog)
+        if on_loop is not None:
+            on_loop(loop)
+        log.info("mission %s: %d vehicles, log %s", mission.name, len(links), log_path)
         telemetry = (await stack.enter_async_context(daemon_telemetry(settings.zenoh, loop,
                                                                       mission))
                      if settings.zenoh.enabled else None)
@@ -224,8 +229,11 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
                                    for link in links))
         except LinkTimeout as exc:
             raise MissionStartError(f"mission cannot start: {exc}") from exc
+        log.info("heartbeat from every vehicle: %s", [link.sys_id for link in links])
         await _request_streams(links)
         await _wait_states(loop, settings.connect_timeout_s)
+        log.info("position of every vehicle known (sources %s)", sorted(set(loop.snapshot.source))
+                 if loop.snapshot is not None else "?")
         start_error: MissionStartError | None = None
         stack.enter_context(realtime(settings.realtime_priority))
         async with asyncio.TaskGroup() as group:
@@ -236,10 +244,12 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
                 tasks.append(group.create_task(telemetry.run()))
             try:
                 await asyncio.sleep(0.5)          # setpoints stream before offboard (PX4 rule)
+                log.info("offboard and arm: %s", [link.sys_id for link in links])
                 await _arm_all(links)
             except MissionStartError as exc:
                 start_error = exc
             else:
+                log.info("every vehicle armed: mission %s started", mission.name)
                 loop.state.started = True
                 writer.event(loop.state.t_s, "mission_started")
                 done = asyncio.create_task(loop.state.done.wait())
@@ -251,6 +261,8 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
                     loop.state.failure = "stopped by signal"
                     writer.event(loop.state.t_s, "stopped_by_signal")
                 if not loop.state.completed:
+                    log.info("shutdown: hold %g s, then %s", HOLD_BEFORE_LAND_S,
+                             settings.on_shutdown)
                     await _shutdown(loop, links, settings.on_shutdown)
             finally:
                 for task in tasks:
@@ -260,6 +272,8 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
             raise start_error
         writer.event(loop.state.t_s, "run_finished", completed=loop.state.completed,
                      failure=loop.state.failure)
+        log.info("run finished at t %.1f s: completed %s, failure %s", loop.state.t_s,
+                 loop.state.completed, loop.state.failure)
         return _summary(loop, mission, log_path)
 
 

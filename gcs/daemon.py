@@ -29,7 +29,7 @@ from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
 from gcs.log.flightlog import FlightLogWriter
-from gcs.log.records import conflict_changes, tick_record
+from gcs.log.records import conflict_changes, new_texts, tick_record
 from gcs.mission.executor import MissionExecutor
 from gcs.mission.model import Mission
 from gcs.settings import Settings
@@ -108,6 +108,8 @@ class ControlLoop:
         self.state = RunState()
         self.commands: asyncio.Queue[tuple[int, str]] = asyncio.Queue(maxsize=256)
         self.max_speed_m_s = 0.0
+        self.phase: tuple[str, ...] = ("ground",) * n
+        """Each vehicle's mission phase as of the last tick (progress display)."""
         self._was_up = np.ones(n, bool)
         self.link_up = np.zeros(n, bool)
         self.tel_vel_ned_m_s = np.full((n, 3), np.nan)
@@ -116,6 +118,7 @@ class ControlLoop:
         """(N,) age of each vehicle's last LOCAL_POSITION_NED, as of the last snapshot [s]."""
         """(N,) heartbeat within link_timeout_s, as of the last snapshot."""
         self._conflict = np.zeros(n, bool)
+        self._statustext = [link.telemetry.statustext for link in links]
         self._start_ne = np.array([[*v.start_ne_m, -v.start_alt_m] for v in mission.vehicles])
         self.snapshot: FleetSnapshot | None = None
         self.last_output = None
@@ -183,11 +186,13 @@ class ControlLoop:
         self.max_speed_m_s = max(self.max_speed_m_s,
                                  float(np.linalg.norm(vel[:, :2], axis=1).max()))
         self.last_output = out
+        self.phase = tuple(phase)
         self.state.t_s = t_s
         if self.writer is not None:
             rec = tick_record(out, pos, vel, present, phase)
             rec["source"], rec["age_s"] = list(snap.source), snap.age_s
             self.writer.tick(t_s, rec)
+            self._log_statustext(t_s)
         for i, j in started:
             self._event(t_s, "separation_below_d_sep", vehicles=[self.ids[i], self.ids[j]])
         conflict = out.drca.conflict
@@ -196,6 +201,16 @@ class ControlLoop:
         self._conflict = conflict.copy()
         if self.tlog is not None:
             self.tlog.flush_if_due()     # after the setpoints are out, in the tick's slack
+
+    def _log_statustext(self, t_s: float) -> None:
+        """The vehicles' new STATUSTEXT lines into the flight log (the link keeps the last 20)."""
+        assert self.writer is not None
+        for i, link in enumerate(self.links):
+            texts = link.telemetry.statustext
+            if texts is not self._statustext[i]:
+                for text in new_texts(self._statustext[i], texts):
+                    self.writer.statustext(t_s, self.ids[i], None, text)
+                self._statustext[i] = texts
 
     def _usable(self, snap: FleetSnapshot) -> np.ndarray:
         """Vehicles that get setpoints: fresh state, link up, no alarm, not lost or landing."""

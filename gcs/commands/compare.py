@@ -13,14 +13,21 @@ import os
 import time
 from pathlib import Path
 
-from gcs.commands.common import EXIT_OK
+from gcs.commands.common import EXIT_OK, add_command
 from gcs.errors import GcsError
 
-DEFAULT_OUT = Path("docs/figures")
+DEFAULT_OUT = Path("out/compare")
+EXAMPLES = """\
+drca-gcs compare --sets thesis --methods drca,orca,none
+drca-gcs compare --sets head_on --methods drca,none --out out/head_on
+drca-gcs compare --methods drca,drca_acc,orca,none --out docs/figures --write BENCHMARKS.md
+"""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("compare", help="compare DRCA, ORCA and no avoidance on encounter sets")
+    parser = add_command(sub, "compare", "compare DRCA, ORCA and no avoidance on encounter sets",
+                         EXAMPLES, "Lockstep runs; writes compare.md, compare.csv and PNGs into "
+                         f"--out (default {DEFAULT_OUT}); exit 0 whatever the scores.")
     parser.add_argument("--sets", default="",
                         help="comma list of sets or encounters (default: all; see docs/studies.md)")
     parser.add_argument("--methods", default="drca,orca,none",
@@ -33,7 +40,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         help="update the 'compare' section of this markdown file")
     parser.add_argument("--orca-horizon-s", type=float, default=None,
                         help="ORCA time horizon [s] (default: gcs/sim/orca.py TIME_HORIZON_S)")
-    parser.add_argument("--quiet", action="store_true", help="no per-run progress lines")
     parser.set_defaults(func=run)
 
 
@@ -57,9 +63,11 @@ def run(args: argparse.Namespace) -> int:
     seed = encounters.DEFAULT_SEED if args.seed is None else args.seed
     chosen = encounters.select(_split(args.sets), seed)
     options = SimOptions(orca_time_horizon_s=horizon_s)
+    from gcs.commands.progress import RunProgress, enabled
+
     t0 = time.perf_counter()
-    runs = compare.run_all(chosen, methods, options=options,
-                           progress=None if args.quiet else print)
+    with RunProgress(len(chosen) * len(methods), "compare", enabled(args.quiet)) as progress:
+        runs = compare.run_all(chosen, methods, options=options, progress=progress.done)
     wall_s = time.perf_counter() - t0
     rows = [r.row for r in runs]
     table = compare.markdown_table(rows)

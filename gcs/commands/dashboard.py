@@ -6,12 +6,19 @@ import argparse
 import asyncio
 import signal
 
-from gcs.commands.common import EXIT_OK
+from gcs.commands.common import EXIT_OK, add_command
 from gcs.commands.telemetry_args import add_zenoh_flags, zenoh_from_args
+from gcs.errors import GcsError
+
+EXAMPLES = """\
+drca-gcs dashboard --port 8080                       # peers found by multicast scouting
+drca-gcs dashboard --zenoh-connect tcp/192.168.1.10:7447 --no-multicast --host 0.0.0.0
+"""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("dashboard", help="live web dashboard of a fleet's telemetry")
+    parser = add_command(sub, "dashboard", "live web dashboard of a fleet's telemetry", EXAMPLES,
+                         "Reads only Zenoh (docs/telemetry.md); prints 'dashboard URL fleet F'.")
     add_zenoh_flags(parser)
     parser.add_argument("--host", default="127.0.0.1",
                         help="HTTP address to bind (default 127.0.0.1; 0.0.0.0 for the LAN)")
@@ -24,9 +31,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from gcs.dashboard.server import Dashboard
 
+    if not 0 <= args.port <= 65535:
+        raise GcsError(f"--port {args.port}: not a TCP port (0..65535)")
+    if not args.push_hz > 0:
+        raise GcsError(f"--push-hz must be > 0, got {args.push_hz:g}")
     dashboard = Dashboard(zenoh_from_args(args), host=args.host, port=args.port,
                           push_hz=args.push_hz)
-    asyncio.run(_serve(dashboard))
+    try:
+        asyncio.run(_serve(dashboard))
+    except OSError as exc:
+        raise GcsError(f"--host {args.host} --port {args.port}: cannot listen: "
+                       f"{exc.strerror or exc}") from None
     return EXIT_OK
 
 

@@ -5,38 +5,58 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from gcs.commands.common import EXIT_OK
+from gcs.commands.common import EXIT_OK, add_command
+
+EXPORT_EXAMPLES = """\
+drca-gcs export logs/scenario1_head_on_lockstep.mcap --csv out/scenario1.csv
+"""
+PLOT_EXAMPLES = """\
+drca-gcs plot logs/scenario1_head_on_lockstep.mcap --out out/scenario1
+drca-gcs plot logs/scenario1_head_on_networked.mcap \\
+    --overlay logs/scenario1_head_on_lockstep.mcap --out out/cmp
+"""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    export = sub.add_parser("export", help="flight log to CSV")
-    export.add_argument("log", type=Path)
-    export.add_argument("--csv", type=Path, required=True, metavar="OUT")
+    export = add_command(sub, "export", "flight log to CSV", EXPORT_EXAMPLES,
+                         "One row per vehicle per tick, every field of the tick "
+                         "(columns in docs/flight_log.md).")
+    export.add_argument("log", type=Path, help="flight log (.mcap)")
+    export.add_argument("--csv", type=Path, required=True, metavar="OUT", help="CSV file to write")
     export.set_defaults(func=run_export)
 
-    plot = sub.add_parser("plot", help="draw the thesis's figures from flight logs")
-    plot.add_argument("log", type=Path)
-    plot.add_argument("--overlay", type=Path, help="second log drawn dashed (e.g. flight)")
-    plot.add_argument("--out", type=Path, required=True, metavar="DIR")
+    plot = add_command(sub, "plot", "draw the thesis's figures from flight logs", PLOT_EXAMPLES,
+                       "trajectories.png, performance.png, separation.png, speed.png.")
+    plot.add_argument("log", type=Path, help="flight log (.mcap)")
+    plot.add_argument("--overlay", type=Path, metavar="LOG2",
+                      help="second log drawn dashed (e.g. the real flight)")
+    plot.add_argument("--out", type=Path, required=True, metavar="DIR",
+                      help="directory of the PNG figures")
     plot.set_defaults(func=run_plot)
+
+
+def _read(path: Path):
+    from gcs.log.flightlog import read_log
+
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such flight log")
+    return read_log(path)
 
 
 def run_export(args: argparse.Namespace) -> int:
     from gcs.log.export import write_csv
-    from gcs.log.flightlog import read_log
 
-    rows = write_csv(read_log(args.log), args.csv)
+    rows = write_csv(_read(args.log), args.csv)
     print(f"{args.csv}: {rows} rows")
     return EXIT_OK
 
 
 def run_plot(args: argparse.Namespace) -> int:
-    from gcs.log.flightlog import read_log
     from gcs.plot import plot_logs
 
-    logs = [(read_log(args.log), args.log.stem)]
+    logs = [(_read(args.log), args.log.stem)]
     if args.overlay:
-        logs.append((read_log(args.overlay), args.overlay.stem))
+        logs.append((_read(args.overlay), args.overlay.stem))
     for path in plot_logs(logs, args.out):
         print(path)
     return EXIT_OK

@@ -9,16 +9,24 @@ import json
 from dataclasses import asdict
 from pathlib import Path
 
-from gcs.commands.common import EXIT_OK, EXIT_RUN_FAILED
-from gcs.errors import ConfigError
+from gcs.commands.common import EXIT_OK, EXIT_RUN_FAILED, add_command, run_log_path
+from gcs.errors import ConfigError, GcsError, LinkTimeout
+
+EXAMPLES = """\
+drca-gcs preflight --config config/lab.toml
+drca-gcs preflight --config config/lab.toml --vehicle 2 --json
+"""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("preflight", help="check each vehicle's frames with a small motion")
-    parser.add_argument("--config", type=Path, required=True)
-    parser.add_argument("--vehicle", type=int, action="append", default=[],
+    parser = add_command(sub, "preflight", "check each vehicle's frames with a small motion",
+                         EXAMPLES, "Each vehicle in turn flies 0.45 m north and 0.45 m east; "
+                         "mocap must see it move that way and agree with its reported "
+                         "velocity. Exit 1 on a failed leg, 2 when a vehicle does not answer.")
+    parser.add_argument("--config", type=Path, required=True, help="TOML config (docs/config.md)")
+    parser.add_argument("--vehicle", type=int, action="append", default=[], metavar="ID",
                         help="only these system ids (repeatable; default all)")
-    parser.add_argument("--json", action="store_true")
+    parser.add_argument("--json", action="store_true", help="print one JSON list of the legs")
     parser.set_defaults(func=run)
 
 
@@ -50,13 +58,16 @@ async def _run(settings, vehicles):
     clock = MonotonicClock()
     results = []
     async with contextlib.AsyncExitStack() as stack:
-        links, tracker, tlog = await open_adapters(stack, settings, vehicles, clock,
-                                                   settings.log_dir / "preflight.tlog")
+        tlog_path = run_log_path(settings.log_dir, "preflight", "check").with_suffix(".tlog")
+        links, tracker, tlog = await open_adapters(stack, settings, vehicles, clock, tlog_path)
         async with asyncio.TaskGroup() as group:
             beat = group.create_task(heartbeats(links, tlog))
             try:
                 for link in links:
-                    await link.wait_heartbeat(settings.connect_timeout_s)
+                    try:
+                        await link.wait_heartbeat(settings.connect_timeout_s)
+                    except LinkTimeout as exc:
+                        raise GcsError(f"preflight: {exc} (is the vehicle on?)") from None
                 for index, link in enumerate(links):
                     results += await check_vehicle(link, tracker, index, PreflightOptions())
             finally:

@@ -1,53 +1,84 @@
-"""``drca-gcs sim MISSION [--lockstep] [--json]``: fly a mission in simulation."""
+"""``drca-gcs sim MISSION [--lockstep] [--json]``: fly a mission in simulation.
+
+Each run logs to a new file ``LOG_DIR/MISSION_MODE_UTC.mcap`` (MODE ``lockstep`` or
+``networked``; the networked run's raw MAVLink beside it as ``.tlog``);
+``LOG_DIR/MISSION_MODE.mcap`` is a symlink to the newest. ``--log FILE`` names the file
+instead. Where the log went is printed on stderr (and is the summary's ``log``).
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
-from gcs.commands.common import EXIT_OK, EXIT_RUN_FAILED, add_param_flag, load_checked
+from gcs.commands.common import (
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_RUN_FAILED,
+    add_command,
+    add_param_flag,
+    link_latest,
+    load_checked,
+    run_log_path,
+)
 from gcs.errors import GcsError
+
+EXAMPLES = """\
+drca-gcs sim missions/scenario1_head_on.mission --lockstep --json
+drca-gcs sim missions/scenario1_head_on.mission --lockstep --param eps=0.5 --method orca
+drca-gcs sim missions/scenario4_four_vehicle.mission          # sitl-mock + daemon, real time
+"""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("sim", help="fly a mission in simulation")
-    parser.add_argument("mission", type=Path)
+    parser = add_command(sub, "sim", "fly a mission in simulation", EXAMPLES,
+                         "Without --lockstep: sitl-mock vehicles and mocap, the real daemon, "
+                         "over 127.0.0.1 UDP in real time; Ctrl-C holds, lands, exits 130.")
+    parser.add_argument("mission", type=Path, help="mission file (docs/missions.md)")
     parser.add_argument("--lockstep", action="store_true",
                         help="deterministic, faster than real time, no network")
     parser.add_argument("--json", action="store_true", help="print one JSON summary object")
     parser.add_argument("--log-dir", type=Path, default=Path("logs"),
-                        help="directory of the flight log (default: logs/)")
-    parser.add_argument("--log", type=Path, help="flight log path (overrides --log-dir)")
+                        help="directory of the flight logs (default: logs/)")
+    parser.add_argument("--log", type=Path, metavar="FILE",
+                        help="flight log path (default: LOG_DIR/MISSION_MODE_UTC.mcap)")
     parser.add_argument("--path", choices=("velocity", "acceleration"), default="velocity",
                         help="command path (default: Boeing additive velocity)")
     parser.add_argument("--method", choices=("drca", "orca", "none"), default=None,
-                        help="avoidance method (default drca; orca: RVO2 via pyrvo)")
+                        help="avoidance method (lockstep; default drca; orca: RVO2 via pyrvo)")
     parser.add_argument("--no-drca", action="store_true",
                         help="fly with no avoidance at all (same as --method none)")
     add_param_flag(parser)
-    parser.add_argument("--command-delay-s", type=float, default=0.0,
-                        help="delay every horizontal setpoint by this long (delay study)")
-    parser.add_argument("--max-duration-s", type=float, default=600.0)
+    parser.add_argument("--command-delay-s", type=float, default=0.0, metavar="S",
+                        help="lockstep: delay every horizontal setpoint by S seconds")
+    parser.add_argument("--max-duration-s", type=float, default=600.0, metavar="S",
+                        help="lockstep: stop the run after S simulated seconds (default 600)")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from gcs.sim.lockstep import SimOptions, run_lockstep
-
     mission, params = load_checked(args.mission, args.param)
     if not args.lockstep:
         return _run_networked(args, mission)
+    from gcs.sim.lockstep import SimOptions, run_lockstep
+
     if args.command_delay_s < 0:
-        raise GcsError(f"--command-delay-s must be >= 0, got {args.command_delay_s}")
+        raise GcsError(f"--command-delay-s must be >= 0, got {args.command_delay_s:g}")
+    if not args.max_duration_s > 0:
+        raise GcsError(f"--max-duration-s must be > 0, got {args.max_duration_s:g}")
     if args.no_drca and args.method not in (None, "none"):
         raise GcsError(f"--no-drca contradicts --method {args.method}")
     method = "none" if args.no_drca else (args.method or "drca")
-    log_path = args.log or args.log_dir / f"{mission.name}.mcap"
+    log_path = args.log or run_log_path(args.log_dir, mission.name, "lockstep")
     options = SimOptions(path=args.path, method=method,
                          command_delay_s=args.command_delay_s,
                          max_duration_s=args.max_duration_s)
-    summary = run_lockstep(mission, params, options=options, log_path=log_path)
+    try:
+        summary = run_lockstep(mission, params, options=options, log_path=log_path)
+    finally:
+        _report_log(args, log_path, mission.name, "lockstep")
     print_summary(summary.to_json(), as_json=args.json)
     return EXIT_OK if summary.completed and summary.collisions == 0 else EXIT_RUN_FAILED
 
@@ -56,15 +87,42 @@ def _run_networked(args: argparse.Namespace, mission) -> int:
     """sitl-mock + mocap emulator + the daemon, in real time, over loopback UDP."""
     import asyncio
 
+    from gcs.commands.progress import enabled, watch_flight
+    from gcs.commands.run import stop_on_signals
     from gcs.sim.networked import run_networked
 
     if args.method not in (None, "drca") or args.no_drca or args.command_delay_s:
         raise GcsError("sim: --method, --no-drca and --command-delay-s need --lockstep")
-    log_path = args.log or args.log_dir / f"{mission.name}.mcap"
-    summary = asyncio.run(run_networked(mission, log_path=log_path, overrides=dict(args.param),
-                                        command_path=args.path))
+    log_path = args.log or run_log_path(args.log_dir, mission.name, "networked")
+
+    async def fly() -> tuple[dict, bool]:
+        async with stop_on_signals() as stop, watch_flight(enabled(args.quiet)) as on_loop:
+            summary = await run_networked(mission, log_path=log_path,
+                                          overrides=dict(args.param), command_path=args.path,
+                                          stop=stop, on_loop=on_loop)
+            return summary, stop.is_set()
+
+    try:
+        summary, stopped = asyncio.run(fly())
+    finally:
+        if log_path.exists():
+            _report_log(args, log_path, mission.name, "networked")
     print_summary(summary, as_json=args.json)
+    if stopped:
+        return EXIT_INTERRUPTED
     return EXIT_OK if summary["completed"] and summary["collisions"] == 0 else EXIT_RUN_FAILED
+
+
+def _report_log(args: argparse.Namespace, log_path: Path, mission: str, mode: str) -> None:
+    """Say on stderr where the log went (and, by default, point MISSION_MODE.mcap at it)."""
+    if not log_path.exists():
+        return
+    extra = ""
+    if args.log is None:
+        extra = f" (newest {mode} run: {link_latest(log_path, mission, mode)})"
+    tlog = log_path.with_suffix(".tlog")
+    extra += f", raw MAVLink {tlog}" if tlog.exists() else ""
+    print(f"drca-gcs: log {log_path}{extra}", file=sys.stderr)
 
 
 def print_summary(summary: dict[str, object], *, as_json: bool) -> None:

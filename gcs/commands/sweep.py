@@ -14,7 +14,7 @@ import csv
 import os
 from pathlib import Path
 
-from gcs.commands.common import EXIT_OK
+from gcs.commands.common import EXIT_OK, add_command
 from gcs.errors import GcsError
 from gcs.mission.model import Mission
 
@@ -26,22 +26,32 @@ COLUMNS_MD = (("status", "status"), ("collisions", "collisions"),
               ("conflict_reentries", "cone re-entries"))
 
 
+EXAMPLES = """\
+drca-gcs sweep missions/scenario3_static_obstacle.mission --param eps=0.2:1.6:0.2 --csv out/eps.csv
+drca-gcs sweep missions/scenario3_static_obstacle.mission --delay 0:3:0.5 --csv out/delay.csv
+drca-gcs sweep circle_10 --method orca --param orca_tau=1:12:1 --csv out/orca_tau.csv
+"""
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("sweep", help="parameter sensitivity and command-delay sweeps")
+    parser = add_command(sub, "sweep", "parameter sensitivity and command-delay sweeps",
+                         EXAMPLES, "One CSV row per point (rejected points carry the broken "
+                         "rule); figures into --out (default: the CSV's directory).")
     parser.add_argument("mission", type=Path,
                         help="mission file, or a generated encounter's name (e.g. circle_10)")
     parser.add_argument("--param", action="append", default=[], metavar="NAME=RANGE",
                         help="swept quantity, e.g. eps=0.2:1.6:0.2 or dt_rel=0.5,1,2 "
                              "(aliases eps, dt, gamma, d_sep, s_max, u_max; dt_rel, orca_tau)")
     parser.add_argument("--delay", metavar="RANGE", help="command delay [s], e.g. 0:3:0.2")
-    parser.add_argument("--method", choices=("drca", "orca", "none"), default="drca")
+    parser.add_argument("--method", choices=("drca", "orca", "none"), default="drca",
+                        help="avoidance method flown at every point (default drca)")
     parser.add_argument("--path", choices=("velocity", "acceleration"), default="velocity",
                         help="DRCA command path (default: Boeing additive velocity)")
     parser.add_argument("--csv", type=Path, required=True, help="CSV output file")
-    parser.add_argument("--out", type=Path, required=True, help="directory of the figures")
+    parser.add_argument("--out", type=Path, metavar="DIR",
+                        help="directory of the figures (default: the CSV's directory)")
     parser.add_argument("--write", type=Path, metavar="FILE",
                         help="update this markdown file's section for this sweep")
-    parser.add_argument("--quiet", action="store_true")
     parser.set_defaults(func=run)
 
 
@@ -54,10 +64,13 @@ def run(args: argparse.Namespace) -> int:
         raise GcsError("sweep: give at least one --param NAME=RANGE or --delay RANGE")
     axes = [sweep.parse_axis(s) for s in specs]
     sweep.points(axes)  # validate the grid before loading anything
+    from gcs.commands.progress import RunProgress, enabled
+
+    args.out = args.out or args.csv.parent
     mission = _mission(args.mission)
-    results = sweep.run_sweep(mission, axes, method=args.method,
-                              base=SimOptions(path=args.path),
-                              progress=None if args.quiet else print)
+    with RunProgress(len(sweep.points(axes)), "sweep", enabled(args.quiet)) as progress:
+        results = sweep.run_sweep(mission, axes, method=args.method,
+                                  base=SimOptions(path=args.path), progress=progress.done)
     columns = sweep.csv_columns(axes)
     args.csv.parent.mkdir(parents=True, exist_ok=True)
     with args.csv.open("w", newline="") as fh:

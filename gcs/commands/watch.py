@@ -7,12 +7,18 @@ import asyncio
 import signal
 import time
 
-from gcs.commands.common import EXIT_OK, EXIT_RUN_FAILED
+from gcs.commands.common import EXIT_OK, EXIT_RUN_FAILED, add_command
 from gcs.commands.telemetry_args import add_zenoh_flags, zenoh_from_args
+
+EXAMPLES = """\
+drca-gcs watch
+drca-gcs watch --zenoh-connect tcp/127.0.0.1:7447 --no-multicast --once --timeout-s 3
+"""
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("watch", help="terminal view of a fleet's telemetry")
+    parser = add_command(sub, "watch", "terminal view of a fleet's telemetry", EXAMPLES,
+                         "The dashboard's data as a rich table, from Zenoh only.")
     add_zenoh_flags(parser)
     parser.add_argument("--refresh-hz", type=float, default=4.0, help="redraws per second")
     parser.add_argument("--once", action="store_true",

@@ -200,10 +200,10 @@ class FlightLogWriter:
         self._log(t_s, EVENT_LEVELS.get(kind, 2), f"{kind} {words}".strip(), "drca-gcs",
                   kind, data)
 
-    def statustext(self, t_s: float, vehicle: int, severity: int, text: str) -> None:
-        """A vehicle's STATUSTEXT (MAV_SEVERITY 0 emergency .. 7 debug) as a log line."""
-        level = 5 if severity <= 2 else 4 if severity == 3 else 3 if severity == 4 else \
-            2 if severity <= 6 else 1
+    def statustext(self, t_s: float, vehicle: int, severity: int | None, text: str) -> None:
+        """A vehicle's STATUSTEXT (MAV_SEVERITY 0 emergency .. 7 debug; None unknown)."""
+        level = 2 if severity is None else 5 if severity <= 2 else 4 if severity == 3 else \
+            3 if severity == 4 else 2 if severity <= 6 else 1
         self._log(t_s, level, text, f"vehicle {vehicle}", "statustext",
                   {"vehicle": vehicle, "severity": severity, "text": text})
 

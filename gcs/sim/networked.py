@@ -11,7 +11,7 @@ import contextlib
 import random
 import socket
 import sys
-from collections.abc import AsyncIterator, Sequence
+from collections.abc import AsyncIterator, Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -84,7 +84,8 @@ async def run_networked(mission: Mission, *, log_path: Path,
                         sitl_args: Sequence[str] = (),
                         zenoh: ZenohSettings | None = None,
                         stop: asyncio.Event | None = None,
-                        realtime_priority: int = 0) -> dict[str, Any]:
+                        realtime_priority: int = 0,
+                        on_loop: Callable[[Any], None] | None = None) -> dict[str, Any]:
     """Fly ``mission`` on sitl-mock through the daemon; returns the daemon's JSON summary.
 
     ``zenoh``: telemetry settings (default: off); ``stop``: set it to end the run early (the
@@ -99,4 +100,4 @@ async def run_networked(mission: Mission, *, log_path: Path,
             command_path=command_path, log_dir=log_path.parent,
             zenoh=zenoh or ZenohSettings(), realtime_priority=realtime_priority)
         return await run_daemon(settings, mission, log_path=log_path, overrides=overrides,
-                                stop=stop)
+                                stop=stop, on_loop=on_loop)
