@@ -2,22 +2,31 @@
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
+RUNTIME_STAMP := $(VENV)/.installed-runtime
 STAMP := $(VENV)/.installed
 
 .PHONY: demo test lint bench clean browser-deps dashboard-figure
 
-$(STAMP): pyproject.toml
+# The runtime alone (what `make demo` and the lab need); the test and bench tools on top of it.
+$(RUNTIME_STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e .
+	touch $(RUNTIME_STAMP)
+
+$(STAMP): $(RUNTIME_STAMP)
 	$(BIN)/pip install --quiet -e '.[test,bench]'
 	touch $(STAMP)
 
 # The main job on one machine: sitl-mock vehicles + mocap, the daemon over loopback UDP, in real
 # time, on the thesis's four-vehicle scenario; then the same mission in lockstep, overlaid.
-demo: $(STAMP)
-	$(BIN)/drca-gcs sim missions/scenario4_four_vehicle.mission --log logs/scenario4_networked.mcap
-	$(BIN)/drca-gcs sim missions/scenario4_four_vehicle.mission --lockstep --log logs/scenario4_lockstep.mcap
-	$(BIN)/drca-gcs plot logs/scenario4_networked.mcap --overlay logs/scenario4_lockstep.mcap --out logs/scenario4_plots
+# Each run logs to its own logs/MISSION_MODE_UTC.mcap; logs/MISSION_MODE.mcap is the newest.
+DEMO := scenario4_four_vehicle
+demo: $(RUNTIME_STAMP)
+	$(BIN)/drca-gcs sim missions/$(DEMO).mission
+	$(BIN)/drca-gcs sim missions/$(DEMO).mission --lockstep
+	$(BIN)/drca-gcs plot logs/$(DEMO)_networked.mcap --overlay logs/$(DEMO)_lockstep.mcap \
+		--out out/scenario4_plots
 
 # Debian's headless Chromium for the dashboard's browser test (Playwright drives it; its own
 # browser download is never used). Installs only when missing, and only as root.
@@ -71,4 +80,4 @@ dashboard-figure: $(STAMP) browser-deps
 	$(BIN)/python bench/dashboard_figure.py --out $(STUDY_OUT)/dashboard.png
 
 clean:
-	rm -rf $(VENV) logs .pytest_cache .hypothesis
+	rm -rf $(VENV) logs out .pytest_cache .hypothesis
