@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import re
+import socket
 from pathlib import Path
 
 import pytest
@@ -116,3 +118,137 @@ def test_every_shipped_mission_checks(capsys):
         code, out, err = run_cli(capsys, "check", path)
         assert code == 0, err
         assert out.startswith(f"{path}: ok")
+
+
+# ---- the first hour of a lab user: every mistake is one line and the documented exit code ----
+
+def _lab_config(tmp_path: Path, *, vehicle_port: int, mocap_port: int) -> Path:
+    path = tmp_path / "lab.toml"
+    path.write_text(f"""\
+[gcs]
+connect_timeout_s = 0.5
+log_dir = "{tmp_path / 'logs'}"
+[mocap]
+source = "udp"
+listen = "127.0.0.1:{mocap_port}"
+[[vehicle]]
+system_id = 1
+endpoint = "udpout:127.0.0.1:{vehicle_port}"
+""")
+    return path
+
+
+def _free_port(kind: int = socket.SOCK_DGRAM) -> int:
+    with socket.socket(socket.AF_INET, kind) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+HEAD_ON = str(MISSIONS / "scenario1_head_on.mission")
+#: (argv, exit code, pattern the one stderr line must match); {tmp} and {port} are filled in.
+MISTAKES = [
+    (["check", HEAD_ON, "--bogus"], 2, r"^drca-gcs: error: check: unrecognized arguments: --bogus"),
+    (["chek", HEAD_ON], 2, r"^drca-gcs: error: argument COMMAND: invalid choice: 'chek'"),
+    (["check", "{tmp}/nope.mission"], 2, r"nope\.mission: no such mission file"),
+    (["check", HEAD_ON, "--param", "eps=5"], 2,
+     r"^drca-gcs: error: --param eps=5: eps_m_s: .*s_max"),          # not mission:1:1
+    (["sim", HEAD_ON, "--lockstep", "--param", "eps=5", "--log-dir", "{tmp}/logs"], 2,
+     r"^drca-gcs: error: --param eps=5: "),
+    (["check", HEAD_ON, "--param", "epsilon=1"], 2, r"--param epsilon=1: .*unknown.*aliases"),
+    (["check", HEAD_ON, "--param", "eps"], 2, r"expected NAME=VALUE"),
+    (["sim", HEAD_ON, "--lockstep", "--max-duration-s", "0"], 2, r"--max-duration-s must be > 0"),
+    (["sim", HEAD_ON, "--method", "orca"], 2, r"need --lockstep"),
+    (["export", "{tmp}/missing.mcap", "--csv", "{tmp}/o.csv"], 2, r"missing\.mcap: no such"),
+    (["plot", "{tmp}/missing.mcap", "--out", "{tmp}/fig"], 2, r"missing\.mcap: no such"),
+    (["compare", "--methods", "drca,rvo"], 2, r"--methods: unknown rvo"),
+    (["compare", "--sets", "nosuchset"], 2, r"unknown encounter or set 'nosuchset'"),
+    (["sweep", HEAD_ON, "--param", "bogus=1:2:1", "--csv", "{tmp}/s.csv"], 2,
+     r"--param 'bogus': unknown"),
+    (["sweep", HEAD_ON, "--param", "eps=1:0:1", "--csv", "{tmp}/s.csv"], 2, r"bad range '1:0:1'"),
+    (["run", "--config", "{tmp}/nope.toml"], 2, r"nope\.toml"),
+    (["preflight", "--config", "{config}"], 2,
+     r"^drca-gcs: error: preflight: vehicle 1: no heartbeat on udpout:127\.0\.0\.1:\d+ "
+     r"within 0\.5 s"),                                      # no vehicle up: no ExceptionGroup
+    (["dashboard", "--port", "{busy}", "--no-multicast"], 2,
+     r"^drca-gcs: error: --host 127\.0\.0\.1 --port \d+: cannot listen: .*in use"),
+    (["dashboard", "--port", "70000"], 2, r"--port 70000: not a TCP port"),
+    (["watch", "--once", "--zenoh-connect", "127.0.0.1:7447"], 2,
+     r"^drca-gcs: error: --zenoh-connect 127\.0\.0\.1:7447: expected PROTOCOL/HOST:PORT"),
+    (["watch", "--once", "--zenoh-connect", "tcp/127.0.0.1"], 2, r"expected PROTOCOL/HOST:PORT"),
+]
+
+
+@pytest.mark.parametrize(("argv", "code", "pattern"), MISTAKES,
+                         ids=[" ".join(m[0][:3]) for m in MISTAKES])
+def test_each_mistake_is_one_line_with_its_exit_code(argv, code, pattern, tmp_path, capsys):
+    config = _lab_config(tmp_path, vehicle_port=_free_port(), mocap_port=_free_port())
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        fill = {"tmp": str(tmp_path), "config": str(config),
+                "busy": str(busy.getsockname()[1])}
+        got, _out, err = run_cli(capsys, *(a.format(**fill) for a in argv))
+    lines = err.strip().splitlines()
+    assert got == code, err
+    assert len(lines) == 1, err
+    assert "error: drca-gcs" not in lines[0]                       # no double prefix
+    assert lines[0].startswith("drca-gcs: error: ") and re.search(pattern, lines[0]), lines[0]
+    assert "Traceback" not in err and not list(tmp_path.glob("**/*.mcap"))   # nothing flew
+
+
+def test_bare_command_prints_usage_and_version_works(capsys):
+    code, _, err = run_cli(capsys)
+    assert code == 2 and err.startswith("usage: drca-gcs") and "check" in err and "sim" in err
+    code, out, _ = run_cli(capsys, "--version")
+    assert code == 0 and re.fullmatch(r"drca-gcs \d+\.\d+\.\d+\S*\n", out)
+
+
+def test_every_command_has_help_text_and_an_example(capsys):
+    from gcs.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    assert set(sub.choices) == {"check", "sim", "run", "preflight", "export", "plot", "compare",
+                                "sweep", "dashboard", "watch"}
+    for name, command in sub.choices.items():
+        assert command.epilog and f"drca-gcs {name} " in command.epilog, name
+        undocumented = [a.option_strings or a.dest for a in command._actions
+                        if not a.help and a.dest != "help"]
+        assert not undocumented, (name, undocumented)
+
+
+def test_check_and_sim_accept_the_sweep_aliases(tmp_path, capsys):
+    code, out, _ = run_cli(capsys, "check", HEAD_ON, "--param", "eps=0.5", "--param", "gamma=4")
+    assert code == 0 and "eps 0.5 m/s" in out and "gamma 4 m" in out
+    code, out, _ = run_cli(capsys, "sim", HEAD_ON, "--lockstep", "--json", "--param", "eps=0.5",
+                           "--log", tmp_path / "a.mcap")
+    assert code == 0 and json.loads(out)["completed"]
+    from gcs.log.flightlog import read_log
+
+    assert read_log(tmp_path / "a.mcap").meta["params"]["eps_m_s"] == 0.5
+
+
+def test_runs_get_their_own_log_and_say_where_it_went(tmp_path, capsys):
+    logs = tmp_path / "logs"
+    for _ in range(2):
+        code, out, err = run_cli(capsys, "sim", HEAD_ON, "--lockstep", "--json", "--log-dir", logs)
+        assert code == 0
+    files = sorted(p.name for p in logs.iterdir())
+    runs = [f for f in files if re.fullmatch(r"scenario1_head_on_lockstep_\d{8}T\d{6}Z(_2)?\.mcap",
+                                             f)]
+    assert len(runs) == 2 and "scenario1_head_on_lockstep.mcap" in files, files
+    newest = logs / "scenario1_head_on_lockstep.mcap"
+    assert newest.is_symlink() and str(logs / newest.readlink()) == json.loads(out)["log"]
+    assert err.strip() == f"drca-gcs: log {json.loads(out)['log']} (newest lockstep run: {newest})"
+
+
+def test_verbose_gives_info_lines(tmp_path, capsys):
+    import logging
+
+    try:
+        code, _, _ = run_cli(capsys, "-v", "check", HEAD_ON)
+        assert code == 0 and logging.getLogger().level == logging.INFO
+        code, _, _ = run_cli(capsys, "check", HEAD_ON, "-vv")
+        assert code == 0 and logging.getLogger().level == logging.DEBUG
+    finally:
+        logging.getLogger().setLevel(logging.WARNING)
