@@ -11,9 +11,10 @@ Channels (docs/flight_log.md has every field; schemas in gcs/log/schemas.py):
   the vehicles' STATUSTEXT, with ``kind``, ``t_s`` and the event's ``fields``.
 * ``/tf``                      foxglove.FrameTransform world (x east, y north, z up) -> ned.
 
-``log_time`` is Unix time in ns (the run's start plus the loop time, which every record also
-carries as ``t_s``). Chunked (zstd) with a chunk index and a summary; the open chunk is closed and
-the file flushed every ``flush_every_s`` of loop time, so a ``kill -9`` loses at most that much.
+``log_time`` is Unix time in ns: that of loop time 0 (the first tick) plus the loop time, which
+every record also carries as ``t_s``; the meta record's is when the file was opened. Chunked
+(zstd) with a chunk index and a summary; the open chunk is closed and the file flushed every
+``flush_every_s`` of loop time, so a ``kill -9`` loses at most that much.
 A file without its footer reads back up to its last complete chunk (``truncated = True``).
 """
 
@@ -104,6 +105,9 @@ class FlightLogWriter:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.start_unix_ns = time.time_ns() if start_unix_ns is None else int(start_unix_ns)
+        self._anchor_ns = None if start_unix_ns is None else int(start_unix_ns)
+        """Unix ns of loop time 0: given, or taken at the first tick (the loop's clock starts
+        after the links are up, well after the file is opened)."""
         self._file: IO[bytes] = open(self.path, "wb")
         self._writer = Writer(self._file, chunk_size=256 * 1024,
                               compression=CompressionType.ZSTD, use_statistics=True)
@@ -130,16 +134,21 @@ class FlightLogWriter:
                                                               self._schema_ids[title])
         return self._channels[topic]
 
-    def _put(self, topic: str, t_s: float, data: bytes) -> None:
-        stamp = self.start_unix_ns + round(t_s * 1e9)
+    def unix_ns(self, t_s: float) -> int:
+        """log_time of loop time ``t_s`` [Unix ns]."""
+        if self._anchor_ns is None:
+            self._anchor_ns = time.time_ns() - round(t_s * 1e9)
+        return self._anchor_ns + round(t_s * 1e9)
+
+    def _put(self, topic: str, t_s: float, data: bytes, stamp: int | None = None) -> None:
+        stamp = self.unix_ns(t_s) if stamp is None else stamp
         self._writer.add_message(self._channels[topic], log_time=stamp, data=data,
                                  publish_time=stamp, sequence=self._seq)
         self._seq += 1
 
     def _maybe_flush(self, t_s: float) -> None:
         if t_s - self._last_flush_s >= self._flush_every_s:
-            self._put("/tf", t_s, _dumps(world_to_ned(_stamp(self.start_unix_ns
-                                                              + round(t_s * 1e9)))))
+            self._put("/tf", t_s, _dumps(world_to_ned(_stamp(self.unix_ns(t_s)))))
             self._writer.flush()          # closes the chunk, writes it out, flushes the file
             self._last_flush_s = t_s
 
@@ -155,8 +164,8 @@ class FlightLogWriter:
             self._channel(f"/drca/vehicle/{sys_id}/scene", schemas.SCENE_UPDATE)
         full = {"wall_time_unix_s": self.start_unix_ns / 1e9,
                 "start_unix_ns": self.start_unix_ns, **record}
-        self._put("/drca/meta", 0.0, _dumps(_jsonable(full)))
-        self._maybe_flush(0.0)
+        self._put("/drca/meta", 0.0, _dumps(_jsonable(full)), stamp=self.start_unix_ns)
+        self._writer.flush()
 
     def tick(self, t_s: float, record: dict[str, Any]) -> None:
         """Write one control tick: ``record`` holds TICK_FIELDS/TICK_LABELS arrays (N, ...)."""
@@ -173,9 +182,12 @@ class FlightLogWriter:
         for name in TICK_LABELS:
             value = record.get(name)
             cols[name] = list(value) if value is not None else [None] * n
+        vel = np.asarray(record.get("vel_ned_m_s", np.full((n, 3), np.nan)), dtype=float)
+        speed = _jsonable(np.hypot(vel[:, 0], vel[:, 1]))
         t_round = round(t_s, 6)
         for i, sys_id in enumerate(self.ids):
-            row = {"t_s": t_round, "sys_id": sys_id, **{k: v[i] for k, v in cols.items()}}
+            row = {"t_s": t_round, "sys_id": sys_id, "speed_ne_m_s": speed[i],
+                   **{k: v[i] for k, v in cols.items()}}
             self._put(f"/drca/vehicle/{sys_id}", t_s, _dumps(row))
         present = np.asarray(record.get("present", np.zeros(n, bool)), dtype=bool)
         pos = np.asarray(record["pos_ned_m"], dtype=float)
@@ -185,7 +197,7 @@ class FlightLogWriter:
         scene_k = math.floor(t_s * SCENE_HZ + 1e-6)
         if scene_k != self._last_scene:
             self._last_scene = scene_k
-            stamp = _stamp(self.start_unix_ns + round(t_s * 1e9))
+            stamp = _stamp(self.unix_ns(t_s))
             for i, sys_id in enumerate(self.ids):
                 self._put(f"/drca/vehicle/{sys_id}/scene", t_s, _dumps(scene_update(
                     stamp, sys_id, cols["pos_ned_m"][i], cols["vel_ned_m_s"][i],
@@ -209,7 +221,7 @@ class FlightLogWriter:
 
     def _log(self, t_s: float, level: int, message: str, name: str, kind: str,
              fields: dict[str, Any]) -> None:
-        stamp = _stamp(self.start_unix_ns + round(t_s * 1e9))
+        stamp = _stamp(self.unix_ns(t_s))
         self._put("/drca/events", t_s, _dumps({
             "timestamp": stamp, "level": level, "message": message, "name": name, "file": "",
             "line": 0, "t_s": round(t_s, 6), "kind": kind, "fields": fields}))

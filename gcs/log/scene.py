@@ -84,7 +84,8 @@ def _disc(n: float, e: float, d: float, diameter_m: float,
 
 def fleet_record(t_s: float, pos_ned_m: np.ndarray, present: np.ndarray, conflict: np.ndarray,
                  d_sep_m: float) -> dict[str, Any]:
-    """drca.Fleet: smallest horizontal distance between airborne vehicles (null if < 2)."""
+    """drca.Fleet: smallest horizontal distance between airborne vehicles (null if < 2), and
+    that minus d_sep (below zero: a collision)."""
     ne = pos_ned_m[present, :2]
     min_sep: float | None = None
     if len(ne) >= 2:
@@ -93,6 +94,7 @@ def fleet_record(t_s: float, pos_ned_m: np.ndarray, present: np.ndarray, conflic
         dist[np.diag_indices(len(ne))] = np.inf
         smallest = float(np.nanmin(dist))
         min_sep = round(smallest, 6) if math.isfinite(smallest) else None
-    return {"t_s": t_s, "min_separation_m": min_sep,
+    margin = None if min_sep is None or not math.isfinite(d_sep_m) else round(min_sep - d_sep_m, 6)
+    return {"t_s": t_s, "min_separation_m": min_sep, "min_margin_m": margin,
             "d_sep_m": d_sep_m if math.isfinite(d_sep_m) else None,
             "present": int(present.sum()), "in_conflict": int((conflict & present).sum())}

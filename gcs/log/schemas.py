@@ -84,6 +84,7 @@ def vehicle_state_schema(vectors: dict[str, int], flags: tuple[str, ...],
         "t_s": {**NUM, "description": "loop time [s] (log_time is Unix ns)"},
         "sys_id": {"type": "integer"},
         "age_s": {**NUM_OR_NULL, "description": "age of the state (daemon) [s]"},
+        "speed_ne_m_s": {**NUM_OR_NULL, "description": "horizontal speed [m/s]"},
     }
     props.update({name: _vec(n) for name, n in vectors.items()})
     props.update({name: {"type": ["boolean", "null"]} for name in flags})
@@ -91,7 +92,8 @@ def vehicle_state_schema(vectors: dict[str, int], flags: tuple[str, ...],
     return {**_obj("drca.VehicleState", **props), "required": ["t_s", "sys_id"]}
 
 
-FLEET = {**_obj("drca.Fleet", t_s=NUM, min_separation_m=NUM_OR_NULL, d_sep_m=NUM,
+FLEET = {**_obj("drca.Fleet", t_s=NUM, min_separation_m=NUM_OR_NULL, min_margin_m=NUM_OR_NULL,
+                d_sep_m=NUM_OR_NULL,
                 present={"type": "integer"}, in_conflict={"type": "integer"}),
          "required": ["t_s"]}
 
