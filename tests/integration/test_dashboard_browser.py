@@ -37,6 +37,7 @@ async def test_dashboard_draws_every_vehicle_moving(tmp_path):
             size = await page.evaluate("() => [document.getElementById('map').width, "
                                        "document.getElementById('map').height]")
             header = await page.inner_text("header")
+            scale_m = await page.evaluate("() => window.__drca.scale_m")
             await page.screenshot(path=str(tmp_path / "dashboard.png"), full_page=True)
     finally:
         stop.set()
@@ -48,5 +49,6 @@ async def test_dashboard_draws_every_vehicle_moving(tmp_path):
     for i in (1, 2):                                 # drawn where the state says, and moving
         assert (last[i]["x"], last[i]["y"]) != (first[i]["x"], first[i]["y"])
     assert "daemon: alive" in header and "scenario1_head_on" in header
+    assert scale_m in (0.5, 1, 2, 5, 10, 20, 50, 100)          # the map has a scale bar
     png = (tmp_path / "dashboard.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000

@@ -1,6 +1,7 @@
 // drca-gcs dashboard: frames from /events (Server-Sent Events) drawn on two canvases.
 // No build step and no dependency. The page state is exposed as window.__drca for tests:
-//   frames (count), vehicles {id: {n, e, x, y, conflict}} as last drawn, margins, events.
+//   frames (count), vehicles {id: {n, e, x, y, conflict}} as last drawn, margins, events,
+//   scale_m (length of the map's scale bar).
 "use strict";
 
 // vehicle colours: no red or amber, which mean conflict and in-bound
@@ -211,7 +212,28 @@ function drawMap(frame) {
     if (got) drawn[v.id] = got;
   }
   drca.vehicles = drawn;
+  drawScale(ctx, p, h);
 }
+
+// scale bar (a round length of about 1/5 of the canvas) and north arrow, bottom left
+function drawScale(ctx, p, h) {
+  const target = mapCanvas.width / 5 / p.scale;
+  const steps = [0.5, 1, 2, 5, 10, 20, 50, 100];
+  const len = steps.reduce((best, s) => (s <= target ? s : best), steps[0]);
+  const px = len * p.scale, x = 12, y = h - 14;
+  ctx.strokeStyle = "#000"; ctx.lineWidth = 2;
+  ctx.beginPath(); ctx.moveTo(x, y - 5); ctx.lineTo(x, y); ctx.lineTo(x + px, y);
+  ctx.lineTo(x + px, y - 5); ctx.stroke(); ctx.lineWidth = 1;
+  ctx.fillStyle = "#000"; ctx.font = "12px sans-serif";
+  ctx.fillText(`${len} m`, x + px + 6, y);
+  ctx.beginPath(); ctx.moveTo(x + 4, y - 40); ctx.lineTo(x, y - 28); ctx.lineTo(x + 8, y - 28);
+  ctx.closePath(); ctx.fill();
+  ctx.fillText("N", x + 12, y - 30);
+  drca.scale_m = len;
+}
+
+// plot area of the margins canvas: left labels, bottom time axis, right legend (off the data)
+const PLOT = { left: 35, right: 80, top: 8, bottom: 22 };
 
 function drawMargins() {
   const ctx = marginCanvas.getContext("2d");
@@ -223,19 +245,37 @@ function drawMargins() {
   let lo = 0, hi = 1;
   for (const [, s] of series) for (const [, m] of s) { lo = Math.min(lo, m); hi = Math.max(hi, m); }
   hi = Math.min(hi, 10);
-  const x = t => (t - (tMax - HISTORY_S)) / HISTORY_S * (w - 40) + 35;
-  const y = m => h - 15 - (Math.min(m, hi) - lo) / (hi - lo) * (h - 25);
-  ctx.strokeStyle = "#d32f2f"; ctx.beginPath(); ctx.moveTo(35, y(0)); ctx.lineTo(w, y(0)); ctx.stroke();
+  const x0 = PLOT.left, x1 = w - PLOT.right, y0 = PLOT.top, y1 = h - PLOT.bottom;
+  const x = t => x0 + (t - (tMax - HISTORY_S)) / HISTORY_S * (x1 - x0);
+  const y = m => y1 - (Math.min(m, hi) - lo) / (hi - lo) * (y1 - y0);
+  ctx.strokeStyle = "#ccd"; ctx.strokeRect(x0, y0, x1 - x0, y1 - y0);
+  ctx.strokeStyle = "#d32f2f"; ctx.beginPath(); ctx.moveTo(x0, y(0)); ctx.lineTo(x1, y(0)); ctx.stroke();
   ctx.fillStyle = "#555"; ctx.font = "11px sans-serif";
   ctx.fillText(hi.toFixed(1), 2, y(hi) + 10);
   ctx.fillText("0", 2, y(0) + 4);
   if (lo < -0.05) ctx.fillText(lo.toFixed(1), 2, y(lo));
+  // time axis: seconds before the newest frame
+  ctx.textAlign = "center";
+  for (let ago = HISTORY_S; ago >= 0; ago -= 15) {
+    const xt = x(tMax - ago);
+    ctx.strokeStyle = "#888"; ctx.beginPath(); ctx.moveTo(xt, y1); ctx.lineTo(xt, y1 + 4); ctx.stroke();
+    ctx.fillText(ago ? `-${ago} s` : "now", xt, h - 6);
+  }
+  ctx.textAlign = "left";
+  ctx.save();
+  ctx.beginPath(); ctx.rect(x0, y0, x1 - x0, y1 - y0); ctx.clip();
   series.forEach(([pair, s], k) => {
     ctx.strokeStyle = COLORS[k % COLORS.length]; ctx.beginPath();
     s.forEach(([t, m], i) => (i ? ctx.lineTo(x(t), y(m)) : ctx.moveTo(x(t), y(m))));
     ctx.stroke();
+  });
+  ctx.restore();
+  series.forEach(([pair], k) => {           // legend right of the plot area, never over data
+    const ly = y0 + 10 + 13 * k;
+    if (ly > h) return;
     ctx.fillStyle = COLORS[k % COLORS.length];
-    ctx.fillText(pair, w - 40, 12 + 12 * k);
+    ctx.fillRect(x1 + 6, ly - 7, 10, 3);
+    ctx.fillText(pair, x1 + 20, ly);
   });
 }
 
