@@ -186,7 +186,11 @@ class ControlLoop:
         self.max_speed_m_s = max(self.max_speed_m_s,
                                  float(np.linalg.norm(vel[:, :2], axis=1).max()))
         self.last_output = out
-        self.phase = tuple(phase)
+        if tuple(phase) != self.phase:
+            for i in (k for k, (a, b) in enumerate(zip(self.phase, phase)) if a != b):
+                log.info("t %.2f s: vehicle %d: %s -> %s", t_s, self.ids[i], self.phase[i],
+                         phase[i])
+            self.phase = tuple(phase)
         self.state.t_s = t_s
         if self.writer is not None:
             rec = tick_record(out, pos, vel, present, phase)

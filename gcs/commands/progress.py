@@ -15,7 +15,7 @@ import sys
 from collections.abc import AsyncIterator, Callable
 from typing import Any
 
-from rich.console import Console
+from rich.console import Console, Group
 from rich.live import Live
 from rich.progress import (
     BarColumn,
@@ -26,6 +26,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 from rich.table import Table
+from rich.text import Text
 
 from gcs.core.drca import MODE_NAMES
 
@@ -66,20 +67,26 @@ class RunProgress:
         return self.done
 
 
-def flight_table(loop: Any) -> Table:
-    """The networked flight now: waiting (who is missing) or flying (phase, mode, min sep)."""
-    snap = loop.snapshot
-    table = Table(box=None, pad_edge=False)
+def flight_status(loop: Any) -> str:
+    """One line: who is still missing while waiting, else loop time and min separation."""
     if not loop.state.started:
-        up = [link.link_up() for link in loop.links]
+        snap = loop.snapshot
         fresh = snap.fresh if snap is not None else [True] * len(loop.ids)
-        missing = [i for i, u, f in zip(loop.ids, up, fresh, strict=True) if not (u and f)]
-        table.title = (f"waiting for vehicles: missing {missing}" if missing
-                       else "vehicles heard: arming")
-        return table
+        missing = [i for i, link, f in zip(loop.ids, loop.links, fresh, strict=True)
+                   if not (link.link_up() and f)]
+        return f"waiting for vehicles: missing {missing}" if missing else \
+            "every vehicle heard: offboard and arm"
     sep = loop.metrics.min_separation_m
-    table.title = (f"t {loop.state.t_s:6.1f} s   min separation so far "
-                   f"{sep:.2f} m" if math.isfinite(sep) else f"t {loop.state.t_s:6.1f} s")
+    return (f"t {loop.state.t_s:6.1f} s   min separation so far "
+            + (f"{sep:.2f} m" if math.isfinite(sep) else "- (fewer than two airborne)"))
+
+
+def flight_view(loop: Any) -> Group:
+    """The status line and, once flying, phase, DRCA mode and link per vehicle."""
+    status = Text(flight_status(loop), style="bold")
+    if not loop.state.started:
+        return Group(status)
+    table = Table(box=None, pad_edge=False)
     for name in ("vehicle", "phase", "mode", "link"):
         table.add_column(name)
     out = loop.last_output
@@ -87,7 +94,7 @@ def flight_table(loop: Any) -> Table:
     for i, sys_id in enumerate(loop.ids):
         link = ("lost" if sys_id in loop.state.lost else "up" if loop.link_up[i] else "down")
         table.add_row(str(sys_id), loop.phase[i], modes[i], link)
-    return table
+    return Group(status, table)
 
 
 @contextlib.asynccontextmanager
@@ -97,13 +104,13 @@ async def watch_flight(on: bool) -> AsyncIterator[Callable[[Any], None]]:
     if not on:
         yield holder.append
         return
-    live = Live(Table(title="starting sitl-mock and the daemon", box=None),
+    live = Live(Text("starting: opening the links"),
                 console=Console(stderr=True), transient=True, auto_refresh=False)
 
     async def redraw() -> None:
         while True:
             if holder:
-                live.update(flight_table(holder[0]), refresh=True)
+                live.update(flight_view(holder[0]), refresh=True)
             await asyncio.sleep(REFRESH_S)
 
     with live:
