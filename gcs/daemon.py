@@ -187,7 +187,7 @@ class ControlLoop:
                                  float(np.linalg.norm(vel[:, :2], axis=1).max()))
         self.last_output = out
         if tuple(phase) != self.phase:
-            for i in (k for k, (a, b) in enumerate(zip(self.phase, phase)) if a != b):
+            for i in (k for k, (a, b) in enumerate(zip(self.phase, phase, strict=True)) if a != b):
                 log.info("t %.2f s: vehicle %d: %s -> %s", t_s, self.ids[i], self.phase[i],
                          phase[i])
             self.phase = tuple(phase)

@@ -63,6 +63,8 @@ VECTOR_FIELDS = {k: s[0] for k, s in TICK_FIELDS.items() if s}
 #: Per-vehicle string columns of a tick record.
 TICK_LABELS = ("mode", "phase", "source")
 SCENE_HZ = 10.0
+#: The fleet's scenes are written in this many groups, one group per 1/(SCENE_HZ*SPREAD) s.
+SCENE_SPREAD = 5
 #: foxglove.Log levels of event kinds (others are INFO).
 EVENT_LEVELS = {"separation_below_d_sep": 3, "link_lost": 3, "velocity_monitor_alarm": 4,
                 "start_failed": 4, "stopped_by_signal": 3}
@@ -91,6 +93,24 @@ def _jsonable(value: Any) -> Any:
 
 def _dumps(record: dict[str, Any]) -> bytes:
     return json.dumps(record, separators=(",", ":"), allow_nan=False).encode()
+
+
+_quote = json.encoder.encode_basestring_ascii  # type: ignore[attr-defined]
+
+
+def _json_items(values: list[Any], strings: bool) -> list[str]:
+    """The JSON text of each element of ``values`` (numbers, bools, null or flat lists of them),
+    cut out of one json.dumps of the whole list: the tick's hot path encodes a column once."""
+    if not values:
+        return []
+    if strings:
+        return ["null" if v is None else _quote(str(v)) for v in values]
+    if isinstance(values[0], list):
+        text = json.dumps(values, separators=(",", ":"), allow_nan=False)
+        return [f"[{part}]" for part in text[2:-2].split("],[")]
+    if all(v is None for v in values):
+        return ["null"] * len(values)
+    return json.dumps(values, separators=(",", ":"), allow_nan=False)[1:-1].split(",")
 
 
 def _stamp(ns: int) -> dict[str, int]:
@@ -183,22 +203,25 @@ class FlightLogWriter:
             value = record.get(name)
             cols[name] = list(value) if value is not None else [None] * n
         vel = np.asarray(record.get("vel_ned_m_s", np.full((n, 3), np.nan)), dtype=float)
-        speed = _jsonable(np.hypot(vel[:, 0], vel[:, 1]))
+        cols["speed_ne_m_s"] = _jsonable(np.hypot(vel[:, 0], vel[:, 1]))
         t_round = round(t_s, 6)
+        texts = {name: _json_items(values, name in TICK_LABELS) for name, values in cols.items()}
+        head = f'{{"t_s":{json.dumps(t_round)},"sys_id":'
         for i, sys_id in enumerate(self.ids):
-            row = {"t_s": t_round, "sys_id": sys_id, "speed_ne_m_s": speed[i],
-                   **{k: v[i] for k, v in cols.items()}}
-            self._put(f"/drca/vehicle/{sys_id}", t_s, _dumps(row))
+            body = ",".join(f'"{name}":{items[i]}' for name, items in texts.items())
+            self._put(f"/drca/vehicle/{sys_id}", t_s, f"{head}{sys_id},{body}}}".encode())
         present = np.asarray(record.get("present", np.zeros(n, bool)), dtype=bool)
         pos = np.asarray(record["pos_ned_m"], dtype=float)
         self._put("/drca/fleet", t_s, _dumps(fleet_record(
             t_round, pos, present, np.asarray(record.get("conflict", np.zeros(n)), bool),
             self._d_sep_m)))
-        scene_k = math.floor(t_s * SCENE_HZ + 1e-6)
-        if scene_k != self._last_scene:
-            self._last_scene = scene_k
+        # each vehicle's scene at SCENE_HZ, spread over the ticks (no burst of N at once)
+        k = round(t_s * SCENE_HZ * SCENE_SPREAD)
+        if k != self._last_scene:
+            self._last_scene = k
             stamp = _stamp(self.unix_ns(t_s))
-            for i, sys_id in enumerate(self.ids):
+            for i in range(k % SCENE_SPREAD, n, SCENE_SPREAD):
+                sys_id = self.ids[i]
                 self._put(f"/drca/vehicle/{sys_id}/scene", t_s, _dumps(scene_update(
                     stamp, sys_id, cols["pos_ned_m"][i], cols["vel_ned_m_s"][i],
                     cols["mode"][i], bool(present[i]), cols["conflict"][i],

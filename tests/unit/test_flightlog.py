@@ -88,11 +88,11 @@ def test_foxglove_channels_schemas_and_unix_ns_times(tmp_path):
     assert times[0] == START_NS and times[-1] == START_NS + round(59 * 0.02 * 1e9)
     assert state[-1]["t_s"] == pytest.approx(59 * 0.02)              # loop time stays a field
     scenes = [json.loads(m.data) for m in by_topic["/drca/vehicle/7/scene"]]
-    assert len(scenes) == 12                                         # 10 Hz over 1.2 s
+    assert len(scenes) == 12                 # 10 Hz over 1.2 s (vehicle index 2: ticks 2, 7, ...)
     ent = scenes[-1]["entities"][0]
-    assert ent["frame_id"] == "ned" and ent["spheres"][0]["pose"]["position"]["x"] == 55.0
+    assert ent["frame_id"] == "ned" and ent["spheres"][0]["pose"]["position"]["x"] == 57.0
     assert sorted(c["size"]["x"] for c in ent["cylinders"]) == [2.0, 12.0]   # d_sep, gamma
-    assert ent["arrows"][0]["shaft_length"] == pytest.approx(np.hypot(55.0, 55.0))
+    assert ent["arrows"][0]["shaft_length"] == pytest.approx(np.hypot(57.0, 57.0))
     logs = [json.loads(m.data) for m in by_topic["/drca/events"]]
     assert [(x["level"], x["name"]) for x in logs] == [(2, "drca-gcs"), (3, "vehicle 7")]
     assert logs[0]["timestamp"] == {"sec": (START_NS + 200_000_000) // 10**9,
@@ -130,7 +130,8 @@ def test_unclosed_writer_loses_at_most_the_flush_interval(tmp_path):
 
 
 def test_daemon_rate_cost_per_tick(tmp_path):
-    """100 vehicles at 50 Hz: writing a tick must stay well inside the 20 ms period."""
+    """100 vehicles at 50 Hz: writing a tick must stay well inside the 20 ms period (CPU time,
+    the fastest of 50: robust to a busy machine; about 4 ms here, 0.3 ms for 4 vehicles)."""
     writer = FlightLogWriter(tmp_path / "big.mcap")
     ids = list(range(1, 101))
     writer.meta({"vehicles": {"sys_id": ids}, "params": {"d_sep_m": 1.0, "gamma_m": 6.0}})
@@ -138,10 +139,10 @@ def test_daemon_rate_cost_per_tick(tmp_path):
            for name, shape in TICK_FIELDS.items()}
     rec.update(present=np.ones(100, bool), mode=["free"] * 100, phase=["goto"] * 100)
     per_tick_ms = []
-    for k in range(50):                      # the fastest of 50: robust to a busy machine
-        t0 = time.perf_counter()
+    for k in range(50):
+        t0 = time.process_time()
         writer.tick(k * 0.02, rec)
-        per_tick_ms.append((time.perf_counter() - t0) * 1e3)
+        per_tick_ms.append((time.process_time() - t0) * 1e3)
     writer.close()
     assert min(per_tick_ms) < 8.0, per_tick_ms
 
