@@ -163,6 +163,7 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
     pending: list[Command] = []
     if writer is not None:
         writer.meta(_meta(mission, params, options))
+        writer.event(0.0, "mission_started")
     everyone = np.ones(n, bool)
     t_s = 0.0
     for k in range(int(options.max_duration_s / tick_s) + 1):
@@ -189,6 +190,8 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
         for _ in range(options.physics_substeps):
             state = step_quad(state, command, tick_s / options.physics_substeps, options.quad)
     tracker, outcome = controller.metrics, controller.outcome
+    if writer is not None:
+        writer.event(t_s, "run_finished", completed=outcome.completed, failure=outcome.failure)
     return SimSummary(
         mission=mission.name, vehicles=n, duration_s=round(t_s, 6), completed=outcome.completed,
         collisions=tracker.collisions, min_separation_m=tracker.min_separation_m,
