@@ -270,8 +270,15 @@ async def test_serial_over_a_pty_pair_parses_frames_split_across_reads():
             await asyncio.sleep(0.05)
             got = Codec(1).decode(os.read(master, 1000))
             assert [m.get_type() for m in got] == ["COMMAND_LONG"]
+            os.close(master)                     # the radio is unplugged
+            master = -1
+            async with asyncio.timeout(3):
+                while t.stats.disconnects == 0:
+                    await asyncio.sleep(0.01)
+            assert not t.send(route, HB) and sink.stats.send_dropped == 1
     finally:
-        os.close(master)
+        if master >= 0:
+            os.close(master)
         os.close(slave)
 
 
