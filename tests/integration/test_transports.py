@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pymavlink import mavutil
 
 from gcs.app import run_daemon
 from gcs.log.flightlog import read_log
@@ -163,6 +164,15 @@ async def test_a_spoofing_process_on_a_shared_udpin_port_changes_nothing(tmp_pat
     pos = log.fields["pos_ned_m"][..., :2]
     assert np.all(np.abs(pos[np.isfinite(pos)]) < ENVELOPE_M), np.nanmax(np.abs(pos))
     assert set(log.labels["source"][-1]) == {"telemetry"}
+    # the .tlog holds what was accepted: not one spoofed position or DENIED ack
+    tlog = mavutil.mavlink_connection(str(tmp_path / "run.tlog"))
+    seen = []
+    while (m := tlog.recv_match()) is not None:
+        seen.append(m)
+    assert len(seen) == len(_tlog_records(tmp_path / "run.tlog"))
+    assert all(m.get_type() != "BAD_DATA" for m in seen)
+    assert all(abs(m.x) < ENVELOPE_M for m in seen if m.get_type() == "LOCAL_POSITION_NED")
+    assert all(m.result != 2 for m in seen if m.get_type() == "COMMAND_ACK")   # no DENIED
 
 
 async def test_serial_radio_and_tcpin_links_ignore_acks_meant_for_another_gcs(tmp_path):
