@@ -476,7 +476,10 @@ class Transports:
             transport = TcpServerTransport(*args, **kwargs)
         else:
             transport = SerialTransport(*args, **kwargs)
-        await transport.open()
+        try:
+            await transport.open()
+        except LinkError as exc:
+            raise LinkError(f"{what}: {exc}") from exc
         self._open[key] = transport
         return transport
 
