@@ -96,6 +96,7 @@ async def test_two_vehicles_share_one_tcp_connection_that_drops_and_the_tlog_is_
     assert ep["connects"] == 2 and ep["disconnects"] == 1, ep   # reconnected, link stayed up
     assert ep["bad_frames"] == 0 and ep["unrouted"] == 0, ep
     assert hub.split_writes > 500                                 # frames split across writes
+    assert ep["datagrams"] > ep["messages"], ep                   # ... and across our reads
     assert summary["lost_vehicles"] == []
 
     tlog = tmp_path / "run.tlog"
