@@ -134,7 +134,7 @@ async def _settle() -> None:
 
 
 @pytest.mark.asyncio
-async def test_shared_udpin_routes_by_address_and_system_id_and_locks_peers(tmp_path):
+async def test_shared_udpin_routes_by_address_and_system_id_and_locks_peers(tmp_path, caplog):
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
@@ -162,6 +162,10 @@ async def test_shared_udpin_routes_by_address_and_system_id_and_locks_peers(tmp_
         s1 = sinks[1].stats
         assert (s1.before_lock, s1.wrong_peer, s1.not_for_us) == (1, 3, 2)
         assert t.stats.unrouted == 1
+        spoofer.sendto(_vehicle_bytes(1, HB), gcs)          # the same spoofer: no second line
+        await _settle()
+        warned = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+        assert len(warned) == 1 and f"from 127.0.0.1:{spoofer.getsockname()[1]}" in warned[0]
         assert t.peer_text(routes[1]) == f"127.0.0.1:{a.getsockname()[1]}"
         # replies go to the locked peer only
         assert t.send(routes[1], mav.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0,

@@ -33,8 +33,9 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import ipaddress
+import logging
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
@@ -44,7 +45,11 @@ from gcs.errors import ConfigError, LinkError
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.settings import parse_endpoint
 
+log = logging.getLogger(__name__)
+
 MAV_COMP_ID_MISSIONPLANNER = 190
+MAX_REPORTED_PEERS = 16
+"""Foreign addresses reported (one warning line each) per vehicle; the rest are only counted."""
 BACKOFF_MIN_S, BACKOFF_MAX_S = 0.1, 2.0
 MAX_WRITE_BUFFER = 4096
 """Bytes queued on a stream beyond which new frames are dropped: at 57600 baud, 0.7 s."""
@@ -94,6 +99,8 @@ class Route:
     peer: Peer | None = None
     fixed_peer: bool = False
     """Configured (``vehicle.peer``) or implied by the endpoint kind: never re-locked."""
+    reported: set[Peer] = field(default_factory=set)
+    """Foreign addresses already warned about."""
 
 
 def is_loopback(endpoint: str) -> bool:
@@ -182,18 +189,30 @@ class Transport:
             if route.peer != peer:
                 if route.peer is not None:
                     route.stats.wrong_peer += 1
+                    self._report(route, peer)
                     continue
                 if msg.get_type() != "HEARTBEAT" \
                         or msg.get_srcComponent() != mav.MAV_COMP_ID_AUTOPILOT1:
                     route.stats.before_lock += 1
                     continue
                 route.peer = peer                      # the first heartbeat locks the route
+                log.info("vehicle %d: %s locked to %s", route.sys_id, self.endpoint,
+                         self.peer_text(route))
             if not self._for_us(msg):
                 route.stats.not_for_us += 1
                 continue
             if tlog is not None:
                 tlog.write(msg.get_msgbuf())
             route.deliver(msg)
+
+    def _report(self, route: Route, peer: Peer) -> None:
+        if peer in route.reported or len(route.reported) >= MAX_REPORTED_PEERS:
+            return
+        route.reported.add(peer)
+        where = f"{peer[0]}:{peer[1]}" if isinstance(peer, tuple) else peer
+        log.warning("vehicle %d: frames with its system id from %s on %s, not from its peer "
+                    "%s: dropped (spoofed, or a second vehicle with the same id)", route.sys_id,
+                    where, self.endpoint, self.peer_text(route))
 
     # ---- send ------------------------------------------------------------------------------
     def send(self, route: Route, msg: mav.MAVLink_message) -> bool:
