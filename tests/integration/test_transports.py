@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pymavlink import mavutil
 
 from drca_common.truth_log import read_truth
 from gcs.app import run_daemon
@@ -98,6 +99,7 @@ async def test_two_vehicles_share_one_tcp_connection_that_drops_and_the_tlog_is_
     assert ep["connects"] == 2 and ep["disconnects"] == 1, ep   # reconnected, link stayed up
     assert ep["bad_frames"] == 0 and ep["unrouted"] == 0, ep
     assert hub.split_writes > 500                                 # frames split across writes
+    assert ep["datagrams"] > ep["messages"], ep                   # ... and across our reads
     assert summary["lost_vehicles"] == []
 
     tlog = tmp_path / "run.tlog"
@@ -175,6 +177,15 @@ async def test_a_spoofing_process_on_a_shared_udpin_port_changes_nothing(tmp_pat
     assert truth["true_collisions"] == 0, truth
     assert truth["true_min_separation_m"] is not None
     assert abs(truth["true_min_separation_m"] - summary["min_separation_m"]) < 0.25, truth
+    # the .tlog holds what was accepted: not one spoofed position or DENIED ack
+    tlog = mavutil.mavlink_connection(str(tmp_path / "run.tlog"))
+    seen = []
+    while (m := tlog.recv_match()) is not None:
+        seen.append(m)
+    assert len(seen) == len(_tlog_records(tmp_path / "run.tlog"))
+    assert all(m.get_type() != "BAD_DATA" for m in seen)
+    assert all(abs(m.x) < ENVELOPE_M for m in seen if m.get_type() == "LOCAL_POSITION_NED")
+    assert all(m.result != 2 for m in seen if m.get_type() == "COMMAND_ACK")   # no DENIED
 
 
 async def test_serial_radio_and_tcpin_links_ignore_acks_meant_for_another_gcs(tmp_path):
