@@ -32,7 +32,7 @@ from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mavlink.transport import Transports, link_stats
 from gcs.io.mocap import MocapReceiver, MocapTracker
 from gcs.io.telemetry import daemon_telemetry
-from gcs.log.flightlog import FlightLogWriter
+from gcs.log.background import BackgroundFlightLog
 from gcs.log.records import params_record
 from gcs.mission.model import Mission
 from gcs.settings import Settings, VehicleSettings
@@ -219,7 +219,7 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
     async with contextlib.AsyncExitStack() as stack:
         links, tracker, tlog = await open_adapters(stack, settings, vehicles, clock,
                                                    log_path.with_suffix(".tlog"))
-        writer = stack.enter_context(FlightLogWriter(log_path))
+        writer = stack.enter_context(BackgroundFlightLog(log_path))
         writer.meta(_meta(settings, mission, params))
         loop = ControlLoop(settings, params, mission, links, tracker, clock, writer, tlog)
         if on_loop is not None:

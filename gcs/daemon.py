@@ -30,6 +30,7 @@ from gcs.errors import GcsError
 from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
+from gcs.log.background import BackgroundFlightLog
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import conflict_changes, new_texts, tick_record
 from gcs.mission.executor import MissionExecutor
@@ -103,7 +104,8 @@ class ControlLoop:
 
     def __init__(self, settings: Settings, params: DrcaParams, mission: Mission,
                  links: list[VehicleLink], tracker: MocapTracker | None, clock: Clock,
-                 writer: FlightLogWriter | None, tlog: TlogWriter | None = None) -> None:
+                 writer: FlightLogWriter | BackgroundFlightLog | None,
+                 tlog: TlogWriter | None = None) -> None:
         self.settings, self.params, self.mission = settings, params, mission
         self.links, self.tracker, self.clock, self.writer = links, tracker, clock, writer
         self.tlog = tlog
