@@ -1,8 +1,10 @@
 """Composition root of the daemon: opens every adapter, starts the vehicles, flies, shuts down.
 
 Start (nothing flies unless every step succeeds for every vehicle): open the links and the mocap
-receiver; wait for each vehicle's heartbeat and a fresh state; stream hold setpoints; switch
-every vehicle to offboard and arm them all. A vehicle that is absent or refuses is a one-line
+receiver; wait for each vehicle's heartbeat; ask for its streams; wait until its autopilot is ready
+(EKF origin, local position, pre-arm checks: docs/autopilots.md); put every vehicle into the fleet
+frame and check it stands at its mission start; stream hold setpoints; switch every vehicle to
+offboard and arm them all. A vehicle that is absent or refuses is a one-line
 error, and every vehicle already armed is disarmed again on the ground.
 Shutdown (mission done or failed, SIGINT/SIGTERM): every vehicle holds for a second, then lands
 (``on_shutdown = "land"``) or switches to its hold mode; logs are closed cleanly.
@@ -21,12 +23,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pymavlink.dialects.v20 import common as mav
 
 from gcs.checks import params_for_mission
 from gcs.clock import Clock, MonotonicClock
-from gcs.daemon import GROUND_ALT_M, ControlLoop
+from gcs.daemon import ControlLoop
 from gcs.errors import ConfigError, GcsError, LinkTimeout
+from gcs.io.geo import IDENTITY, VehicleFrame, frame_between
 from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapReceiver, MocapTracker
@@ -99,20 +101,76 @@ async def _wait_states(loop: ControlLoop, timeout_s: float) -> None:
                                 f"within {timeout_s:g} s") from exc
 
 
-#: What the daemon reads from each vehicle, and the streams it stops (it never reads them).
-TELEMETRY_RATES_HZ = {
-    mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 30.0,
-    mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
-    mav.MAVLINK_MSG_ID_ATTITUDE: 0.0,
-    mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.0,
-}
+#: A vehicle whose position has not arrived for this long while its heartbeat does (a reboot
+#: resets ArduPilot's message intervals) is asked for its streams again, at most this often [s].
+STREAMS_STALE_S, STREAMS_RETRY_S = 2.0, 5.0
 
 
 async def _request_streams(links: list[VehicleLink]) -> None:
     for link, refused in zip(links, await asyncio.gather(
-            *(link.request_streams(TELEMETRY_RATES_HZ) for link in links)), strict=True):
+            *(link.autopilot.request_streams(link) for link in links)), strict=True):
         for reason in refused:
             log.warning("vehicle %d: stream request refused: %s", link.sys_id, reason)
+
+
+async def keep_streams(links: list[VehicleLink], clock: Clock) -> None:
+    """Forever: ask again for the streams of a vehicle that is heard but sends no position
+    (rebooted, or reconnected on a new channel)."""
+    asked = dict.fromkeys(range(len(links)), clock.now_s())
+    while True:
+        await asyncio.sleep(0.5)
+        now = clock.now_s()
+        stale = [i for i, link in enumerate(links)
+                 if link.link_up() and now - link.telemetry.position_t_s > STREAMS_STALE_S
+                 and now - asked[i] > STREAMS_RETRY_S]
+        for i in stale:
+            asked[i] = now
+            log.warning("vehicle %d: no position for %.1f s with its link up: streams "
+                        "requested again", links[i].sys_id, now - links[i].telemetry.position_t_s)
+        if stale:
+            await _request_streams([links[i] for i in stale])
+
+
+def _need_origin(settings: Settings) -> bool:
+    """GPS vehicles in a geodetic fleet frame need their EKF origin; with mocap, the mocap frame
+    is the fleet frame (the vehicles are given it); with neither, local frames are taken as is."""
+    return settings.fleet.origin is not None and settings.mocap.source == "none"
+
+
+async def _wait_ready(links: list[VehicleLink], settings: Settings) -> None:
+    need_origin = _need_origin(settings)
+    try:
+        await asyncio.gather(*(link.autopilot.wait_ready(
+            link, need_origin=need_origin, timeout_s=settings.ready_timeout_s,
+            progress=log.warning) for link in links))
+    except LinkTimeout as exc:
+        raise MissionStartError(f"mission cannot start: {exc}") from exc
+
+
+def _frames(links: list[VehicleLink], settings: Settings) -> list[VehicleFrame]:
+    if not _need_origin(settings):
+        return [IDENTITY] * len(links)
+    assert settings.fleet.origin is not None
+    frames = []
+    for link in links:
+        assert link.telemetry.origin_geo is not None     # _wait_ready waited for it
+        frames.append(frame_between(link.telemetry.origin_geo, settings.fleet.origin))
+    return frames
+
+
+def _check_starts(loop: ControlLoop, mission: Mission, tolerance_m: float) -> None:
+    """Every vehicle within ``tolerance_m`` (horizontally) of its mission start, or one line."""
+    snap = loop.take_snapshot()
+    for i, v in enumerate(mission.vehicles):
+        at = snap.pos_ned_m[i, :2]
+        start = np.asarray(v.start_ne_m, float)
+        dist_m = float(np.linalg.norm(at - start))
+        if not dist_m <= tolerance_m:
+            raise MissionStartError(
+                f"mission cannot start: vehicle {v.sys_id} is at (north {at[0]:.2f}, east "
+                f"{at[1]:.2f}) m in the fleet frame, {dist_m:.2f} m from its mission start "
+                f"(north {start[0]:.2f}, east {start[1]:.2f}); fleet.start_tolerance_m is "
+                f"{tolerance_m:g}")
 
 
 async def _arm_all(links: list[VehicleLink]) -> None:
@@ -136,8 +194,8 @@ async def _shutdown(loop: ControlLoop, links: list[VehicleLink], action: str) ->
     loop.hold_all = True
     await asyncio.sleep(HOLD_BEFORE_LAND_S)
     snap = loop.take_snapshot()
-    airborne = [link for i, link in enumerate(links)
-                if -snap.pos_ned_m[i, 2] > GROUND_ALT_M and link.link_up()]
+    ground = loop.ground_now(snap.pos_ned_m, snap.vel_ned_m_s)
+    airborne = [link for i, link in enumerate(links) if not ground[i] and link.link_up()]
     if not airborne:
         return
     if action == "land":
@@ -153,8 +211,9 @@ async def _shutdown(loop: ControlLoop, links: list[VehicleLink], action: str) ->
         async with asyncio.timeout(LAND_TIMEOUT_S):
             while True:
                 snap = loop.take_snapshot()
+                ground = loop.ground_now(snap.pos_ned_m, snap.vel_ned_m_s)
                 idx = [loop.ids.index(link.sys_id) for link in airborne]
-                if all(-snap.pos_ned_m[i, 2] <= GROUND_ALT_M for i in idx):
+                if all(ground[i] for i in idx):
                     return
                 await asyncio.sleep(0.1)
 
@@ -225,11 +284,23 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
         except LinkTimeout as exc:
             raise MissionStartError(f"mission cannot start: {exc}") from exc
         await _request_streams(links)
+        await _wait_ready(links, settings)
+        frames = _frames(links, settings)
+        loop.frame_off_ne_m = np.array([f.offset_ne_m for f in frames])
+        loop.frame_rot_ne = np.array([f.rot_ne for f in frames])
+        loop.frames_identity = all(f.identity for f in frames)
+        for link, f in zip(links, frames, strict=True):
+            if not f.identity:
+                writer.event(0.0, "vehicle_frame", vehicle=link.sys_id,
+                             origin=list(link.telemetry.origin_geo or ()),
+                             offset_ne_m=f.offset_ne_m.round(3).tolist())
         await _wait_states(loop, settings.connect_timeout_s)
+        _check_starts(loop, mission, settings.fleet.start_tolerance_m)
         start_error: MissionStartError | None = None
         stack.enter_context(realtime(settings.realtime_priority))
         async with asyncio.TaskGroup() as group:
             tasks = [group.create_task(heartbeats(links, tlog)),
+                     group.create_task(keep_streams(links, clock)),
                      group.create_task(loop.run_loop(clock.now_s())),
                      group.create_task(loop.run_commands())]
             if telemetry is not None:

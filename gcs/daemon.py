@@ -3,8 +3,11 @@
 Per tick, from one frozen snapshot (gcs.core.fleet_state): mission executor -> v_d -> command
 path (u_d -> DRCA -> setpoint) -> SET_POSITION_TARGET_LOCAL_NED to every vehicle that can use it.
 The loop runs on a monotonic deadline; an overrun skips ticks (counted), it never queues them.
-Mission commands (offboard, arm, disarm, land) go through MAVLink with acknowledgement on their
-own task, so a slow vehicle never stalls the loop.
+Mission commands (takeoff, hold, disarm) go through the vehicle's autopilot adapter
+(gcs.io.mavlink.autopilots) with acknowledgement, one task per vehicle, so a slow vehicle never
+stalls the loop or the others. Positions are converted into the fleet frame (gcs.io.geo); takeoff
+and touchdown are judged by the autopilot's landed_state where it reports one; what the autopilot
+does on its own (a disarm, a mode change, a failsafe, its status texts) is watched and logged.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ from gcs.core.monitor import VelocityMonitor
 from gcs.core.params import DrcaParams
 from gcs.core.separation import SeparationTracker
 from gcs.errors import GcsError
+from gcs.io.geo import to_fleet
+from gcs.io.mavlink.autopilots import IN_AIR, ON_GROUND
 from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
@@ -36,8 +41,13 @@ from gcs.settings import Settings
 
 log = logging.getLogger(__name__)
 
-#: Below this height and vertical speed a vehicle counts as on the ground [m], [m/s].
+#: Below this height and vertical speed a vehicle counts as on the ground [m], [m/s] (only for
+#: autopilots that report no landed_state).
 GROUND_ALT_M, GROUND_VD_M_S = 0.08, 0.2
+#: A landed_state older than this is not used (the height rule is) [s].
+LANDED_STATE_FRESH_S = 2.0
+#: Status texts at or above this severity (lower number) also go to the console.
+STATUSTEXT_CONSOLE_SEVERITY = 4   # MAV_SEVERITY_WARNING
 
 
 def _rows(arr: np.ndarray) -> list[Any]:
@@ -84,6 +94,8 @@ class RunState:
     failure: str | None = None
     lost: set[int] = field(default_factory=set)
     alarms: set[int] = field(default_factory=set)
+    autopilot_failures: set[int] = field(default_factory=set)
+    """Vehicles whose autopilot disarmed, changed mode or failed safe on its own."""
     completed: bool = False
     t_s: float = 0.0
 
@@ -106,7 +118,25 @@ class ControlLoop:
         self.metrics = SeparationTracker(n, params.d_sep_m, radius_m=params.gamma_m)
         self.stats = LoopStats()
         self.state = RunState()
-        self.commands: asyncio.Queue[tuple[int, str]] = asyncio.Queue(maxsize=256)
+        self.commands: asyncio.Queue[tuple[int, str, float]] = asyncio.Queue(maxsize=256)
+        self._vehicle_queues = [asyncio.Queue[tuple[str, float]]() for _ in range(n)]
+        self._busy = np.zeros(n, bool)
+        """(N,) a mission action is being carried out for the vehicle."""
+        self.frame_off_ne_m = np.zeros((n, 2))
+        self.frame_rot_ne = np.tile(np.eye(2), (n, 1, 1))
+        """Each vehicle's frame -> fleet frame (gcs.io.geo.VehicleFrame), set before arming."""
+        self.frames_identity = True
+        self.taking_off: set[int] = set()
+        """Vehicles climbing on their autopilot's takeoff command: no setpoints until IN_AIR."""
+        self.flying: set[int] = set()
+        """Vehicles the mission has armed and flies in offboard: a disarm or another mode is
+        unexpected until the mission lands them or the daemon commands a hold/land."""
+        self._seen_mode = [(False, -1) for _ in range(n)]
+        self._seen_texts = [0] * n
+        self._landed = np.full(n, -1)
+        """(N,) fresh landed_state per vehicle, -1 when none (as of the last snapshot)."""
+        self.on_ground = np.ones(n, bool)
+        """(N,) as of the last tick: landed_state ON_GROUND, or the height rule without one."""
         self.max_speed_m_s = 0.0
         self._was_up = np.ones(n, bool)
         self.link_up = np.zeros(n, bool)
@@ -139,12 +169,19 @@ class ControlLoop:
             m_pos, m_vel, m_age = np.zeros((n, 3)), np.zeros((n, 3)), np.full(n, np.inf)
         tel = [link.telemetry for link in self.links]
         self.link_up = np.array([link.link_up() for link in self.links])
+        tel_pos = np.array([t.pos_ned_m for t in tel])
         self.tel_vel_ned_m_s = np.array([t.vel_ned_m_s for t in tel])
+        if not self.frames_identity:
+            tel_pos, self.tel_vel_ned_m_s = to_fleet(self.frame_off_ne_m, self.frame_rot_ne,
+                                                     tel_pos, self.tel_vel_ned_m_s)
         self.tel_age_s = np.array([now - t.position_t_s for t in tel])
+        self._landed = np.array([t.landed_state if t.landed_state is not None
+                                 and now - t.landed_state_t_s <= LANDED_STATE_FRESH_S else -1
+                                 for t in tel])
         snap = self.fusion.fuse(
             now, mocap_pos=m_pos.copy(), mocap_vel=m_vel.copy(), mocap_age_s=m_age,
             mocap_timeout_s=self.settings.mocap.timeout_s,
-            tel_pos=np.array([t.pos_ned_m for t in tel]), tel_vel=self.tel_vel_ned_m_s,
+            tel_pos=tel_pos, tel_vel=self.tel_vel_ned_m_s,
             tel_age_s=self.tel_age_s, tel_timeout_s=self.settings.telemetry_timeout_s,
             link_up=self.link_up)
         self.snapshot = snap
@@ -153,22 +190,34 @@ class ControlLoop:
     def all_states_known(self) -> bool:
         return bool(self.take_snapshot().fresh.all())
 
+    def ground_now(self, pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
+        """(N,) on the ground: landed_state ON_GROUND where the autopilot reports a fresh one
+        (PX4 and ArduPilot do, 1-5 s after touchdown), else the height rule."""
+        height_rule = (-pos[:, 2] < GROUND_ALT_M) & (np.abs(vel[:, 2]) < GROUND_VD_M_S)
+        reported = (self._landed > 0)
+        return np.where(reported, self._landed == ON_GROUND, height_rule)
+
     # ---- one tick ------------------------------------------------------------------------
     def tick(self, t_s: float) -> None:
         snap = self.take_snapshot()
         pos = np.where(np.isfinite(snap.pos_ned_m), snap.pos_ned_m, self._start_ne)
         vel = snap.vel_ned_m_s
         self._watch_links(t_s)
-        on_ground = (-pos[:, 2] < GROUND_ALT_M) & (np.abs(vel[:, 2]) < GROUND_VD_M_S)
+        self._watch_autopilots(t_s)
+        on_ground = self.on_ground = self.ground_now(pos, vel)
+        self._check_airborne(pos)
         if self.state.started and not self.hold_all:
             guidance = self.executor.tick(t_s, pos, vel, on_ground)
             v_d, phase = guidance.vel_des_ned_m_s, guidance.phase
             for index, action in guidance.actions:
                 self._enqueue(index, action)
-            if (guidance.completed or guidance.failed) and not self.state.done.is_set():
+            idle = not self._busy.any() and self.commands.empty() \
+                and all(q.empty() for q in self._vehicle_queues)
+            if ((guidance.completed and idle) or guidance.failed) \
+                    and not self.state.done.is_set():
                 self.state.completed = guidance.completed and not self.state.lost \
-                    and not self.state.alarms
-                self.state.failure = guidance.failed
+                    and not self.state.alarms and not self.state.autopilot_failures
+                self.state.failure = self.state.failure or guidance.failed
                 self.state.done.set()
         else:
             v_d, phase = np.zeros_like(pos), ("ground",) * len(pos)
@@ -199,17 +248,24 @@ class ControlLoop:
 
     def _usable(self, snap: FleetSnapshot) -> np.ndarray:
         """Vehicles that get setpoints: fresh state, link up, no alarm, not lost or landing."""
-        excluded = self.state.lost | self.state.alarms | self.landing
+        excluded = (self.state.lost | self.state.alarms | self.landing | self.taking_off
+                    | self.state.autopilot_failures)
         return snap.fresh & self.link_up & ~np.isin(self.ids, list(excluded))
 
     def _send_setpoints(self, out, snap: FleetSnapshot) -> None:
         usable = self._usable(snap)
+        vel, acc = out.setpoint_vel_ned_m_s, out.setpoint_acc_ned_m_s2
+        if not self.frames_identity:     # fleet frame -> each vehicle's own (rotation only)
+            back = np.swapaxes(self.frame_rot_ne, 1, 2)
+            vel, acc = vel.copy(), acc.copy()
+            vel[:, :2] = np.einsum("nij,nj->ni", back, vel[:, :2])
+            acc[:, :2] = np.einsum("nij,nj->ni", back, acc[:, :2])
         for i in np.flatnonzero(usable):
             link = self.links[i]
             if out.path == "velocity":
-                link.send_velocity(out.setpoint_vel_ned_m_s[i])
+                link.send_velocity(vel[i])
             else:
-                link.send_accel(out.setpoint_acc_ned_m_s2[i, :2], out.setpoint_vel_ned_m_s[i, 2])
+                link.send_accel(acc[i, :2], vel[i, 2])
 
     def _watch_links(self, t_s: float) -> None:
         up = self.link_up
@@ -223,6 +279,69 @@ class ControlLoop:
         for i in np.flatnonzero(~self._was_up & up):
             self._event(t_s, "link_regained", vehicle=self.ids[i])
         self._was_up = up
+
+    def _check_airborne(self, pos: np.ndarray) -> None:
+        """A vehicle on its autopilot's takeoff gets setpoints again once it is IN_AIR (or,
+        without landed_state, above 80 % of its takeoff altitude)."""
+        for sys_id in list(self.taking_off):
+            i = self.ids.index(sys_id)
+            cmd = self.executor.current_commands[i]
+            alt_m = getattr(cmd, "alt_m", None)
+            if self._landed[i] == IN_AIR or (self._landed[i] <= 0 and alt_m is not None
+                                             and -pos[i, 2] >= 0.8 * alt_m):
+                self.taking_off.discard(sys_id)
+                self._event(self.state.t_s, "airborne", vehicle=sys_id,
+                            alt_m=round(float(-pos[i, 2]), 3))
+
+    def _watch_autopilots(self, t_s: float) -> None:
+        """Status texts become events; a disarm or a mode change the mission did not command,
+        while it flies the vehicle, fails that vehicle (the run stops, the others hold)."""
+        for i, link in enumerate(self.links):
+            tel, sys_id = link.telemetry, self.ids[i]
+            new = tel.statustext_count - self._seen_texts[i]
+            if new:
+                self._seen_texts[i] = tel.statustext_count
+                for severity, text in tel.statustext[-min(new, len(tel.statustext)):]:
+                    self._event(t_s, "statustext", vehicle=sys_id, severity=severity, text=text)
+                    if severity <= STATUSTEXT_CONSOLE_SEVERITY:
+                        log.warning("vehicle %d says: %s", sys_id, text)
+                    if "failsafe" in text.lower() and sys_id in self.flying:
+                        self._autopilot_failed(t_s, i, "failsafe", f"failsafe: {text!r}")
+            if tel.heartbeat_t_s == -np.inf:
+                continue
+            seen = (tel.armed, tel.custom_mode)
+            if seen == self._seen_mode[i]:
+                continue
+            (was_armed, was_mode), self._seen_mode[i] = self._seen_mode[i], seen
+            ap = link.autopilot
+            if was_mode != -1 and seen[1] != was_mode:
+                self._event(t_s, "mode_changed", vehicle=sys_id, mode=ap.mode_name(seen[1]),
+                            previous=ap.mode_name(was_mode))
+            if was_armed != seen[0] and was_mode != -1:
+                self._event(t_s, "armed" if seen[0] else "disarmed", vehicle=sys_id)
+            if sys_id not in self.flying or self.hold_all:
+                continue
+            # transitions only: a heartbeat sent between the mode switch and the arming (PX4
+            # reports them up to 1 s late) is neither a disarm nor a mode change
+            if was_armed and not tel.armed:
+                self._autopilot_failed(t_s, i, "unexpected_disarm",
+                                       "disarmed by its autopilot while flying the mission")
+            elif ap.in_offboard(was_mode) and not ap.in_offboard(tel.custom_mode):
+                self._autopilot_failed(t_s, i, "unexpected_mode",
+                                       f"left {ap.offboard_mode_name} for "
+                                       f"{ap.mode_name(tel.custom_mode)} on its own")
+
+    def _autopilot_failed(self, t_s: float, i: int, kind: str, what: str) -> None:
+        sys_id = self.ids[i]
+        self.flying.discard(sys_id)
+        self.state.autopilot_failures.add(sys_id)
+        self.executor.abandon(sys_id)
+        message = f"vehicle {sys_id}: {what}"
+        self._event(t_s, kind, vehicle=sys_id, error=message)
+        log.error("%s: its part of the mission failed, the others hold", message)
+        if not self.state.done.is_set():
+            self.state.failure = message
+            self.state.done.set()
 
     def _check_velocity(self, snap: FleetSnapshot) -> None:
         if self.tracker is None:
@@ -296,8 +415,16 @@ class ControlLoop:
         return views
 
     def _enqueue(self, index: int, action: str) -> None:
+        alt_m = 0.0
+        if action == "takeoff":
+            cmd = self.executor.current_commands[index]
+            alt_m = float(getattr(cmd, "alt_m", 1.0))
+            if self.links[index].autopilot.takeoff_by_command:
+                self.taking_off.add(self.ids[index])
+        elif action == "land":
+            self.flying.discard(self.ids[index])
         try:
-            self.commands.put_nowait((index, action))
+            self.commands.put_nowait((index, action, alt_m))
         except asyncio.QueueFull:
             log.warning("command queue full: dropped %s for vehicle %d", action, self.ids[index])
 
@@ -323,21 +450,39 @@ class ControlLoop:
             k += 1
 
     async def run_commands(self) -> None:
-        """Carry out mission actions through MAVLink, in order; a refusal fails the mission."""
+        """Hand mission actions to one worker per vehicle (in order per vehicle)."""
+        async with asyncio.TaskGroup() as group:
+            for i in range(len(self.links)):
+                group.create_task(self._vehicle_worker(i))
+            while True:
+                index, action, alt_m = await self.commands.get()
+                self._vehicle_queues[index].put_nowait((action, alt_m))
+
+    async def _vehicle_worker(self, index: int) -> None:
+        """Carry out one vehicle's actions through its autopilot adapter; a refusal fails the
+        mission (unless the vehicle is already given up)."""
+        link, queue = self.links[index], self._vehicle_queues[index]
         while True:
-            index, action = await self.commands.get()
-            link = self.links[index]
+            action, alt_m = await queue.get()
+            self._busy[index] = True
             try:
-                if action == "arm" and not link.telemetry.armed:
-                    await link.set_offboard()
-                    await link.arm(True)
+                ap = link.autopilot
+                if action == "takeoff":
+                    await ap.takeoff(link, alt_m)
+                    self.flying.add(link.sys_id)
                 elif action == "disarm":
-                    await link.arm(False)
+                    await ap.disarm_landed(link)
+                    self._event(self.state.t_s, "disarmed_after_landing", vehicle=link.sys_id)
                 elif action == "hold":
+                    self.flying.discard(link.sys_id)
                     await link.set_hold()
             except GcsError as exc:
+                self.taking_off.discard(link.sys_id)
                 self._event(self.state.t_s, "command_failed", vehicle=link.sys_id,
                             action=action, error=str(exc))
+                log.error("vehicle %d: %s failed: %s", link.sys_id, action, exc)
                 if link.sys_id not in self.state.lost | self.state.alarms:
-                    self.state.failure = str(exc)
+                    self.state.failure = self.state.failure or str(exc)
                     self.state.done.set()
+            finally:
+                self._busy[index] = False

@@ -129,6 +129,32 @@ class ZenohSettings:
 
 
 @dataclass(frozen=True, slots=True)
+class FleetSettings:
+    """The fleet's local NED frame (docs/autopilots.md); mission coordinates are in it."""
+
+    origin: tuple[float, float, float] | None = None
+    """[lat_deg, lon_deg, alt_m AMSL] of the frame's origin. None: each vehicle's own local
+    frame (or the mocap frame) is taken as the fleet frame, right only when they share an
+    origin (sitl-mock, a mocap lab)."""
+    start_tolerance_m: float = 1.0
+    """Before arming, every vehicle must be this close (horizontally) to its mission start [m]."""
+
+    def __post_init__(self) -> None:
+        if self.origin is not None:
+            if len(self.origin) != 3 or not all(math.isfinite(float(x)) for x in self.origin):
+                raise ConfigError(f"fleet.origin: must be [lat_deg, lon_deg, alt_m], "
+                                  f"got {self.origin!r}")
+            lat, lon, _ = (float(x) for x in self.origin)
+            if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+                raise ConfigError(f"fleet.origin: latitude must be in -90..90 and longitude "
+                                  f"in -180..180, got {self.origin!r}")
+            object.__setattr__(self, "origin", (lat, lon, float(self.origin[2])))
+        if not (math.isfinite(self.start_tolerance_m) and self.start_tolerance_m > 0):
+            raise ConfigError(f"fleet.start_tolerance_m: must be > 0, "
+                              f"got {self.start_tolerance_m}")
+
+
+@dataclass(frozen=True, slots=True)
 class Settings:
     """Everything the daemon needs."""
 
@@ -136,6 +162,7 @@ class Settings:
     drca: DrcaParams = field(default_factory=DrcaParams)
     mocap: MocapSettings = field(default_factory=MocapSettings)
     zenoh: ZenohSettings = field(default_factory=ZenohSettings)
+    fleet: FleetSettings = field(default_factory=FleetSettings)
     gcs_system_id: int = 255
     command_path: str = "velocity"
     log_dir: Path = Path("logs")
@@ -147,6 +174,9 @@ class Settings:
     """LOCAL_POSITION_NED older than this is stale."""
     connect_timeout_s: float = 10.0
     """A vehicle silent this long at start: the mission fails before anything flies."""
+    ready_timeout_s: float = 120.0
+    """After the first heartbeat, how long a vehicle may take to be ready to arm (EKF origin,
+    local position, pre-arm checks: ArduCopter needs about 40 s from boot)."""
     signing_key: str | None = None
     """Hex MAVLink 2 signing key (32 bytes), or None."""
     mission: Path | None = None
@@ -169,7 +199,8 @@ class Settings:
                               f"got {self.command_path!r}")
         if self.on_shutdown not in SHUTDOWN_ACTIONS:
             raise ConfigError(f"gcs.on_shutdown: must be one of {SHUTDOWN_ACTIONS}")
-        for name in ("link_timeout_s", "telemetry_timeout_s", "connect_timeout_s"):
+        for name in ("link_timeout_s", "telemetry_timeout_s", "connect_timeout_s",
+                     "ready_timeout_s"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ConfigError(f"gcs.{name}: must be > 0, got {getattr(self, name)}")
         if not 0 <= self.realtime_priority <= 99:
@@ -191,9 +222,10 @@ _GCS_KEYS = {"system_id": "gcs_system_id", "command_path": "command_path", "log_
              "on_shutdown": "on_shutdown", "link_timeout_s": "link_timeout_s",
              "telemetry_timeout_s": "telemetry_timeout_s",
              "connect_timeout_s": "connect_timeout_s", "signing_key": "signing_key",
+             "ready_timeout_s": "ready_timeout_s",
              "mission": "mission", "realtime_priority": "realtime_priority",
              "rate_hz": None}
-_TOP_KEYS = {"gcs", "vehicle", "mocap", "drca", "geofence", "zenoh"}
+_TOP_KEYS = {"gcs", "vehicle", "mocap", "drca", "geofence", "zenoh", "fleet"}
 
 
 def _only(table: dict[str, Any], known: set[str], where: str, path: Path) -> None:
@@ -238,6 +270,10 @@ def _build(data: dict[str, Any], path: Path) -> Settings:
     _only(mocap, _fields(MocapSettings), "mocap", path)
     zenoh = data.get("zenoh", {})
     _only(zenoh, _fields(ZenohSettings), "zenoh", path)
+    fleet = data.get("fleet", {})
+    _only(fleet, _fields(FleetSettings), "fleet", path)
+    if "origin" in fleet:
+        fleet = {**fleet, "origin": tuple(fleet["origin"])}
     drca_table = dict(data.get("drca", {}))
     if "rate_hz" in gcs:
         drca_table["rate_hz"] = gcs["rate_hz"]
@@ -253,4 +289,4 @@ def _build(data: dict[str, Any], path: Path) -> Settings:
                     else v) for k, v in mocap.items()}
     zenoh_kw = {k: (tuple(v) if k in ("connect", "listen") else v) for k, v in zenoh.items()}
     return Settings(vehicles=tuple(vehicles), drca=params, mocap=MocapSettings(**mocap_kw),
-                    zenoh=ZenohSettings(**zenoh_kw), **kwargs)
+                    zenoh=ZenohSettings(**zenoh_kw), fleet=FleetSettings(**fleet), **kwargs)

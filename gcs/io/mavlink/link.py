@@ -22,14 +22,11 @@ from pymavlink.dialects.v20 import common as mav
 
 from drca_common.mavlink_codec import Codec
 from gcs.errors import CommandRejected, LinkError, LinkTimeout
+from gcs.io.mavlink.autopilots import Autopilot, adapter_for
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.settings import VehicleSettings, parse_endpoint
 
 MAV_COMP_ID_MISSIONPLANNER = 190
-AUTOPILOT_PX4, AUTOPILOT_ARDUPILOT = 12, 3
-PX4_OFFBOARD = 6 << 16
-PX4_HOLD = (4 << 16) | (3 << 24)   # AUTO.LOITER
-ARDU_GUIDED, ARDU_LOITER = 4, 5
 #: SET_POSITION_TARGET_LOCAL_NED masks (bits set = ignore): velocity + yaw rate ignored too.
 MASK_VELOCITY = 0x0DC7
 #: acceleration in x, y and velocity in z: ignore x, y, z, vx, vy, afz, yaw, yaw_rate.
@@ -60,7 +57,22 @@ class Telemetry:
     pos_ned_m: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     vel_ned_m_s: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     landed_state: int | None = None
-    statustext: list[str] = field(default_factory=list)
+    landed_state_t_s: float = -math.inf
+    statustext: list[tuple[int, str]] = field(default_factory=list)
+    """The last 20 (severity, text)."""
+    statustext_count: int = 0
+    """STATUSTEXTs received so far (the list keeps the last 20)."""
+    origin_geo: tuple[float, float, float] | None = None
+    """GPS_GLOBAL_ORIGIN (lat_deg, lon_deg, alt_m AMSL): the origin of LOCAL_POSITION_NED."""
+    global_t_s: float = -math.inf
+    global_geo: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    """GLOBAL_POSITION_INT (lat_deg, lon_deg, alt_m AMSL)."""
+    sensors_present: int = 0
+    sensors_health: int = 0
+    """SYS_STATUS onboard_control_sensors_present / _health (MAV_SYS_STATUS_SENSOR bits)."""
+    sys_status_t_s: float = -math.inf
+    params: dict[str, float] = field(default_factory=dict)
+    """PARAM_VALUEs received, by name."""
 
     @property
     def armed(self) -> bool:
@@ -166,9 +178,31 @@ class VehicleLink:
 
     def _on_extended_sys_state(self, msg: mav.MAVLink_extended_sys_state_message) -> None:
         self.telemetry.landed_state = msg.landed_state
+        self.telemetry.landed_state_t_s = self._now_s()
 
     def _on_statustext(self, msg: mav.MAVLink_statustext_message) -> None:
-        self.telemetry.statustext = [*self.telemetry.statustext[-19:], msg.text]
+        t = self.telemetry
+        t.statustext = [*t.statustext[-19:], (msg.severity, msg.text)]
+        t.statustext_count += 1
+
+    def _on_gps_global_origin(self, msg: mav.MAVLink_gps_global_origin_message) -> None:
+        self.telemetry.origin_geo = (msg.latitude * 1e-7, msg.longitude * 1e-7,
+                                     msg.altitude * 1e-3)
+
+    def _on_global_position(self, msg: mav.MAVLink_global_position_int_message) -> None:
+        t = self.telemetry
+        t.global_t_s = self._now_s()
+        t.global_geo = (msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3)
+
+    def _on_sys_status(self, msg: mav.MAVLink_sys_status_message) -> None:
+        t = self.telemetry
+        t.sys_status_t_s = self._now_s()
+        t.sensors_present = msg.onboard_control_sensors_present
+        t.sensors_health = msg.onboard_control_sensors_health
+
+    def _on_param_value(self, msg: mav.MAVLink_param_value_message) -> None:
+        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
+        self.telemetry.params[name.rstrip("\x00")] = float(msg.param_value)
 
     def _on_ack(self, msg: mav.MAVLink_command_ack_message) -> None:
         fut = self._acks.get(msg.command)
@@ -198,13 +232,13 @@ class VehicleLink:
                               f"within {timeout_s:g} s") from exc
 
     @property
-    def is_px4(self) -> bool:
-        return self.telemetry.autopilot != AUTOPILOT_ARDUPILOT
+    def autopilot(self) -> Autopilot:
+        """The adapter for the autopilot its HEARTBEAT names (mode numbers and sequences)."""
+        return adapter_for(self.telemetry.autopilot)
 
     def in_offboard(self) -> bool:
         """Is the vehicle in the mode that obeys our setpoints (PX4 OFFBOARD, ArduPilot GUIDED)?"""
-        mode = self.telemetry.custom_mode
-        return (mode & 0xFFFF0000) == PX4_OFFBOARD if self.is_px4 else mode == ARDU_GUIDED
+        return self.autopilot.in_offboard(self.telemetry.custom_mode)
 
     # ---- send ----------------------------------------------------------------------------
     def _send(self, msg: mav.MAVLink_message) -> None:
@@ -281,26 +315,23 @@ class VehicleLink:
                 refused.append(str(exc))
         return refused
 
+    def request_param(self, name: str) -> None:
+        """PARAM_REQUEST_READ by name (the PARAM_VALUE lands in telemetry.params)."""
+        self._send(mav.MAVLink_param_request_read_message(self.sys_id, 1, name.encode(), -1))
+
     async def arm(self, armed: bool = True) -> None:
         await self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if armed else 0.0)
 
     async def set_offboard(self) -> None:
         """PX4 OFFBOARD or ArduPilot GUIDED (setpoints must already be streaming on PX4)."""
-        if self.is_px4:
-            await self.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
-        else:
-            await self.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                               ARDU_GUIDED)
+        await self.autopilot.set_offboard(self)
 
     async def set_hold(self) -> None:
-        if self.is_px4:
-            await self.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3)
-        else:
-            await self.command(mav.MAV_CMD_DO_SET_MODE, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                               ARDU_LOITER)
+        """Hold position in the autopilot's own mode (PX4 Hold, ArduPilot BRAKE)."""
+        await self.autopilot.set_hold(self)
 
     async def land(self) -> None:
-        await self.command(mav.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan, math.nan)
+        await self.autopilot.land(self)
 
 
 _HANDLERS: dict[str, Callable[[VehicleLink, mav.MAVLink_message], None]] = {
@@ -309,4 +340,8 @@ _HANDLERS: dict[str, Callable[[VehicleLink, mav.MAVLink_message], None]] = {
     "EXTENDED_SYS_STATE": VehicleLink._on_extended_sys_state,
     "STATUSTEXT": VehicleLink._on_statustext,
     "COMMAND_ACK": VehicleLink._on_ack,
+    "GPS_GLOBAL_ORIGIN": VehicleLink._on_gps_global_origin,
+    "GLOBAL_POSITION_INT": VehicleLink._on_global_position,
+    "SYS_STATUS": VehicleLink._on_sys_status,
+    "PARAM_VALUE": VehicleLink._on_param_value,
 }

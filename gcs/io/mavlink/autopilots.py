@@ -1,0 +1,249 @@
+"""Autopilot adapters: what each autopilot needs to be told, in which order (docs/autopilots.md).
+
+One class per autopilot owns its mode numbers and command sequences; the link
+(:mod:`gcs.io.mavlink.link`) only carries messages. The daemon asks the vehicle's adapter (chosen
+from HEARTBEAT.autopilot) to: request the streams it reads, wait until the vehicle is ready to
+arm, take off, hold, land and disarm after landing.
+
+Measured on the real autopilots (../shared/tools/*/README.md): ArduCopter ignores velocity
+setpoints while landed (takeoff is MAV_CMD_NAV_TAKEOFF in GUIDED, after arming), its LOITER
+descends without RC (hold is BRAKE), it streams nothing until asked; PX4 climbs from the ground on
+OFFBOARD velocity setpoints (they must stream before the mode switch); both refuse a GCS disarm for
+3-7 s after touchdown, until their land detector reports ON_GROUND.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+from collections.abc import Callable
+from typing import TYPE_CHECKING, ClassVar
+
+from pymavlink.dialects.v20 import common as mav
+
+from gcs.errors import CommandRejected, GcsError, LinkTimeout
+
+if TYPE_CHECKING:
+    from gcs.io.mavlink.link import VehicleLink
+
+log = logging.getLogger(__name__)
+
+CUSTOM = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+PREARM = mav.MAV_SYS_STATUS_PREARM_CHECK
+ON_GROUND = mav.MAV_LANDED_STATE_ON_GROUND
+IN_AIR = mav.MAV_LANDED_STATE_IN_AIR
+#: A position older than this is not "streaming" [s].
+POSITION_FRESH_S = 1.0
+#: A sensor that SYS_STATUS reports unhealthy this long will not clear by waiting: arming is
+#: tried, so the autopilot's own refusal names the problem [s].
+SENSOR_FAULT_S = 10.0
+#: Disarm after landing: the land detector needs 3-7 s (measured); retry this often, this long.
+DISARM_RETRY_S, DISARM_TIMEOUT_S = 0.5, 20.0
+#: Waiting for ON_GROUND before the first disarm try, at most [s].
+ON_GROUND_WAIT_S = 10.0
+
+
+def px4_mode(main: int, sub: int = 0) -> int:
+    """PX4 custom_mode: (sub << 24) | (main << 16)."""
+    return (sub << 24) | (main << 16)
+
+
+class Autopilot:
+    """Behaviour shared by the MAVLink autopilots; subclasses own the numbers."""
+
+    name: ClassVar[str] = "generic"
+    #: SET_MESSAGE_INTERVAL per message id [Hz] (<= 0 stops it). Intervals are per channel and
+    #: lost at a reboot: the daemon repeats them when a vehicle's position stops streaming.
+    stream_rates_hz: ClassVar[dict[int, float]] = {
+        mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 30.0,
+        mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
+        mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0,
+        mav.MAVLINK_MSG_ID_SYS_STATUS: 2.0,
+        mav.MAVLINK_MSG_ID_ATTITUDE: 0.0,
+    }
+    #: The vehicle climbs to the takeoff altitude on a command (no setpoints until airborne).
+    takeoff_by_command: ClassVar[bool] = False
+    mode_names: ClassVar[dict[int, str]] = {}
+    offboard_mode_name: ClassVar[str] = "OFFBOARD"
+
+    # ---- modes ---------------------------------------------------------------------------
+    def mode_name(self, custom_mode: int) -> str:
+        return self.mode_names.get(custom_mode, f"mode {custom_mode}")
+
+    def in_offboard(self, custom_mode: int) -> bool:
+        raise NotImplementedError
+
+    async def set_offboard(self, link: VehicleLink) -> None:
+        raise NotImplementedError
+
+    async def set_hold(self, link: VehicleLink) -> None:
+        raise NotImplementedError
+
+    async def land(self, link: VehicleLink) -> None:
+        await link.command(mav.MAV_CMD_NAV_LAND, 0, 0, 0, math.nan, math.nan, math.nan,
+                           math.nan)
+
+    # ---- start ---------------------------------------------------------------------------
+    async def request_streams(self, link: VehicleLink) -> list[str]:
+        """Ask for every stream the daemon reads; returns the refusals (one line each)."""
+        return await link.request_streams(self.stream_rates_hz)
+
+    def not_ready(self, link: VehicleLink, need_origin: bool, sensor_bad_s: float) -> str | None:
+        """Why the vehicle cannot arm yet (None: ready). ``sensor_bad_s``: how long SYS_STATUS
+        has reported an unhealthy sensor (see SENSOR_FAULT_S)."""
+        t = link.telemetry
+        if link._now_s() - t.position_t_s > POSITION_FRESH_S:
+            return "no local position (LOCAL_POSITION_NED) yet"
+        if need_origin and t.origin_geo is None:
+            return "no EKF origin (GPS_GLOBAL_ORIGIN) yet"
+        if t.sensors_present & PREARM and not t.sensors_health & PREARM \
+                and sensor_bad_s < SENSOR_FAULT_S:
+            return "pre-arm checks not passed (SYS_STATUS)"
+        return None
+
+    async def wait_ready(self, link: VehicleLink, *, need_origin: bool, timeout_s: float,
+                         progress: Callable[[str], None]) -> None:
+        """Return once the vehicle is ready to arm; a progress line every 5 s while waiting;
+        LinkTimeout naming the vehicle and what it still lacks after ``timeout_s``."""
+        now = link._now_s
+        t0 = now()
+        last_ask, last_line, bad_since = -math.inf, t0, None
+        reason = self.not_ready(link, need_origin, 0.0)
+        while reason is not None:
+            t = link.telemetry
+            unhealthy = (t.sensors_present & ~t.sensors_health & ~PREARM) != 0
+            bad_since = (bad_since if bad_since is not None else now()) if unhealthy else None
+            if need_origin and t.origin_geo is None and now() - last_ask > 2.0:
+                last_ask = now()
+                await self.request_origin(link)
+            if now() - t0 > timeout_s:
+                raise LinkTimeout(f"vehicle {link.sys_id}: not ready to arm within "
+                                  f"{timeout_s:g} s: {reason}")
+            if now() - last_line >= 5.0:
+                last_line = now()
+                progress(f"vehicle {link.sys_id}: waiting to be ready ({now() - t0:.0f} s): "
+                         f"{reason}")
+            await asyncio.sleep(0.1)
+            reason = self.not_ready(link, need_origin,
+                                    0.0 if bad_since is None else now() - bad_since)
+
+    async def request_origin(self, link: VehicleLink) -> None:
+        """MAV_CMD_REQUEST_MESSAGE(GPS_GLOBAL_ORIGIN); a refusal is not an error (asked again)."""
+        try:
+            await link.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN,
+                               retries=0)
+        except GcsError as exc:
+            log.debug("vehicle %d: %s", link.sys_id, exc)
+
+    async def read_param(self, link: VehicleLink, name: str, timeout_s: float = 3.0
+                         ) -> float | None:
+        """PARAM_REQUEST_READ by name, retried; the value, or None if never answered."""
+        link.telemetry.params.pop(name, None)
+        deadline = link._now_s() + timeout_s
+        while link._now_s() < deadline:
+            link.request_param(name)
+            for _ in range(5):
+                await asyncio.sleep(0.1)
+                if name in link.telemetry.params:
+                    return link.telemetry.params[name]
+        return None
+
+    # ---- flight --------------------------------------------------------------------------
+    async def takeoff(self, link: VehicleLink, alt_m: float) -> None:
+        """Arm in the offboard mode and start the climb to ``alt_m`` above home [m]."""
+        raise NotImplementedError
+
+    async def disarm_landed(self, link: VehicleLink, timeout_s: float = DISARM_TIMEOUT_S) -> None:
+        """After touchdown: wait for landed_state ON_GROUND (if reported), then disarm, retried
+        until accepted (or the autopilot disarmed itself: PX4 does after COM_DISARM_LAND).
+
+        Raises CommandRejected / LinkTimeout after ``timeout_s``.
+        """
+        now, t = link._now_s, link.telemetry
+        t0 = now()
+        while t.armed and t.landed_state is not None and t.landed_state != ON_GROUND \
+                and now() - t0 < ON_GROUND_WAIT_S:
+            await asyncio.sleep(0.05)
+        last: GcsError | None = None
+        while t.armed:
+            if now() - t0 > timeout_s:
+                raise last or LinkTimeout(f"vehicle {link.sys_id}: still armed {timeout_s:g} s "
+                                          "after landing")
+            try:
+                await link.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, retries=1)
+                return
+            except (CommandRejected, LinkTimeout) as exc:
+                last = exc
+                await asyncio.sleep(DISARM_RETRY_S)
+
+
+class ArduPilot(Autopilot):
+    """ArduCopter 4.x: GUIDED, MAV_CMD_NAV_TAKEOFF, BRAKE to hold (LOITER sinks without RC)."""
+
+    name = "ArduPilot"
+    GUIDED, LOITER, LAND, BRAKE = 4, 5, 9, 17
+    mode_names: ClassVar[dict[int, str]] = {
+        0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER", 6: "RTL",
+        7: "CIRCLE", 9: "LAND", 16: "POSHOLD", 17: "BRAKE", 21: "SMART_RTL"}
+    offboard_mode_name = "GUIDED"
+    takeoff_by_command = True
+
+    def in_offboard(self, custom_mode: int) -> bool:
+        return custom_mode == self.GUIDED
+
+    async def set_offboard(self, link: VehicleLink) -> None:
+        await link.command(mav.MAV_CMD_DO_SET_MODE, CUSTOM, self.GUIDED)
+
+    async def set_hold(self, link: VehicleLink) -> None:
+        await link.command(mav.MAV_CMD_DO_SET_MODE, CUSTOM, self.BRAKE)
+
+    async def takeoff(self, link: VehicleLink, alt_m: float) -> None:
+        if not self.in_offboard(link.telemetry.custom_mode):
+            await self.set_offboard(link)
+        if not link.telemetry.armed:
+            await link.arm(True)
+        # param7: altitude above home [m] (ArduPilot); velocity setpoints are ignored on the
+        # ground, so the daemon sends none until landed_state is IN_AIR.
+        await link.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, float(alt_m))
+
+
+class PX4(Autopilot):
+    """PX4 1.1x: OFFBOARD (setpoints streaming first), climbs on velocity, Hold = AUTO.LOITER."""
+
+    name = "PX4"
+    OFFBOARD, HOLD = px4_mode(6), px4_mode(4, 3)
+    mode_names: ClassVar[dict[int, str]] = {
+        px4_mode(1): "MANUAL", px4_mode(2): "ALTCTL", px4_mode(3): "POSCTL",
+        px4_mode(6): "OFFBOARD", px4_mode(4, 1): "AUTO.READY", px4_mode(4, 2): "AUTO.TAKEOFF",
+        px4_mode(4, 3): "AUTO.LOITER", px4_mode(4, 4): "AUTO.MISSION", px4_mode(4, 5): "AUTO.RTL",
+        px4_mode(4, 6): "AUTO.LAND"}
+
+    def in_offboard(self, custom_mode: int) -> bool:
+        return (custom_mode & 0xFFFF0000) == self.OFFBOARD
+
+    def mode_name(self, custom_mode: int) -> str:
+        return self.mode_names.get(custom_mode & 0xFFFF0000, f"mode {custom_mode:#x}")
+
+    async def set_offboard(self, link: VehicleLink) -> None:
+        await link.command(mav.MAV_CMD_DO_SET_MODE, CUSTOM, 6, 0)
+
+    async def set_hold(self, link: VehicleLink) -> None:
+        await link.command(mav.MAV_CMD_DO_SET_MODE, CUSTOM, 4, 3)
+
+    async def takeoff(self, link: VehicleLink, alt_m: float) -> None:
+        # The daemon streams setpoints to every vehicle on the ground (zero velocity), so
+        # OFFBOARD is accepted; the climb is the mission's velocity setpoints.
+        if not self.in_offboard(link.telemetry.custom_mode):
+            await self.set_offboard(link)
+        if not link.telemetry.armed:
+            await link.arm(True)
+
+
+_ADAPTERS: dict[int | None, Autopilot] = {mav.MAV_AUTOPILOT_ARDUPILOTMEGA: ArduPilot()}
+_DEFAULT = PX4()   # PX4 and the generic autopilots (MAVSDK decodes them all as PX4)
+
+
+def adapter_for(autopilot: int | None) -> Autopilot:
+    """The adapter for HEARTBEAT.autopilot (PX4's for anything but ArduPilot)."""
+    return _ADAPTERS.get(autopilot, _DEFAULT)
