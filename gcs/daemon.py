@@ -415,14 +415,17 @@ class ControlLoop:
         return views
 
     def _enqueue(self, index: int, action: str) -> None:
-        alt_m = 0.0
+        alt_m, sys_id, ap = 0.0, self.ids[index], self.links[index].autopilot
         if action == "takeoff":
             cmd = self.executor.current_commands[index]
             alt_m = float(getattr(cmd, "alt_m", 1.0))
-            if self.links[index].autopilot.takeoff_by_command:
-                self.taking_off.add(self.ids[index])
+            self.landing.discard(sys_id)
+            if ap.takeoff_by_command:
+                self.taking_off.add(sys_id)
         elif action == "land":
-            self.flying.discard(self.ids[index])
+            self.flying.discard(sys_id)
+            if ap.land_by_command:
+                self.landing.add(sys_id)
         try:
             self.commands.put_nowait((index, action, alt_m))
         except asyncio.QueueFull:
@@ -470,6 +473,8 @@ class ControlLoop:
                 if action == "takeoff":
                     await ap.takeoff(link, alt_m)
                     self.flying.add(link.sys_id)
+                elif action == "land" and ap.land_by_command:
+                    await ap.land(link)
                 elif action == "disarm":
                     await ap.disarm_landed(link)
                     self._event(self.state.t_s, "disarmed_after_landing", vehicle=link.sys_id)

@@ -63,7 +63,7 @@ def test_scenario1_two_arducopters_at_separate_homes_pass_left_and_land(tmp_path
     with arducopters(_homes(), tmp_path) as aps:
         for ap in aps:
             ap.real_time()
-        result = _run(_config(tmp_path, aps), SCENARIO1, timeout_s=400)
+        result = _run(_config(tmp_path, aps), SCENARIO1, timeout_s=180)
         time.sleep(2.0)                      # the last heartbeats (disarmed) reach the test
         truths = [ap.link.truth for ap in aps]
     assert result.returncode == 0, result.stderr[-3000:]

@@ -64,6 +64,10 @@ class Autopilot:
     }
     #: The vehicle climbs to the takeoff altitude on a command (no setpoints until airborne).
     takeoff_by_command: ClassVar[bool] = False
+    #: The mission's landing is MAV_CMD_NAV_LAND (no setpoints from then on), not a velocity
+    #: descent: ArduCopter's land detector never triggers under GUIDED velocity setpoints
+    #: (measured: 350 s on the ground, landed_state never ON_GROUND, disarm refused).
+    land_by_command: ClassVar[bool] = False
     mode_names: ClassVar[dict[int, str]] = {}
     offboard_mode_name: ClassVar[str] = "OFFBOARD"
 
@@ -188,6 +192,7 @@ class ArduPilot(Autopilot):
         7: "CIRCLE", 9: "LAND", 16: "POSHOLD", 17: "BRAKE", 21: "SMART_RTL"}
     offboard_mode_name = "GUIDED"
     takeoff_by_command = True
+    land_by_command = True
 
     def in_offboard(self, custom_mode: int) -> bool:
         return custom_mode == self.GUIDED
