@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean browser-deps dashboard-figure
+.PHONY: demo test test-sitl lint bench clean browser-deps dashboard-figure
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +31,14 @@ test: $(STAMP) browser-deps
 	$(BIN)/mypy
 	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -q
+
+# Real autopilots (docs/autopilots.md): tests/sitl cold-starts ArduCopter SITL instances and flies
+# them through `drca-gcs run --config`. Not part of `make test` (pytest deselects marker sitl).
+ARDUPILOT_SITL ?= ../shared/tools/ardupilot/arducopter
+PX4_SITL ?= ../shared/tools/px4/run.sh
+test-sitl: $(STAMP)
+	ARDUPILOT_SITL="$(abspath $(ARDUPILOT_SITL))" PX4_SITL="$(abspath $(PX4_SITL))" \
+		$(BIN)/python -m pytest -q -m sitl tests/sitl --timeout 900
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
