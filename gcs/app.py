@@ -289,11 +289,16 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
         loop.frame_off_ne_m = np.array([f.offset_ne_m for f in frames])
         loop.frame_rot_ne = np.array([f.rot_ne for f in frames])
         loop.frames_identity = all(f.identity for f in frames)
-        for link, f in zip(links, frames, strict=True):
+        if not loop.frames_identity:   # GPS vehicles: heights from where each stands now
+            loop.frame_ground_d_m = np.array([
+                link.telemetry.pos_ned_m[2] if v.start_alt_m == 0.0 else 0.0
+                for link, v in zip(links, mission.vehicles, strict=True)])
+        for i, (link, f) in enumerate(zip(links, frames, strict=True)):
             if not f.identity:
                 writer.event(0.0, "vehicle_frame", vehicle=link.sys_id,
                              origin=list(link.telemetry.origin_geo or ()),
-                             offset_ne_m=f.offset_ne_m.round(3).tolist())
+                             offset_ne_m=f.offset_ne_m.round(3).tolist(),
+                             ground_down_m=round(float(loop.frame_ground_d_m[i]), 3))
         await _wait_states(loop, settings.connect_timeout_s)
         _check_starts(loop, mission, settings.fleet.start_tolerance_m)
         start_error: MissionStartError | None = None

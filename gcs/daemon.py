@@ -125,6 +125,8 @@ class ControlLoop:
         self.frame_off_ne_m = np.zeros((n, 2))
         self.frame_rot_ne = np.tile(np.eye(2), (n, 1, 1))
         """Each vehicle's frame -> fleet frame (gcs.io.geo.VehicleFrame), set before arming."""
+        self.frame_ground_d_m = np.zeros(n)
+        """(N,) each vehicle's local down when it stood on the ground before arming [m]."""
         self.frames_identity = True
         self.taking_off: set[int] = set()
         """Vehicles climbing on their autopilot's takeoff command: no setpoints until IN_AIR."""
@@ -173,7 +175,8 @@ class ControlLoop:
         self.tel_vel_ned_m_s = np.array([t.vel_ned_m_s for t in tel])
         if not self.frames_identity:
             tel_pos, self.tel_vel_ned_m_s = to_fleet(self.frame_off_ne_m, self.frame_rot_ne,
-                                                     tel_pos, self.tel_vel_ned_m_s)
+                                                     self.frame_ground_d_m, tel_pos,
+                                                     self.tel_vel_ned_m_s)
         self.tel_age_s = np.array([now - t.position_t_s for t in tel])
         self._landed = np.array([t.landed_state if t.landed_state is not None
                                  and now - t.landed_state_t_s <= LANDED_STATE_FRESH_S else -1

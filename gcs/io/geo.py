@@ -6,10 +6,11 @@ its EKF origin (GPS_GLOBAL_ORIGIN: where it booted). The fleet frame is the loca
 with ``offset`` the vehicle origin's NED position in the fleet frame and ``R`` the rotation
 between the two tangent planes (identity to 1e-6 over a field, computed anyway).
 
-Heights stay each vehicle's own: down is measured from its own origin (its boot point, on the
-ground), so the mission's ground (down = 0) is every vehicle's ground even where the field is not
-level, and a GPS origin altitude that is off by ±0.5 m (PX4) does not put a vehicle into the
-ground. Only the horizontal part of the transform uses the altitudes.
+Heights are each vehicle's own: down is measured from where it stood on the ground before
+arming (``ground_down_m``, its local z then), so the mission's ground (down = 0) is every
+vehicle's ground even where the field is not level, and an EKF origin altitude that is off (PX4 on
+GPS + baro: local z -0.5 to -1.0 m on the ground, measured) does not fly it a metre too low. Only
+the horizontal part of the transform uses the altitudes.
 """
 
 from __future__ import annotations
@@ -65,11 +66,12 @@ def geodetic_of(ned_m: tuple[float, float, float],
     return float(lat), float(lon), float(alt)
 
 
-def to_fleet(frames_off: np.ndarray, frames_rot: np.ndarray, pos_ned_m: np.ndarray,
-             vel_ned_m_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Vectorized: (N, 2) offsets, (N, 2, 2) rotations, (N, 3) positions and velocities in each
-    vehicle's frame -> the same in the fleet frame (down unchanged)."""
+def to_fleet(frames_off: np.ndarray, frames_rot: np.ndarray, ground_down_m: np.ndarray,
+             pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorized: (N, 2) offsets, (N, 2, 2) rotations, (N,) ground heights, (N, 3) positions
+    and velocities in each vehicle's frame -> the same in the fleet frame."""
     pos, vel = pos_ned_m.copy(), vel_ned_m_s.copy()
     pos[:, :2] = frames_off + np.einsum("nij,nj->ni", frames_rot, pos_ned_m[:, :2])
+    pos[:, 2] -= ground_down_m
     vel[:, :2] = np.einsum("nij,nj->ni", frames_rot, vel_ned_m_s[:, :2])
     return pos, vel

@@ -133,15 +133,15 @@ class ArduCopter:
 
 @contextlib.contextmanager
 def arducopters(homes: list[tuple[float, float, float]], run_dir: Path,
-                speedup: float = 10.0) -> Iterator[list[ArduCopter]]:
-    """Instance k (system id k + 1) booted at homes[k] (lat, lon, alt AMSL)."""
+                speedup: float = 10.0, first_sys_id: int = 1) -> Iterator[list[ArduCopter]]:
+    """Instance k (system id first_sys_id + k) booted at homes[k] (lat, lon, alt AMSL)."""
     if not ARDUPILOT_SITL.is_file():
         raise AssertionError(f"ARDUPILOT_SITL={ARDUPILOT_SITL}: no such binary")
     defaults = ARDUPILOT_SITL.parent / "copter.parm"
     started: list[ArduCopter] = []
     try:
         for k, (lat, lon, alt) in enumerate(homes):
-            sys_id = k + 1
+            sys_id = first_sys_id + k
             cwd = run_dir / f"ap{sys_id}"
             cwd.mkdir(parents=True)
             (cwd / "sysid.parm").write_text(f"MAV_SYSID {sys_id}\n")

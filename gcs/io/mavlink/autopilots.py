@@ -101,6 +101,8 @@ class Autopilot:
             return "no local position (LOCAL_POSITION_NED) yet"
         if need_origin and t.origin_geo is None:
             return "no EKF origin (GPS_GLOBAL_ORIGIN) yet"
+        if t.sys_status_t_s == -math.inf:
+            return "no SYS_STATUS (pre-arm checks) yet"
         if t.sensors_present & PREARM and not t.sensors_health & PREARM \
                 and sensor_bad_s < SENSOR_FAULT_S:
             return "pre-arm checks not passed (SYS_STATUS)"
@@ -226,6 +228,20 @@ class PX4(Autopilot):
 
     def in_offboard(self, custom_mode: int) -> bool:
         return (custom_mode & 0xFFFF0000) == self.OFFBOARD
+
+    def not_ready(self, link: VehicleLink, need_origin: bool, sensor_bad_s: float) -> str | None:
+        """As the base, and: PX4 (this build) reports SYS_STATUS sensors_present = 0, so the
+        pre-arm health bit is required as such; and its HEARTBEAT must say STANDBY (it boots
+        UNINIT and refuses to arm, "Preflight Fail: heading estimate not stable", until then)."""
+        reason = super().not_ready(link, need_origin, sensor_bad_s)
+        if reason is not None:
+            return reason
+        t = link.telemetry
+        if not t.armed and t.system_status < mav.MAV_STATE_STANDBY:
+            return "not in STANDBY yet (HEARTBEAT system_status)"
+        if not t.sensors_health & PREARM and sensor_bad_s < SENSOR_FAULT_S:
+            return "pre-arm checks not passed (SYS_STATUS)"
+        return None
 
     def mode_name(self, custom_mode: int) -> str:
         return self.mode_names.get(custom_mode & 0xFFFF0000, f"mode {custom_mode:#x}")

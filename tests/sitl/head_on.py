@@ -1,0 +1,91 @@
+"""Checks shared by the real-autopilot head-on tests: the truth is the simulator's, not ours."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from gcs.core.params import DrcaParams
+from gcs.io.geo import geodetic_of
+from gcs.mission.model import Mission
+from tests.sitl.ardupilot import REPO, Truth
+
+
+def fleet_config(tmp_path: Path, endpoints: list[str], origin: tuple[float, float, float],
+                 extra: str = "") -> Path:
+    vehicles = "".join(f'[[vehicle]]\nsystem_id = {k + 1}\nendpoint = "{e}"\n'
+                       for k, e in enumerate(endpoints))
+    path = tmp_path / "fleet.toml"
+    path.write_text(f'[gcs]\nlog_dir = "{tmp_path}"\nconnect_timeout_s = 30\n'
+                    f'ready_timeout_s = 120\n[mocap]\nsource = "none"\n'
+                    f'[fleet]\norigin = {list(origin)}\nstart_tolerance_m = 1.0\n{extra}'
+                    f'{vehicles}')
+    return path
+
+
+def run_daemon(config: Path, mission: Path, timeout_s: float) -> subprocess.CompletedProcess[str]:
+    """``python -m gcs run --config`` as a user runs it."""
+    return subprocess.run([sys.executable, "-m", "gcs", "run", "--config", str(config),
+                           "--mission", str(mission), "--json"],
+                          capture_output=True, text=True, timeout=timeout_s, cwd=REPO)
+
+
+def homes_at_starts(mission: Mission, origin: tuple[float, float, float],
+                    offset_ne_m: tuple[float, float] = (0.0, 0.0)
+                    ) -> list[tuple[float, float, float]]:
+    """Where to boot each vehicle: its mission start (plus an offset) in the fleet frame."""
+    return [geodetic_of((v.start_ne_m[0] + offset_ne_m[0], v.start_ne_m[1] + offset_ne_m[1],
+                         0.0), origin) for v in mission.vehicles]
+
+
+def left_offsets_m(track_ne: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """Signed distance of each point from the straight start->goal line, + to the left of the
+    direction of travel (NED: the left of heading (n, e) is (e, -n))."""
+    d = (goal - start) / np.linalg.norm(goal - start)
+    return (track_ne - start) @ np.array([d[1], -d[0]])
+
+
+def check_head_on(result: subprocess.CompletedProcess[str], mission: Mission,
+                  truths: list[Truth], origin: tuple[float, float, float],
+                  min_alt_m: float, save_to: Path) -> str:
+    """Exit 0, ``completed``; each vehicle passed on its own left, reached the other's start,
+    landed and is disarmed; true separation >= d_sep. Returns a one-line measurement. The true
+    tracks are saved to ``save_to`` (npz: t_s_<k>, ned_m_<k> in the fleet frame)."""
+    np.savez(save_to, **{f"t_s_{k}": np.array(t.t_s) for k, t in enumerate(truths)},
+             **{f"ned_m_{k}": t.ned_m(origin) for k, t in enumerate(truths)})
+    assert result.returncode == 0, result.stderr[-3000:]
+    summary = json.loads(result.stdout)
+    assert summary["completed"] is True and summary["collisions"] == 0, summary
+    tracks = [t.ned_m(origin) for t in truths]
+    times = [np.array(t.t_s) for t in truths]
+    for k, (v, track, truth) in enumerate(zip(mission.vehicles, tracks, truths, strict=True)):
+        ground_d = track[0, 2]
+        height = ground_d - track[:, 2]
+        assert truth.ever_armed and not truth.armed_now, (k + 1, truth.armed_t_s)
+        assert np.linalg.norm(track[0, :2] - v.start_ne_m) < 1.0, (k + 1, track[0])
+        assert height.max() > min_alt_m, f"vehicle {k + 1} reached only {height.max():.2f} m"
+        assert height[-1] < 0.3, f"vehicle {k + 1} ended {height[-1]:.2f} m up"
+        goal = np.asarray(mission.vehicles[1 - k].start_ne_m, float)
+        start = np.asarray(v.start_ne_m, float)
+        along_m = (track[:, :2] - start) @ ((goal - start) / np.linalg.norm(goal - start))
+        # the pass, not the arrival: PX4 overshoots its goal by up to 1 m and circles back
+        passing = (height > 0.5) & (along_m > 1.0) & (along_m < np.linalg.norm(goal - start) - 1)
+        lateral = left_offsets_m(track[passing, :2], start, goal)
+        assert lateral.max() > 0.3, f"vehicle {k + 1}: no deviation (max left {lateral.max()})"
+        assert lateral.min() > -0.3, f"vehicle {k + 1} went right by {-lateral.min():.2f} m"
+        assert np.linalg.norm(track[-1, :2] - goal) < 1.5, (k + 1, track[-1], goal)
+    both = (times[0] >= times[1][0]) & (times[0] <= times[1][-1])
+    other = np.column_stack([np.interp(times[0][both], times[1], tracks[1][:, j])
+                             for j in range(3)])
+    h0 = tracks[0][0, 2] - tracks[0][both, 2]
+    h1 = tracks[1][0, 2] - other[:, 2]
+    flying = (h0 > 0.3) & (h1 > 0.3)
+    sep = np.linalg.norm(tracks[0][both][flying, :2] - other[flying, :2], axis=1)
+    d_sep_m = DrcaParams().d_sep_m
+    assert sep.size > 100 and sep.min() >= d_sep_m, f"true separation {sep.min():.3f} m"
+    return (f"true min separation {sep.min():.3f} m; daemon's {summary['min_separation_m']:.3f} "
+            f"m; mission {summary['duration_s']} s")

@@ -1,0 +1,55 @@
+"""Real PX4 SITL (SIH), cold-started, flown by ``python -m gcs run --config`` (make test-sitl).
+
+The truth is each instance's HIL_STATE_QUATERNION on its SIH link, read by the test. Flown at
+2.5 m: on GPS + baro PX4's height estimate is 0.2-1 m off below 1.5 m (tools/px4/README.md).
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from gcs.mission import load_mission
+from tests.sitl.ardupilot import REPO, arducopters
+from tests.sitl.head_on import check_head_on, fleet_config, homes_at_starts, run_daemon
+from tests.sitl.px4 import px4s
+
+pytestmark = [pytest.mark.sitl, pytest.mark.timeout(600)]
+FLEET_ORIGIN = (47.397742, 8.545594, 489.4)
+ALT_M = 2.5
+
+
+def _scenario1_at(tmp_path, alt_m: float):
+    text = (REPO / "missions/scenario1_head_on.mission").read_text()
+    path = tmp_path / "scenario1_head_on.mission"
+    path.write_text(text.replace("my $alt = 1.0;", f"my $alt = {alt_m};"))
+    return path
+
+
+def test_scenario1_two_px4_at_separate_homes_pass_left_and_land(tmp_path):
+    path = _scenario1_at(tmp_path, ALT_M)
+    mission = load_mission(path)
+    with px4s(homes_at_starts(mission, FLEET_ORIGIN), tmp_path) as vehicles:
+        config = fleet_config(tmp_path, [v.endpoint for v in vehicles], FLEET_ORIGIN)
+        result = run_daemon(config, path, timeout_s=240)
+        time.sleep(2.0)
+        truths = [v.link.truth for v in vehicles]
+    print(check_head_on(result, mission, truths, FLEET_ORIGIN, min_alt_m=ALT_M - 0.5,
+                        save_to=tmp_path / "truth.npz"))
+
+
+def test_px4_and_arducopter_head_on_in_one_fleet_frame(tmp_path):
+    path = _scenario1_at(tmp_path, ALT_M)
+    mission = load_mission(path)
+    homes = homes_at_starts(mission, FLEET_ORIGIN)
+    with px4s(homes[:1], tmp_path) as (px4,), \
+            arducopters(homes[1:], tmp_path, first_sys_id=2) as (ap,):
+        ap.real_time()
+        config = fleet_config(tmp_path, [px4.endpoint, f"udpin:127.0.0.1:{ap.gcs_port}"],
+                              FLEET_ORIGIN)
+        result = run_daemon(config, path, timeout_s=240)
+        time.sleep(2.0)
+        truths = [px4.link.truth, ap.link.truth]
+    print(check_head_on(result, mission, truths, FLEET_ORIGIN, min_alt_m=ALT_M - 0.5,
+                        save_to=tmp_path / "truth.npz"))
