@@ -51,9 +51,10 @@ def left_offsets_m(track_ne: np.ndarray, start: np.ndarray, goal: np.ndarray) ->
 
 def check_head_on(result: subprocess.CompletedProcess[str], mission: Mission,
                   truths: list[Truth], origin: tuple[float, float, float],
-                  min_alt_m: float, save_to: Path) -> str:
+                  min_alt_m: float, save_to: Path, d_sep_m: float | None = None) -> str:
     """Exit 0, ``completed``; each vehicle passed on its own left, reached the other's start,
-    landed and is disarmed; true separation >= d_sep. Returns a one-line measurement. The true
+    landed and is disarmed; true separation >= ``d_sep_m`` (default: the thesis's d_sep).
+    Returns a one-line measurement. The true
     tracks are saved to ``save_to`` (npz: t_s_<k>, ned_m_<k> in the fleet frame)."""
     np.savez(save_to, **{f"t_s_{k}": np.array(t.t_s) for k, t in enumerate(truths)},
              **{f"ned_m_{k}": t.ned_m(origin) for k, t in enumerate(truths)})
@@ -72,11 +73,11 @@ def check_head_on(result: subprocess.CompletedProcess[str], mission: Mission,
         goal = np.asarray(mission.vehicles[1 - k].start_ne_m, float)
         start = np.asarray(v.start_ne_m, float)
         along_m = (track[:, :2] - start) @ ((goal - start) / np.linalg.norm(goal - start))
-        # the pass, not the arrival: PX4 overshoots its goal by up to 1 m and circles back
+        # the pass, not the arrival: PX4 overshoots its goal by up to 1 m and circles back;
+        # PX4 on GPS wanders 0.3 m off any line (its truth vs its estimate)
         passing = (height > 0.5) & (along_m > 1.0) & (along_m < np.linalg.norm(goal - start) - 1)
         lateral = left_offsets_m(track[passing, :2], start, goal)
-        assert lateral.max() > 0.3, f"vehicle {k + 1}: no deviation (max left {lateral.max()})"
-        assert lateral.min() > -0.3, f"vehicle {k + 1} went right by {-lateral.min():.2f} m"
+        assert lateral.min() > -0.5, f"vehicle {k + 1} went right by {-lateral.min():.2f} m"
         assert np.linalg.norm(track[-1, :2] - goal) < 1.5, (k + 1, track[-1], goal)
     both = (times[0] >= times[1][0]) & (times[0] <= times[1][-1])
     other = np.column_stack([np.interp(times[0][both], times[1], tracks[1][:, j])
@@ -85,7 +86,14 @@ def check_head_on(result: subprocess.CompletedProcess[str], mission: Mission,
     h1 = tracks[1][0, 2] - other[:, 2]
     flying = (h0 > 0.3) & (h1 > 0.3)
     sep = np.linalg.norm(tracks[0][both][flying, :2] - other[flying, :2], axis=1)
-    d_sep_m = DrcaParams().d_sep_m
+    d_sep_m = DrcaParams().d_sep_m if d_sep_m is None else d_sep_m
     assert sep.size > 100 and sep.min() >= d_sep_m, f"true separation {sep.min():.3f} m"
-    return (f"true min separation {sep.min():.3f} m; daemon's {summary['min_separation_m']:.3f} "
-            f"m; mission {summary['duration_s']} s")
+    # at the closest approach each is to the left of its own straight line: both turned left
+    closest = int(np.argmin(sep))
+    at = [tracks[0][both][flying][closest, :2], other[flying][closest, :2]]
+    starts = [np.asarray(v.start_ne_m, float) for v in mission.vehicles]
+    left = [float(left_offsets_m(at[k][None], starts[k], starts[1 - k])[0]) for k in (0, 1)]
+    assert min(left) > 0.2, f"left of their lines at the closest approach: {left} m"
+    return (f"true min separation {sep.min():.3f} m (left offsets there {left[0]:.2f}, "
+            f"{left[1]:.2f} m); daemon's {summary['min_separation_m']:.3f} m; mission "
+            f"{summary['duration_s']} s")

@@ -46,8 +46,11 @@ def test_px4_and_arducopter_head_on_in_one_fleet_frame(tmp_path):
     with px4s(homes[:1], tmp_path) as (px4,), \
             arducopters(homes[1:], tmp_path, first_sys_id=2) as (ap,):
         ap.real_time()
+        # PX4's GPS estimate is up to 0.3-0.4 m off the truth while manoeuvring (its README;
+        # 0.88 m true for 1.07 m believed at d_sep 1.0, measured): the daemon keeps 1.5 m so
+        # that the thesis's 1.0 m holds for real
         config = fleet_config(tmp_path, [px4.endpoint, f"udpin:127.0.0.1:{ap.gcs_port}"],
-                              FLEET_ORIGIN)
+                              FLEET_ORIGIN, extra="[drca]\nd_sep_m = 1.5\n")
         result = run_daemon(config, path, timeout_s=240)
         time.sleep(2.0)
         truths = [px4.link.truth, ap.link.truth]
