@@ -147,6 +147,18 @@ async def _wait_ready(links: list[VehicleLink], settings: Settings) -> None:
         raise MissionStartError(f"mission cannot start: {exc}") from exc
 
 
+async def _check_failsafes(links: list[VehicleLink], mode: str) -> None:
+    if mode == "off":
+        return
+    results = await asyncio.gather(*(link.autopilot.check_failsafes(link, mode == "set")
+                                     for link in links))
+    problems = [line for lines in results for line in lines]
+    if problems:
+        raise MissionStartError(f"mission cannot start: {problems[0]}"
+                                + (f" (and {len(problems) - 1} more)" if len(problems) > 1
+                                   else ""))
+
+
 def _frames(links: list[VehicleLink], settings: Settings) -> list[VehicleFrame]:
     if not _need_origin(settings):
         return [IDENTITY] * len(links)
@@ -285,6 +297,7 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
             raise MissionStartError(f"mission cannot start: {exc}") from exc
         await _request_streams(links)
         await _wait_ready(links, settings)
+        await _check_failsafes(links, settings.failsafe)
         frames = _frames(links, settings)
         loop.frame_off_ne_m = np.array([f.offset_ne_m for f in frames])
         loop.frame_rot_ne = np.array([f.rot_ne for f in frames])

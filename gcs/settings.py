@@ -20,6 +20,7 @@ from gcs.errors import ConfigError
 ENU_TO_NED = ((0.0, 1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, -1.0))
 MOCAP_SOURCES = ("udp", "motioncapture", "none")
 SHUTDOWN_ACTIONS = ("land", "hold")
+FAILSAFE_MODES = ("off", "check", "set")
 
 
 def parse_endpoint(text: str, what: str) -> tuple[str, str, int]:
@@ -177,6 +178,10 @@ class Settings:
     ready_timeout_s: float = 120.0
     """After the first heartbeat, how long a vehicle may take to be ready to arm (EKF origin,
     local position, pre-arm checks: ArduCopter needs about 40 s from boot)."""
+    failsafe: str = "off"
+    """The autopilots' own failsafe parameters (docs/autopilots.md): "check" reads them at
+    connect and refuses to arm when one is not what a fleet needs; "set" first sets those and
+    reads them back; "off" leaves them alone (sitl-mock)."""
     signing_key: str | None = None
     """Hex MAVLink 2 signing key (32 bytes), or None."""
     mission: Path | None = None
@@ -197,6 +202,9 @@ class Settings:
         if self.command_path not in ("velocity", "acceleration"):
             raise ConfigError(f"gcs.command_path: must be 'velocity' or 'acceleration', "
                               f"got {self.command_path!r}")
+        if self.failsafe not in FAILSAFE_MODES:
+            raise ConfigError(f"gcs.failsafe: must be one of {FAILSAFE_MODES}, "
+                              f"got {self.failsafe!r}")
         if self.on_shutdown not in SHUTDOWN_ACTIONS:
             raise ConfigError(f"gcs.on_shutdown: must be one of {SHUTDOWN_ACTIONS}")
         for name in ("link_timeout_s", "telemetry_timeout_s", "connect_timeout_s",
@@ -222,7 +230,7 @@ _GCS_KEYS = {"system_id": "gcs_system_id", "command_path": "command_path", "log_
              "on_shutdown": "on_shutdown", "link_timeout_s": "link_timeout_s",
              "telemetry_timeout_s": "telemetry_timeout_s",
              "connect_timeout_s": "connect_timeout_s", "signing_key": "signing_key",
-             "ready_timeout_s": "ready_timeout_s",
+             "ready_timeout_s": "ready_timeout_s", "failsafe": "failsafe",
              "mission": "mission", "realtime_priority": "realtime_priority",
              "rate_hz": None}
 _TOP_KEYS = {"gcs", "vehicle", "mocap", "drca", "geofence", "zenoh", "fleet"}

@@ -56,3 +56,18 @@ def test_px4_and_arducopter_head_on_in_one_fleet_frame(tmp_path):
         truths = [px4.link.truth, ap.link.truth]
     print(check_head_on(result, mission, truths, FLEET_ORIGIN, min_alt_m=ALT_M - 0.5,
                         save_to=tmp_path / "truth.npz"))
+
+
+def test_px4_default_offboard_loss_action_is_refused_before_arming(tmp_path):
+    path = _scenario1_at(tmp_path, ALT_M)
+    mission = load_mission(path)
+    with px4s(homes_at_starts(mission, FLEET_ORIGIN)[:1], tmp_path) as (px4,):
+        one = tmp_path / "one.mission"
+        one.write_text("vehicle 1, start => (-5, -5);\ntakeoff 1, alt => 2.5;\nland 1;\n")
+        config = fleet_config(tmp_path, [px4.endpoint], FLEET_ORIGIN, failsafe="check")
+        result = run_daemon(config, one, timeout_s=120)
+        truth = px4.link.truth
+    assert result.returncode == 2, result.stderr[-2000:]
+    last = result.stderr.strip().splitlines()[-1]
+    assert "vehicle 1: PX4 parameter COM_OBL_RC_ACT is 0, expected 4 or 5" in last, last
+    assert not truth.ever_armed

@@ -248,3 +248,52 @@ def test_disarm_while_flying_is_unexpected_but_a_commanded_landing_is_not():
     failures = [f for k, f in events if k == "unexpected_disarm"]
     assert [f["vehicle"] for f in failures] == [1]
     assert loop.state.autopilot_failures == {1}
+
+
+# ---- failsafe parameters ------------------------------------------------------------------
+class ParamLink(FakeLink):
+    """Answers PARAM_REQUEST_READ / PARAM_SET like the autopilot's parameter store."""
+
+    def __init__(self, autopilot: int, store: dict[str, tuple[float, int]],
+                 readonly: bool = False) -> None:
+        super().__init__(autopilot)
+        self.store, self.readonly, self.set_calls = store, readonly, []
+
+    def request_param(self, name: str) -> None:
+        self.t += 0.5
+        if name in self.store:
+            self.telemetry.params[name] = self.store[name]
+
+    def set_param(self, name: str, wire_value: float, param_type: int) -> None:
+        self.set_calls.append((name, wire_value, param_type))
+        if not self.readonly:
+            self.store[name] = (wire_value, param_type)
+        self.request_param(name)
+
+
+def _px4_int(value: int) -> float:
+    import struct
+    return struct.unpack("<f", struct.pack("<i", value))[0]
+
+
+def test_px4_rtl_on_offboard_loss_is_refused_or_set_to_hold_and_read_back():
+    store = {"COM_OBL_RC_ACT": (_px4_int(0), mav.MAV_PARAM_TYPE_INT32),
+             "COM_OF_LOSS_T": (1.0, mav.MAV_PARAM_TYPE_REAL32)}
+    link = ParamLink(mav.MAV_AUTOPILOT_PX4, dict(store))
+    problems = asyncio.run(PX4().check_failsafes(link, set_them=False))
+    assert problems == ["vehicle 7: PX4 parameter COM_OBL_RC_ACT is 0, expected 4 or 5 "
+                        "(offboard loss: 4 Land, 5 Hold; the default falls back to RTL "
+                        "without RC)"]
+    assert asyncio.run(PX4().check_failsafes(link, set_them=True)) == []
+    assert link.set_calls == [("COM_OBL_RC_ACT", _px4_int(5), mav.MAV_PARAM_TYPE_INT32)]
+    stuck = ParamLink(mav.MAV_AUTOPILOT_PX4, dict(store), readonly=True)
+    assert "is 0, expected 4 or 5" in asyncio.run(PX4().check_failsafes(stuck, True))[0]
+
+
+def test_ardupilot_gcs_failsafe_must_land_and_an_unanswered_parameter_is_named():
+    link = ParamLink(mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                     {"FS_GCS_ENABLE": (1.0, mav.MAV_PARAM_TYPE_INT8)})
+    problems = asyncio.run(ArduPilot().check_failsafes(link, set_them=False))
+    assert problems[0].startswith("vehicle 7: ArduPilot parameter FS_GCS_ENABLE is 1, "
+                                  "expected 5 or 7")
+    assert "GUID_TIMEOUT is no answer" in problems[1]

@@ -17,6 +17,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
+import struct
 from collections.abc import Callable
 from typing import TYPE_CHECKING, ClassVar
 
@@ -142,6 +143,23 @@ class Autopilot:
         except GcsError as exc:
             log.debug("vehicle %d: %s", link.sys_id, exc)
 
+    # ---- failsafe parameters ----------------------------------------------------------------
+    #: name -> (allowed values, value to set, what they mean): the autopilot's own reaction to a
+    #: lost daemon must keep it in place (docs/autopilots.md).
+    failsafe_params: ClassVar[dict[str, tuple[tuple[float, ...], float, str]]] = {}
+    #: Parameters that are floats (the others are integers).
+    float_params: ClassVar[frozenset[str]] = frozenset()
+
+    def decode_param(self, wire_value: float, param_type: int) -> float:
+        """PARAM_VALUE.param_value -> the value (ArduPilot sends integers as floats)."""
+        return wire_value
+
+    def encode_param(self, name: str, value: float) -> tuple[float, int]:
+        """The value -> (PARAM_SET.param_value, MAV_PARAM_TYPE)."""
+        if name in self.float_params:
+            return float(value), mav.MAV_PARAM_TYPE_REAL32
+        return float(value), mav.MAV_PARAM_TYPE_INT32
+
     async def read_param(self, link: VehicleLink, name: str, timeout_s: float = 3.0
                          ) -> float | None:
         """PARAM_REQUEST_READ by name, retried; the value, or None if never answered."""
@@ -152,8 +170,40 @@ class Autopilot:
             for _ in range(5):
                 await asyncio.sleep(0.1)
                 if name in link.telemetry.params:
-                    return link.telemetry.params[name]
+                    return self.decode_param(*link.telemetry.params[name])
         return None
+
+    async def write_param(self, link: VehicleLink, name: str, value: float,
+                          timeout_s: float = 3.0) -> float | None:
+        """PARAM_SET, retried until the PARAM_VALUE echo says ``value``; the value read back."""
+        wire, param_type = self.encode_param(name, value)
+        deadline = link._now_s() + timeout_s
+        got: float | None = None
+        while link._now_s() < deadline:
+            link.telemetry.params.pop(name, None)
+            link.set_param(name, wire, param_type)
+            for _ in range(5):
+                await asyncio.sleep(0.1)
+                if name in link.telemetry.params:
+                    got = self.decode_param(*link.telemetry.params[name])
+                    if got == value:
+                        return got
+        return got
+
+    async def check_failsafes(self, link: VehicleLink, set_them: bool) -> list[str]:
+        """Read (and with ``set_them`` first set) every failsafe parameter; one line per
+        parameter whose value is not allowed, naming vehicle, parameter, value, expectation."""
+        problems = []
+        for name, (allowed, wanted, meaning) in self.failsafe_params.items():
+            value = await self.read_param(link, name)
+            if set_them and value not in allowed:
+                value = await self.write_param(link, name, wanted)
+            if value not in allowed:
+                shown = "no answer" if value is None else f"{value:g}"
+                problems.append(f"vehicle {link.sys_id}: {self.name} parameter {name} is "
+                                f"{shown}, expected {' or '.join(f'{a:g}' for a in allowed)} "
+                                f"({meaning})")
+        return problems
 
     # ---- flight --------------------------------------------------------------------------
     async def takeoff(self, link: VehicleLink, alt_m: float) -> None:
@@ -196,6 +246,13 @@ class ArduPilot(Autopilot):
     takeoff_by_command = True
     land_by_command = True
 
+    failsafe_params: ClassVar[dict[str, tuple[tuple[float, ...], float, str]]] = {
+        "FS_GCS_ENABLE": ((5.0, 7.0), 5.0, "GCS failsafe: 5 Land, 7 Brake or Land; 0 leaves it "
+                                           "hovering in GUIDED forever, 1-4 fly it home"),
+        "GUID_TIMEOUT": ((1.0, 2.0, 3.0), 3.0, "GUIDED setpoint timeout [s], then it stops"),
+    }
+    float_params = frozenset({"GUID_TIMEOUT"})
+
     def in_offboard(self, custom_mode: int) -> bool:
         return custom_mode == self.GUIDED
 
@@ -225,6 +282,24 @@ class PX4(Autopilot):
         px4_mode(6): "OFFBOARD", px4_mode(4, 1): "AUTO.READY", px4_mode(4, 2): "AUTO.TAKEOFF",
         px4_mode(4, 3): "AUTO.LOITER", px4_mode(4, 4): "AUTO.MISSION", px4_mode(4, 5): "AUTO.RTL",
         px4_mode(4, 6): "AUTO.LAND"}
+
+    failsafe_params: ClassVar[dict[str, tuple[tuple[float, ...], float, str]]] = {
+        "COM_OBL_RC_ACT": ((4.0, 5.0), 5.0, "offboard loss: 4 Land, 5 Hold; the default "
+                                            "falls back to RTL without RC"),
+        "COM_OF_LOSS_T": ((0.5, 1.0), 1.0, "offboard loss timeout [s]"),
+    }
+    float_params = frozenset({"COM_OF_LOSS_T"})
+
+    def decode_param(self, wire_value: float, param_type: int) -> float:
+        """PX4 sends integers bytewise: the float's four bytes are the int32's."""
+        if param_type == mav.MAV_PARAM_TYPE_REAL32:
+            return wire_value
+        return float(struct.unpack("<i", struct.pack("<f", wire_value))[0])
+
+    def encode_param(self, name: str, value: float) -> tuple[float, int]:
+        if name in self.float_params:
+            return float(value), mav.MAV_PARAM_TYPE_REAL32
+        return struct.unpack("<f", struct.pack("<i", round(value)))[0], mav.MAV_PARAM_TYPE_INT32
 
     def in_offboard(self, custom_mode: int) -> bool:
         return (custom_mode & 0xFFFF0000) == self.OFFBOARD

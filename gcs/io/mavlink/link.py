@@ -71,8 +71,9 @@ class Telemetry:
     sensors_health: int = 0
     """SYS_STATUS onboard_control_sensors_present / _health (MAV_SYS_STATUS_SENSOR bits)."""
     sys_status_t_s: float = -math.inf
-    params: dict[str, float] = field(default_factory=dict)
-    """PARAM_VALUEs received, by name."""
+    params: dict[str, tuple[float, int]] = field(default_factory=dict)
+    """PARAM_VALUEs received, by name: (param_value as sent, MAV_PARAM_TYPE). Integers are
+    encoded per autopilot (PX4 bytewise, ArduPilot as float): the adapter decodes them."""
 
     @property
     def armed(self) -> bool:
@@ -202,7 +203,7 @@ class VehicleLink:
 
     def _on_param_value(self, msg: mav.MAVLink_param_value_message) -> None:
         name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
-        self.telemetry.params[name.rstrip("\x00")] = float(msg.param_value)
+        self.telemetry.params[name.rstrip("\x00")] = (float(msg.param_value), msg.param_type)
 
     def _on_ack(self, msg: mav.MAVLink_command_ack_message) -> None:
         fut = self._acks.get(msg.command)
@@ -318,6 +319,11 @@ class VehicleLink:
     def request_param(self, name: str) -> None:
         """PARAM_REQUEST_READ by name (the PARAM_VALUE lands in telemetry.params)."""
         self._send(mav.MAVLink_param_request_read_message(self.sys_id, 1, name.encode(), -1))
+
+    def set_param(self, name: str, wire_value: float, param_type: int) -> None:
+        """PARAM_SET (the autopilot answers with PARAM_VALUE)."""
+        self._send(mav.MAVLink_param_set_message(self.sys_id, 1, name.encode(), wire_value,
+                                                 param_type))
 
     async def arm(self, armed: bool = True) -> None:
         await self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if armed else 0.0)
