@@ -18,6 +18,10 @@ from tests.sitl.px4 import px4s
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(600)]
 FLEET_ORIGIN = (47.397742, 8.545594, 489.4)
 ALT_M = 2.5
+#: PX4's GPS estimate is 0.3-1.2 m off the truth (its README; measured here at d_sep 1.0: 0.80 m
+#: true for 1.07 m believed in a pair, 0.88 m for 1.07 m PX4 + ArduCopter): on GPS the daemon
+#: keeps 1.5 m so that the thesis's 1.0 m (check_head_on's default) holds for real.
+GPS_MARGIN = "[drca]\nd_sep_m = 1.5\n"
 
 
 def _scenario1_at(tmp_path, alt_m: float):
@@ -31,7 +35,8 @@ def test_scenario1_two_px4_at_separate_homes_pass_left_and_land(tmp_path):
     path = _scenario1_at(tmp_path, ALT_M)
     mission = load_mission(path)
     with px4s(homes_at_starts(mission, FLEET_ORIGIN), tmp_path) as vehicles:
-        config = fleet_config(tmp_path, [v.endpoint for v in vehicles], FLEET_ORIGIN)
+        config = fleet_config(tmp_path, [v.endpoint for v in vehicles], FLEET_ORIGIN,
+                              extra=GPS_MARGIN)
         result = run_daemon(config, path, timeout_s=240)
         time.sleep(2.0)
         truths = [v.link.truth for v in vehicles]
@@ -46,11 +51,8 @@ def test_px4_and_arducopter_head_on_in_one_fleet_frame(tmp_path):
     with px4s(homes[:1], tmp_path) as (px4,), \
             arducopters(homes[1:], tmp_path, first_sys_id=2) as (ap,):
         ap.real_time()
-        # PX4's GPS estimate is up to 0.3-0.4 m off the truth while manoeuvring (its README;
-        # 0.88 m true for 1.07 m believed at d_sep 1.0, measured): the daemon keeps 1.5 m so
-        # that the thesis's 1.0 m holds for real
         config = fleet_config(tmp_path, [px4.endpoint, f"udpin:127.0.0.1:{ap.gcs_port}"],
-                              FLEET_ORIGIN, extra="[drca]\nd_sep_m = 1.5\n")
+                              FLEET_ORIGIN, extra=GPS_MARGIN)
         result = run_daemon(config, path, timeout_s=240)
         time.sleep(2.0)
         truths = [px4.link.truth, ap.link.truth]
