@@ -26,6 +26,7 @@ from gcs.schema import Range, build, convert, show, table
 ENU_TO_NED = ((0.0, 1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, -1.0))
 MOCAP_SOURCES = ("udp", "motioncapture", "none")
 SHUTDOWN_ACTIONS = ("land", "hold")
+FAILSAFE_MODES = ("off", "check", "set")
 
 
 _PORT_RE = re.compile(r"[0-9]{1,5}", re.ASCII)
@@ -198,6 +199,32 @@ class ZenohSettings:
 
 
 @dataclass(frozen=True, slots=True)
+class FleetSettings:
+    """The fleet's local NED frame (docs/autopilots.md); mission coordinates are in it."""
+
+    origin: tuple[float, float, float] | None = None
+    """[lat_deg, lon_deg, alt_m AMSL] of the frame's origin. None: each vehicle's own local
+    frame (or the mocap frame) is taken as the fleet frame, right only when they share an
+    origin (sitl-mock, a mocap lab)."""
+    start_tolerance_m: float = 1.0
+    """Before arming, every vehicle must be this close (horizontally) to its mission start [m]."""
+
+    def __post_init__(self) -> None:
+        if self.origin is not None:
+            if len(self.origin) != 3 or not all(math.isfinite(float(x)) for x in self.origin):
+                raise ConfigError(f"fleet.origin: must be [lat_deg, lon_deg, alt_m], "
+                                  f"got {self.origin!r}")
+            lat, lon, _ = (float(x) for x in self.origin)
+            if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+                raise ConfigError(f"fleet.origin: latitude must be in -90..90 and longitude "
+                                  f"in -180..180, got {self.origin!r}")
+            object.__setattr__(self, "origin", (lat, lon, float(self.origin[2])))
+        if not (math.isfinite(self.start_tolerance_m) and self.start_tolerance_m > 0):
+            raise ConfigError(f"fleet.start_tolerance_m: must be > 0, "
+                              f"got {self.start_tolerance_m}")
+
+
+@dataclass(frozen=True, slots=True)
 class Settings:
     """Everything the daemon needs."""
 
@@ -205,6 +232,7 @@ class Settings:
     drca: DrcaParams = field(default_factory=DrcaParams)
     mocap: MocapSettings = field(default_factory=MocapSettings)
     zenoh: ZenohSettings = field(default_factory=ZenohSettings)
+    fleet: FleetSettings = field(default_factory=FleetSettings)
     gcs_system_id: int = 255
     command_path: str = "velocity"
     log_dir: Path = Path("logs")
@@ -216,6 +244,13 @@ class Settings:
     """LOCAL_POSITION_NED older than this is stale."""
     connect_timeout_s: float = 10.0
     """A vehicle silent this long at start: the mission fails before anything flies."""
+    ready_timeout_s: float = 120.0
+    """After the first heartbeat, how long a vehicle may take to be ready to arm (EKF origin,
+    local position, pre-arm checks: ArduCopter needs about 40 s from boot)."""
+    failsafe: str = "off"
+    """The autopilots' own failsafe parameters (docs/autopilots.md): "check" reads them at
+    connect and refuses to arm when one is not what a fleet needs; "set" first sets those and
+    reads them back; "off" leaves them alone (sitl-mock)."""
     signing_key: str | None = None
     """Hex MAVLink 2 signing key (32 bytes), or None."""
     mission: Path | None = None
@@ -236,9 +271,13 @@ class Settings:
         if self.command_path not in ("velocity", "acceleration"):
             raise ConfigError(f"gcs.command_path: must be 'velocity' or 'acceleration', "
                               f"got {self.command_path!r}")
+        if self.failsafe not in FAILSAFE_MODES:
+            raise ConfigError(f"gcs.failsafe: must be one of {FAILSAFE_MODES}, "
+                              f"got {self.failsafe!r}")
         if self.on_shutdown not in SHUTDOWN_ACTIONS:
             raise ConfigError(f"gcs.on_shutdown: must be one of {SHUTDOWN_ACTIONS}")
-        for name in ("link_timeout_s", "telemetry_timeout_s", "connect_timeout_s"):
+        for name in ("link_timeout_s", "telemetry_timeout_s", "connect_timeout_s",
+                     "ready_timeout_s"):
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ConfigError(f"gcs.{name}: must be > 0, got {getattr(self, name)}")
         if not 0 <= self.realtime_priority <= 99:
@@ -264,6 +303,8 @@ RANGES: dict[str, Range] = {
     "gcs.telemetry_timeout_s": Range(0, 3600, lo_open=True),
     "gcs.connect_timeout_s": Range(0, 3600, lo_open=True),
     "gcs.realtime_priority": Range(0, 99),
+    "gcs.ready_timeout_s": Range(0, 3600, lo_open=True),
+    "fleet.start_tolerance_m": Range(0, 1000, lo_open=True),
     "vehicle.system_id": Range(1, 254),
     "vehicle.mocap_id": Range(1, 65535),
     "mocap.body_names": Range(1, 65535),
