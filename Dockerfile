@@ -4,6 +4,7 @@ WORKDIR /app
 COPY pyproject.toml README.md ./
 COPY gcs gcs
 COPY sitl_mock sitl_mock
+COPY drca_common drca_common
 RUN pip install --no-cache-dir .
 COPY missions missions
 COPY config config

@@ -343,7 +343,7 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
                 start_error = exc
             else:
                 log.info("every vehicle armed: mission %s started", mission.name)
-                loop.state.started = True
+                loop.start()
                 writer.event(loop.state.t_s, "mission_started")
                 done = asyncio.create_task(loop.state.done.wait())
                 stopped = asyncio.create_task(stop.wait())

@@ -23,12 +23,11 @@ from typing import Any
 import numpy as np
 
 from gcs.clock import Clock
-from gcs.core.command import run_path, setpoints_sane
+from gcs.control.controller import Controller, Snapshot, TickOutput
 from gcs.core.drca import MODE_NAMES
-from gcs.core.fleet_state import FleetSnapshot, StateFusion, airborne
+from gcs.core.fleet_state import FleetSnapshot, StateFusion
 from gcs.core.monitor import VelocityMonitor
 from gcs.core.params import DrcaParams
-from gcs.core.separation import SeparationTracker
 from gcs.errors import GcsError
 from gcs.io.geo import to_fleet
 from gcs.io.mavlink.autopilots import IN_AIR, ON_GROUND
@@ -37,8 +36,7 @@ from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
 from gcs.log.background import BackgroundFlightLog
 from gcs.log.flightlog import FlightLogWriter
-from gcs.log.records import conflict_changes, new_texts, tick_record
-from gcs.mission.executor import MissionExecutor
+from gcs.log.records import new_texts, tick_record
 from gcs.mission.model import Mission
 from gcs.settings import Settings
 
@@ -123,11 +121,12 @@ class ControlLoop:
         self.tlog = tlog
         n = len(links)
         self.ids = [link.sys_id for link in links]
-        self.executor = MissionExecutor(mission, s_max_m_s=params.s_max_m_s)
-        self.active = np.array([v.drca for v in mission.vehicles], bool)
+        self.controller = Controller(mission, params, command_path=settings.command_path)
+        """The per-tick logic shared with the lockstep simulation (gcs/control)."""
+        self.executor = self.controller.executor
+        self.metrics = self.controller.metrics
         self.fusion = StateFusion(n, params.d_sep_m)
         self.monitor = VelocityMonitor(n)
-        self.metrics = SeparationTracker(n, params.d_sep_m, radius_m=params.gamma_m)
         self.stats = LoopStats()
         self.state = RunState()
         self.commands: asyncio.Queue[tuple[int, str, float]] = asyncio.Queue(maxsize=256)
@@ -151,7 +150,6 @@ class ControlLoop:
         """(N,) fresh landed_state per vehicle, -1 when none (as of the last snapshot)."""
         self.on_ground = np.ones(n, bool)
         """(N,) as of the last tick: landed_state ON_GROUND, or the height rule without one."""
-        self.max_speed_m_s = 0.0
         self.phase: tuple[str, ...] = ("ground",) * n
         """Each vehicle's mission phase as of the last tick (progress display)."""
         self._was_up = np.ones(n, bool)
@@ -161,22 +159,36 @@ class ControlLoop:
         self.tel_age_s = np.full(n, np.inf)
         """(N,) age of each vehicle's last LOCAL_POSITION_NED, as of the last snapshot [s]."""
         """(N,) heartbeat within link_timeout_s, as of the last snapshot."""
-        self._conflict = np.zeros(n, bool)
         self._statustext = [link.telemetry.statustext for link in links]
-        self._start_ne = np.array([[*v.start_ne_m, -v.start_alt_m] for v in mission.vehicles])
         self.snapshot: FleetSnapshot | None = None
         self.last_output = None
         self.event_sinks: list[Callable[[float, str, dict[str, object]], None]] = []
         """Called with (t_s, kind, fields) for every event, after the flight log."""
         self.sent_s = np.nan
         """When this tick's last setpoint left [s; loop clock]."""
-        self.hold_all = False
-        """Shutdown: the mission stops and every vehicle is commanded to hold still."""
         self.landing: set[int] = set()
         """Vehicles landing on their own (MAV_CMD_NAV_LAND): no more setpoints."""
         self.rejected = {"setpoints": 0, "send_errors": 0, "tick_errors": 0}
         """Counts of what the loop refused or survived (the summary's ``rejected``)."""
         self._limited: dict[tuple[str, object], tuple[float, int]] = {}
+
+    @property
+    def hold_all(self) -> bool:
+        """Shutdown: the mission stops and every vehicle is commanded to hold still."""
+        return self.controller.hold_all
+
+    @hold_all.setter
+    def hold_all(self, value: bool) -> None:
+        self.controller.hold_all = value
+
+    @property
+    def max_speed_m_s(self) -> float:
+        return self.controller.max_speed_m_s
+
+    def start(self) -> None:
+        """The mission flies from the next tick (every vehicle is armed and ready)."""
+        self.state.started = True
+        self.controller.start()
 
     # ---- snapshot ------------------------------------------------------------------------
     def take_snapshot(self) -> FleetSnapshot:
@@ -221,60 +233,51 @@ class ControlLoop:
     # ---- one tick ------------------------------------------------------------------------
     def tick(self, t_s: float) -> None:
         snap = self.take_snapshot()
-        # The fusion gate lets only finite, plausible samples through; this is the last line:
-        # DRCA never sees a non-finite value (a vehicle never seen sits on its start pad).
-        known = np.isfinite(snap.pos_ned_m).all(axis=1) & np.isfinite(snap.vel_ned_m_s).all(axis=1)
-        pos = np.where(known[:, None], snap.pos_ned_m, self._start_ne)
-        vel = np.where(known[:, None], snap.vel_ned_m_s, 0.0)
         self._watch_links(t_s)
         self._watch_autopilots(t_s)
+        pos, vel, _ = self.controller.sanitize(snap.pos_ned_m, snap.vel_ned_m_s)
         on_ground = self.on_ground = self.ground_now(pos, vel)
         self._check_airborne(pos)
-        if self.state.started and not self.hold_all:
-            guidance = self.executor.tick(t_s, pos, vel, on_ground)
-            v_d, phase = guidance.vel_des_ned_m_s, guidance.phase
-            for index, action in guidance.actions:
-                self._enqueue(index, action)
-                self._event(t_s, action, vehicle=self.ids[index])   # same events as lockstep
-            idle = not self._busy.any() and self.commands.empty() \
-                and all(q.empty() for q in self._vehicle_queues)
-            if ((guidance.completed and idle) or guidance.failed) \
-                    and not self.state.done.is_set():
-                self.state.completed = guidance.completed and not self.state.lost \
-                    and not self.state.alarms and not self.state.autopilot_failures
-                self.state.failure = self.state.failure or guidance.failed
-                self.state.done.set()
-        else:
-            v_d, phase = np.zeros_like(pos), ("ground",) * len(pos)
-        present = airborne(pos) & known
-        out = run_path(self.settings.command_path, pos, vel, v_d, self.params,
-                       active=self.active, present=present, d_sep_m=snap.d_sep_m)
+        tick = self.controller.step(Snapshot(
+            t_s, snap.pos_ned_m, snap.vel_ned_m_s, on_ground, fresh=snap.fresh & self.link_up,
+            d_sep_m=snap.d_sep_m, excluded=self._excluded()))
+        for index, action in tick.actions:
+            self._enqueue(index, action)
+        self._check_done()
+        out = self.last_output = tick.command
         self._check_velocity(snap, out.setpoint_vel_ned_m_s[:, :2])
-        self._send_setpoints(out, snap)
+        self._send_setpoints(tick)
         self.sent_s = self.clock.now_s()
-        started = self.metrics.update(pos[:, :2], present, out.drca.in_bound, out.drca.conflict)
-        self.max_speed_m_s = max(self.max_speed_m_s,
-                                 float(np.linalg.norm(vel[:, :2], axis=1).max()))
-        self.last_output = out
-        if tuple(phase) != self.phase:
-            for i in (k for k, (a, b) in enumerate(zip(self.phase, phase, strict=True)) if a != b):
+        if tick.phase != self.phase:
+            for i in (k for k, (a, b) in enumerate(zip(self.phase, tick.phase, strict=True))
+                      if a != b):
                 log.info("t %.2f s: vehicle %d: %s -> %s", t_s, self.ids[i], self.phase[i],
-                         phase[i])
-            self.phase = tuple(phase)
+                         tick.phase[i])
+            self.phase = tick.phase
         self.state.t_s = t_s
         if self.writer is not None:
-            rec = tick_record(out, pos, vel, present, phase)
+            rec = tick_record(out, tick.pos_ned_m, tick.vel_ned_m_s, tick.present, tick.phase)
             rec["source"], rec["age_s"] = list(snap.source), snap.age_s
             self.writer.tick(t_s, rec)
             self._log_statustext(t_s)
-        for i, j in started:
-            self._event(t_s, "separation_below_d_sep", vehicles=[self.ids[i], self.ids[j]])
-        conflict = out.drca.conflict
-        for i, kind in conflict_changes(self._conflict, conflict):
-            self._event(t_s, kind, vehicle=self.ids[i])
-        self._conflict = conflict.copy()
+        for kind, fields in tick.events:
+            self._event(t_s, kind, **fields)
         if self.tlog is not None:
             self.tlog.flush_if_due()     # after the setpoints are out, in the tick's slack
+
+    def _check_done(self) -> None:
+        """The run is done when the mission is, and (completed) every action was carried out."""
+        outcome = self.controller.outcome
+        if not outcome.done or self.state.done.is_set():
+            return
+        idle = not self._busy.any() and self.commands.empty() \
+            and all(q.empty() for q in self._vehicle_queues)
+        if outcome.failure is None and not idle:
+            return                  # e.g. the last disarm is still waiting for ON_GROUND
+        self.state.completed = outcome.completed and not self.state.lost \
+            and not self.state.alarms and not self.state.autopilot_failures
+        self.state.failure = self.state.failure or outcome.failure
+        self.state.done.set()
 
     def _log_statustext(self, t_s: float) -> None:
         """The vehicles' new STATUSTEXT lines into the flight log (the link keeps the last 20)."""
@@ -286,15 +289,15 @@ class ControlLoop:
                     self.writer.statustext(t_s, self.ids[i], None, text)
                 self._statustext[i] = texts
 
-    def _usable(self, snap: FleetSnapshot) -> np.ndarray:
-        """Vehicles that get setpoints: fresh state, link up, no alarm, not lost or landing."""
+    def _excluded(self) -> np.ndarray:
+        """(N,) vehicles that get no setpoints: lost, alarmed, failed, landing or taking off
+        on their own autopilot's command."""
         excluded = (self.state.lost | self.state.alarms | self.landing | self.taking_off
                     | self.state.autopilot_failures)
-        return snap.fresh & self.link_up & ~np.isin(self.ids, list(excluded))
+        return np.isin(self.ids, list(excluded))
 
-    def _send_setpoints(self, out, snap: FleetSnapshot) -> None:
-        usable = self._usable(snap)
-        sane = setpoints_sane(out, self.params)
+    def _send_setpoints(self, tick: TickOutput) -> None:
+        out, usable, sane = tick.command, tick.send, tick.sane
         for i in np.flatnonzero(usable & ~sane):
             self.rejected["setpoints"] += 1
             self._event_limited(self.state.t_s, "setpoint_refused", vehicle=self.ids[i],
@@ -331,7 +334,7 @@ class ControlLoop:
         for i in np.flatnonzero(self._was_up & ~up):
             sys_id = self.ids[i]
             self.state.lost.add(sys_id)
-            self.executor.abandon(sys_id)
+            self.controller.abandon(sys_id, "link lost")
             self._event(t_s, "link_lost", vehicle=sys_id)
             log.warning("vehicle %d: link lost (no heartbeat for %.1f s)", sys_id,
                         self.settings.link_timeout_s)
@@ -394,7 +397,7 @@ class ControlLoop:
         sys_id = self.ids[i]
         self.flying.discard(sys_id)
         self.state.autopilot_failures.add(sys_id)
-        self.executor.abandon(sys_id)
+        self.controller.abandon(sys_id, kind)
         message = f"vehicle {sys_id}: {what}"
         self._event(t_s, kind, vehicle=sys_id, error=message)
         log.error("%s: its part of the mission failed, the others hold", message)
@@ -414,7 +417,7 @@ class ControlLoop:
         for i in np.flatnonzero(raised):
             sys_id = self.ids[i]
             self.state.alarms.add(sys_id)
-            self.executor.abandon(sys_id)
+            self.controller.abandon(sys_id, "velocity monitor alarm")
             self._event(self.state.t_s, "velocity_monitor_alarm", vehicle=sys_id,
                         reported_ne_m_s=reported[i].tolist(),
                         mocap_ne_m_s=snap.vel_ned_m_s[i, :2].tolist())

@@ -127,11 +127,18 @@ class Controller:
         self.outcome.abandoned[sys_id] = reason
         self.executor.abandon(sys_id)
 
+    def sanitize(self, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(pos, vel, known): a row not finite (a vehicle never seen) is put on its start pad
+        at rest, so nothing downstream ever sees a NaN; ``known`` marks the finite rows."""
+        known = np.isfinite(pos_ned_m).all(axis=1) & np.isfinite(vel_ned_m_s).all(axis=1)
+        pos = np.where(known[:, None], pos_ned_m, self._start_ned_m)
+        vel = np.where(known[:, None], vel_ned_m_s, 0.0)
+        return pos, vel, known
+
     def step(self, snap: Snapshot) -> TickOutput:
         n = len(self.ids)
-        known = np.isfinite(snap.pos_ned_m).all(axis=1) & np.isfinite(snap.vel_ned_m_s).all(axis=1)
-        pos = np.where(known[:, None], snap.pos_ned_m, self._start_ned_m)
-        vel = np.where(known[:, None], snap.vel_ned_m_s, 0.0)
+        pos, vel, known = self.sanitize(snap.pos_ned_m, snap.vel_ned_m_s)
         events: list[Event] = []
         actions: tuple[tuple[int, str], ...] = ()
         if self.outcome.started and not self.hold_all:

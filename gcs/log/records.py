@@ -41,12 +41,6 @@ def params_record(params: DrcaParams) -> dict[str, Any]:
     return dataclasses.asdict(params)
 
 
-def conflict_changes(before: np.ndarray, now: np.ndarray) -> list[tuple[int, str]]:
-    """(vehicle index, ``conflict_entered`` | ``conflict_left``) for each flag that changed."""
-    return [(int(i), "conflict_entered" if now[i] else "conflict_left")
-            for i in np.flatnonzero(np.asarray(now, bool) != np.asarray(before, bool))]
-
-
 def new_texts(before: list[str], now: list[str]) -> list[str]:
     """Texts appended to a bounded history list (``now`` = ``(before + new)[-cap:]``)."""
     for start in range(len(before) + 1):
