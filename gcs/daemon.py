@@ -36,7 +36,7 @@ from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
 from gcs.log.background import BackgroundFlightLog
 from gcs.log.flightlog import FlightLogWriter
-from gcs.log.records import new_texts, tick_record
+from gcs.log.records import tick_record
 from gcs.mission.model import Mission
 from gcs.settings import Settings
 
@@ -159,7 +159,6 @@ class ControlLoop:
         self.tel_age_s = np.full(n, np.inf)
         """(N,) age of each vehicle's last LOCAL_POSITION_NED, as of the last snapshot [s]."""
         """(N,) heartbeat within link_timeout_s, as of the last snapshot."""
-        self._statustext = [link.telemetry.statustext for link in links]
         self.snapshot: FleetSnapshot | None = None
         self.last_output = None
         self.event_sinks: list[Callable[[float, str, dict[str, object]], None]] = []
@@ -259,7 +258,6 @@ class ControlLoop:
             rec = tick_record(out, tick.pos_ned_m, tick.vel_ned_m_s, tick.present, tick.phase)
             rec["source"], rec["age_s"] = list(snap.source), snap.age_s
             self.writer.tick(t_s, rec)
-            self._log_statustext(t_s)
         for kind, fields in tick.events:
             self._event(t_s, kind, **fields)
         if self.tlog is not None:
@@ -278,16 +276,6 @@ class ControlLoop:
             and not self.state.alarms and not self.state.autopilot_failures
         self.state.failure = self.state.failure or outcome.failure
         self.state.done.set()
-
-    def _log_statustext(self, t_s: float) -> None:
-        """The vehicles' new STATUSTEXT lines into the flight log (the link keeps the last 20)."""
-        assert self.writer is not None
-        for i, link in enumerate(self.links):
-            texts = link.telemetry.statustext
-            if texts is not self._statustext[i]:
-                for text in new_texts(self._statustext[i], texts):
-                    self.writer.statustext(t_s, self.ids[i], None, text)
-                self._statustext[i] = texts
 
     def _excluded(self) -> np.ndarray:
         """(N,) vehicles that get no setpoints: lost, alarmed, failed, landing or taking off
@@ -439,7 +427,11 @@ class ControlLoop:
 
     def _event(self, t_s: float, kind: str, **fields: object) -> None:
         if self.writer is not None:
-            self.writer.event(t_s, kind, **fields)
+            if kind == "statustext":      # a foxglove.Log line in the vehicle's own name
+                self.writer.statustext(t_s, int(fields["vehicle"]), fields.get("severity"),
+                                       str(fields["text"]))
+            else:
+                self.writer.event(t_s, kind, **fields)
         for sink in self.event_sinks:
             sink(t_s, kind, fields)
 

@@ -39,12 +39,3 @@ def tick_record(out: CommandOutput, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarr
 def params_record(params: DrcaParams) -> dict[str, Any]:
     """DrcaParams as a JSON-ready dict (geofence nested or None)."""
     return dataclasses.asdict(params)
-
-
-def new_texts(before: list[str], now: list[str]) -> list[str]:
-    """Texts appended to a bounded history list (``now`` = ``(before + new)[-cap:]``)."""
-    for start in range(len(before) + 1):
-        overlap = before[start:]
-        if now[:len(overlap)] == overlap:
-            return now[len(overlap):]
-    return list(now)

@@ -196,10 +196,10 @@ async def test_sigint_holds_then_lands_and_closes_the_log(tmp_path):
         await asyncio.sleep(8.0)                 # airborne, flying toward each other
         proc.send_signal(signal.SIGINT)
         out, err = await asyncio.wait_for(proc.communicate(), 60)
-    assert proc.returncode == 1, err.decode()
+    assert proc.returncode == 130, err.decode()      # interrupted, after hold and land
     summary = json.loads(out)
     assert summary["failed"] == "stopped by signal" and not summary["completed"]
-    log = read_log(tmp_path / "scenario1_head_on.mcap")
+    log = read_log(summary["log"])               # LOG_DIR/MISSION_run_UTC.mcap (docs/cli.md)
     assert not log.truncated                     # closed cleanly: footer written
     stop_t = next(e["t_s"] for e in log.events if e["kind"] == "stopped_by_signal")
     pos = log.fields["pos_ned_m"]
