@@ -2,9 +2,9 @@
 
 * Quadrotor: a velocity-tracking inner loop (first order, time constant per axis) whose
   acceleration demand is limited by the maximum bank angle (30 degrees: g tan 30 = 5.6638 m/s^2)
-  and passes through a first-order tilt lag; a vertical axis with ground contact, takeoff and
-  landing. Acceleration setpoints bypass the velocity loop per axis. docs/vehicle_model.md
-  justifies the defaults.
+  and passes through a first-order tilt lag and, optionally, a horizontal jerk limit; a
+  vertical axis with ground contact, takeoff and landing. Acceleration setpoints bypass the
+  velocity loop per axis. docs/vehicle_model.md justifies the defaults.
 * Double integrator: ideal x'' = u, the model of the thesis's theorems.
 
 No I/O and no clock: time only enters as ``dt_s``. Arrays: rows are vehicles, (N, 3) is NED.
@@ -40,6 +40,9 @@ class QuadParams:
     """Maximum descent rate [m/s]."""
     max_accel_z_m_s2: float = 4.0
     """Vertical acceleration limit [m/s^2]."""
+    max_jerk_xy_m_s3: float = math.inf
+    """Limit on the change of the achieved horizontal acceleration [m/s^3] (ArduCopter
+    PSC_JERK_XY, PX4 MPC_JERK_MAX); inf: no limit (the tilt lag alone)."""
 
     @property
     def max_accel_xy_m_s2(self) -> float:
@@ -106,6 +109,12 @@ def step_quad(state: QuadState, command: Command, dt_s: float,
 
     lag = 1.0 - math.exp(-dt_s / params.tau_tilt_s)
     acc = state.acc_ned_m_s2 + (demand - state.acc_ned_m_s2) * lag
+    if math.isfinite(params.max_jerk_xy_m_s3):
+        d_xy = acc[:, :2] - state.acc_ned_m_s2[:, :2]
+        d_norm = np.linalg.norm(d_xy, axis=1, keepdims=True)
+        limit = params.max_jerk_xy_m_s3 * dt_s
+        acc[:, :2] = state.acc_ned_m_s2[:, :2] + d_xy * np.minimum(
+            1.0, limit / np.maximum(d_norm, 1e-12))
     armed = state.armed
     # Disarmed: no thrust; airborne vehicles fall, grounded ones stay put.
     acc = np.where(armed[:, None], acc, np.array([0.0, 0.0, GRAVITY_M_S2]))

@@ -26,6 +26,7 @@ from sitl_mock.config import (
     VehicleConfig,
 )
 from sitl_mock.flavour import FLAVOURS as FLAVOUR_TABLES
+from sitl_mock.flavour import REALISM
 
 T = TypeVar("T")
 PROG = "sitl-mock"
@@ -191,7 +192,13 @@ def build_parser() -> argparse.ArgumentParser:
       help="simulated seconds per wall second (default 1)")
     a("--tick-hz", type=_number(10, 1000), default=100.0, metavar="HZ",
       help="physics/telemetry tick (default 100; also the highest message rate)")
-    a("--seed", type=int, default=0, help="seed of loss and noise generators")
+    a("--seed", type=int, default=0, help="seed of loss, noise and the measured ranges each "
+      "vehicle draws (start-up, land detector, z offset)")
+    a("--ideal", action="store_true", help="today's instant vehicle: ready and streaming at "
+      "boot, one shared frame, fast response (default: the measured real autopilot)")
+    a("--ekf-warmup-s", type=_number(0, 600), metavar="S", help="realistic: seconds from boot "
+      "to the EKF origin (ArduPilot, default 28 as measured) or to ready-to-arm (PX4, default "
+      "5.4-7.5); tests shorten it")
     return p
 
 
@@ -245,7 +252,8 @@ def config_from_args(args: argparse.Namespace) -> ServerConfig:
             if target is None:
                 _fail("argument --velocity-bug/--sensor-fault: needs SYSID:")
         overrides = tuple(item for target, item in args.param if target in (None, sys_id))
-        known = {name for name, _ in FLAVOUR_TABLES[args.autopilot].params}
+        known = ({name for name, _ in FLAVOUR_TABLES[args.autopilot].params} if args.ideal
+                 else {name for name, _, _ in REALISM[args.autopilot].params})
         for name, _ in overrides:
             if name not in known:
                 _fail(f"argument --param: unknown {args.autopilot} parameter {name!r} "
@@ -254,7 +262,7 @@ def config_from_args(args: argparse.Namespace) -> ServerConfig:
             sys_id=sys_id, flavour=args.autopilot, start_ned_m=tuple(start), faults=faults,
             velocity_bug=_pick(args.velocity_bug, sys_id, "--velocity-bug", ids, None),
             sensor_fault=_pick(args.sensor_fault, sys_id, "--sensor-fault", ids, None),
-            params=overrides))
+            params=overrides, ideal=args.ideal, ekf_warmup_s=args.ekf_warmup_s))
     _pick(args.param, 0, "--param", ids, None)
     mocap = None
     if args.mocap:
@@ -288,7 +296,8 @@ async def serve(cfg: ServerConfig) -> None:
                 n, e, d = vc.start_ned_m
                 print(f"sysid {vc.sys_id} {vc.flavour} udp {cfg.host}:{port}"
                       f" gcs {'-' if gcs is None else f'{gcs[0]}:{gcs[1]}'}"
-                      f" start n={n:g} e={e:g} alt={abs(d):g}", flush=True)
+                      f" start n={n:g} e={e:g} alt={abs(d):g}"
+                      f" {'ideal' if vc.ideal else 'realistic'}", flush=True)
             if cfg.mocap is not None:
                 print(f"mocap {cfg.mocap.target[0]}:{cfg.mocap.target[1]} "
                       f"{cfg.mocap.rate_hz:g} Hz", flush=True)

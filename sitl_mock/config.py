@@ -71,9 +71,18 @@ class VehicleConfig:
     sensor_fault: SensorFault | None = None
     params: tuple[tuple[str, float], ...] = ()
     """Parameter overrides (name, value), applied at boot."""
+    ideal: bool = False
+    """True: today's instant vehicle (ready at boot, streams from boot, one shared frame, fast
+    response); False: the measured behaviour of the real autopilot (flavour.Realism)."""
+    ekf_warmup_s: float | None = None
+    """Realistic: seconds from boot to the estimator's origin (ArduPilot; PX4: to ready to arm);
+    None: the measured default (flavour.Realism)."""
 
     def __post_init__(self) -> None:
         _check(1 <= self.sys_id <= 250, "sys_id", "must be in 1..250", self.sys_id)
+        _check(self.ekf_warmup_s is None or (math.isfinite(self.ekf_warmup_s)
+                                             and 0.0 <= self.ekf_warmup_s <= 600.0),
+               "ekf_warmup_s", "must be in [0, 600] s", self.ekf_warmup_s)
         _check(self.flavour in FLAVOURS, "flavour", f"must be one of {FLAVOURS}", self.flavour)
         _check(len(self.start_ned_m) == 3 and all(math.isfinite(x) for x in self.start_ned_m),
                "start_ned_m", "must be 3 finite numbers", self.start_ned_m)

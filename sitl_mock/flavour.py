@@ -11,13 +11,17 @@ import enum
 import math
 from dataclasses import dataclass
 
+import numpy as np
 from pymavlink.dialects.v20 import common as mav
+
+from drca_common.dynamics import GRAVITY_M_S2, QuadParams
 
 
 class Behaviour(enum.Enum):
     """What the vehicle does in a mode, independent of the flavour."""
 
     HOLD = "hold"          # hold the position where the mode was entered
+    DESCEND = "descend"    # no RC throttle: hold horizontally, sink at the pilot's descent rate
     OFFBOARD = "offboard"  # follow streamed setpoints (PX4 OFFBOARD, ArduPilot GUIDED)
     TAKEOFF = "takeoff"    # climb to the takeoff altitude, then hold
     LAND = "land"          # descend and touch down, then auto-disarm
@@ -170,3 +174,209 @@ ARDUPILOT = Flavour(
 )
 
 FLAVOURS = {"px4": PX4, "ardupilot": ARDUPILOT}
+
+
+# ---------------------------------------------------------------------------------- realism
+# What the real autopilots do, measured over MAVLink with one probe (../shared/tools/ardupilot/
+# README.md "How it behaves", ../shared/tools/px4/README.md "How it behaves" and "Where
+# sitl-mock differs"). Every number cites its row. Used unless --ideal; tests/unit/
+# test_sitl_realism.py measures each row against the mock with one probe.
+I32, I16, I8, F32 = (mav.MAV_PARAM_TYPE_INT32, mav.MAV_PARAM_TYPE_INT16, mav.MAV_PARAM_TYPE_INT8,
+                     mav.MAV_PARAM_TYPE_REAL32)
+
+
+@dataclass(frozen=True, slots=True)
+class Span:
+    """A measured range [lo, hi]; each vehicle (or event) draws from it with its seeded rng."""
+
+    lo: float
+    hi: float
+
+    def draw(self, rng: np.random.Generator) -> float:
+        """A value in [lo, hi]."""
+        return float(rng.uniform(self.lo, self.hi)) if self.hi > self.lo else self.lo
+
+
+@dataclass(frozen=True, slots=True)
+class Realism:
+    """The measured behaviour of one real autopilot (flight.py and vehicle.py read it)."""
+
+    texts: dict[str, str]
+    """STATUSTEXT per event ('' = none): armed, disarmed, disarmed_land, disarmed_idle,
+    deny_disarm, deny_takeoff, takeoff_detected, landing_detected, failsafe, ready, origin."""
+    telemetry_from_s: float
+    """Nothing at all is sent (or answered) before this, after boot [s]."""
+    first_heartbeat_s: float
+    """HEARTBEAT and the other streams start here [s]."""
+    origin_s: float
+    """EKF origin set, local position valid, from here [s] (--ekf-warmup-s overrides)."""
+    ready_s: Span
+    """Prearm check passes (SYS_STATUS PREARM bit, arming allowed) [s after boot]."""
+    standby_s: Span
+    """HEARTBEAT system_status UNINIT -> STANDBY [s after boot]."""
+    home_s: float
+    """HOME_POSITION first available [s after boot]."""
+    streams_hz: dict[int, float]
+    """Default stream rates [Hz] (absent: off until requested)."""
+    land_detect_s: Span
+    """Touchdown -> land detector: landed_state ON_GROUND, GCS disarm accepted [s]."""
+    setpoint_delay_s: float
+    """Transport delay of velocity setpoints; with the response below gives the dead time [s]."""
+    quad: QuadParams
+    """Velocity response: loop time constant, acceleration and jerk limits."""
+    tail_fraction: float = 0.0
+    """Share of a velocity step that passes through a slow lag (PX4's slow tail) [0..1]."""
+    tail_tau_s: float = 1.0
+    """Time constant of that lag [s]."""
+    ground_z_m: Span = Span(0.0, 0.0)
+    """Local z offset of the estimate from the truth (on the ground and in the air) [m]."""
+    pos_noise_m: float = 0.0
+    """Std of Gaussian noise on the reported local position, per axis [m]."""
+    prflt_extra_s: Span = Span(0.0, 0.0)
+    """Auto-disarm armed-without-takeoff comes this much after the parameter's delay [s]."""
+    spool_s: float = 0.0
+    """After arming on the ground: no lift before this [s] (PX4 spool-up / takeoff detector)."""
+    takeoff_ramp_s: float = 0.0
+    """Climb-rate limit ramps from 0 to full over this after spool-up [s] (PX4 MPC_TKO_RAMP_T)."""
+    descend_m_s: float = 0.0
+    """Sink rate of DESCEND modes [m/s]."""
+    descend_modes: tuple[str, ...] = ()
+    """Pilot-throttle modes that sink without RC (ArduPilot LOITER, ALT_HOLD, ...)."""
+    air_start_mode: str = ""
+    """Mode of a vehicle started in the air ('' = the flavour's hold mode)."""
+    land_mode_detect_s: Span | None = None
+    """Touchdown -> land detector in the land mode, if it differs (ArduCopter LAND)."""
+    disarm_on_land_mode: bool = False
+    """Disarm as soon as the land detector triggers in the land mode (ArduCopter LAND)."""
+    params: tuple[tuple[str, float, int], ...] = ()
+    """The parameter set (name, default, MAV_PARAM_TYPE), in PARAM_REQUEST_LIST order."""
+    param_bytewise: bool = False
+    """Integers encoded bytewise in PARAM_VALUE.param_value (PX4) rather than C-cast (ArduPilot)."""
+    sysid_param: str = "MAV_SYS_ID"
+
+
+def _accel_bank_deg(accel_m_s2: float) -> float:
+    """Bank angle whose g tan(bank) is the given horizontal acceleration [deg]."""
+    return math.degrees(math.atan(accel_m_s2 / GRAVITY_M_S2))
+
+
+M = mav
+ARDUPILOT_REAL = Realism(
+    texts={"armed": "Arming motors", "disarmed": "Disarming motors",  # "status texts" row
+           "disarmed_land": "Disarming motors", "disarmed_idle": "Disarming motors",
+           "deny_disarm": "", "deny_takeoff": "",  # "disarm" / "takeoff" rows: FAILED, no text
+           "takeoff_detected": "", "landing_detected": "", "failsafe": "",
+           "ready": "", "origin": "EKF3 IMU0 origin set"},
+    telemetry_from_s=0.0,
+    first_heartbeat_s=0.0,
+    origin_s=28.0,                  # "start-up": local position ≈28 s after boot (EKF origin)
+    ready_s=Span(0.0, 0.0),         # arming needs the position estimate: from the origin
+    standby_s=Span(0.0, 0.0),
+    home_s=28.0,                    # home is set with the origin
+    streams_hz={M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,  # "default telemetry": HEARTBEAT 1 Hz,
+                M.MAVLINK_MSG_ID_TIMESYNC: 0.1},  # STATUSTEXT, TIMESYNC until requested
+    land_detect_s=Span(3.1, 3.5),   # "disarm": FAILED for 3.1–3.5 s after touchdown;
+                                    # ON_GROUND ≈3 s after touchdown (issue 9: +3.45 s)
+    setpoint_delay_s=0.10,          # "1 m/s GUIDED velocity step": dead time 0.24 s (with the
+    quad=QuadParams(                # loop below), t63 0.73 s, t90 1.28 s, peak 1.44 m/s², 0–3 %
+        tau_vel_xy_s=0.5, max_jerk_xy_m_s3=5.0,  # PSC_JERK_XY 5 m/s³
+        max_bank_deg=_accel_bank_deg(2.5),      # WPNAV_ACCEL 250 cm/s²
+        max_descent_m_s=2.5),                   # LOITER without RC: "Hit ground at 2.50 m/s"
+    descend_m_s=2.5,                # "LOITER with no RC input": descends (PILOT_SPEED_UP 250)
+    descend_modes=("STABILIZE", "ALT_HOLD", "LOITER", "POSHOLD"),
+    air_start_mode="BRAKE",         # "modes": BRAKE 17 holds (LOITER would sink)
+    land_mode_detect_s=Span(2.0, 2.2),  # "Mocap instead of GPS": LAND, auto-disarm 2.1 s after
+    disarm_on_land_mode=True,           # touchdown
+    params=(
+        ("GUID_TIMEOUT", 3.0, F32),     # "modes": GUIDED setpoint timeout 3.27 s measured
+        ("DISARM_DELAY", 10.0, I8),     # "GUIDED, armed on the ground": disarms after 10 s
+        ("LAND_SPEED", 50.0, I16),      # [cm/s]
+        ("FS_GCS_ENABLE", 0.0, I8),     # GCS failsafe off (ArduCopter default)
+        ("FS_GCS_TIMEOUT", 5.0, F32),   # [s]
+        ("WPNAV_ACCEL", 250.0, F32),    # [cm/s²] shapes the step response (README)
+        ("PSC_JERK_XY", 5.0, F32),      # [m/s³]
+        ("PILOT_SPEED_UP", 250.0, I16),  # [cm/s]
+        ("PILOT_SPEED_DN", 0.0, I16),   # 0: PILOT_SPEED_UP
+        ("BATT_CAPACITY", 5000.0, I32),
+        ("BATT_LOW_MAH", 750.0, F32),
+        ("BATT_FS_LOW_ACT", 1.0, I8),
+        ("MAV_SYSID", 1.0, I16),        # 4.7 replaces SYSID_THISMAV (README "Running it")
+    ),
+    sysid_param="MAV_SYSID",
+)
+
+_PX4_STREAMS_50 = (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+                   M.MAVLINK_MSG_ID_ATTITUDE_TARGET, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                   M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+                   M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED)
+PX4_REAL = Realism(
+    texts={"armed": "Armed by external command",  # "status texts" row
+           "disarmed": "Disarmed by external command",
+           "disarmed_land": "Disarmed by landing",
+           "disarmed_idle": "Disarmed by auto preflight disarming",
+           "deny_disarm": "Disarming denied: not landed", "deny_takeoff": "",
+           "takeoff_detected": "Takeoff detected", "landing_detected": "Landing detected",
+           "failsafe": "Failsafe activated", "ready": "Ready for takeoff!", "origin": ""},
+    telemetry_from_s=0.5,           # "start-up": LOCAL_POSITION_NED and GPS fix after 0.5 s,
+    first_heartbeat_s=1.3,          # before the first HEARTBEAT (1.3 s); GPS_GLOBAL_ORIGIN 1.3 s
+    origin_s=0.5,
+    ready_s=Span(5.4, 7.5),         # ready to arm (prearm bit, "Ready for takeoff!") 5.4–7.5 s
+    standby_s=Span(4.4, 5.4),       # STANDBY 4.4–5.4 s
+    home_s=2.3,                     # HOME_POSITION 2.3 s
+    streams_hz={**{m: 50.0 for m in _PX4_STREAMS_50},  # "default streams": 50 Hz ...
+                M.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0, M.MAVLINK_MSG_ID_VFR_HUD: 4.0,
+                M.MAVLINK_MSG_ID_HEARTBEAT: 1.0, M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+                M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+                M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5, M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
+                M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 0.5},  # "GPS_GLOBAL_ORIGIN streamed"
+    land_detect_s=Span(3.8, 5.4),   # "ON_GROUND after touchdown" 1.2–5.4 s and "GCS disarm
+                                    # after touchdown" accepted 3.8–6.8 s: both in 3.8–5.4
+    setpoint_delay_s=0.125,         # "1 m/s OFFBOARD velocity step": dead 0.22–0.27 s,
+    quad=QuadParams(                # t63 0.97–1.37 s, t90 3.4–4.9 s, peak 1.33–1.45 m/s²
+        tau_vel_xy_s=0.25, max_jerk_xy_m_s3=8.0,  # MPC_JERK_MAX 8 m/s³
+        max_bank_deg=_accel_bank_deg(3.0)),       # MPC_ACC_HOR 3 m/s²
+    tail_fraction=0.5, tail_tau_s=2.5,  # settles slowly (0.80–0.90 m/s after seconds)
+    ground_z_m=Span(-0.5, -0.15),   # "local z on the ground": −0.15 to −0.5 m
+    pos_noise_m=0.01,
+    prflt_extra_s=Span(1.2, 2.2),   # "auto-disarm": 11.2–12.2 s with COM_DISARM_PRFLT 10 s
+    spool_s=1.9,                    # "OFFBOARD from the ground": takeoff detected 1.7–2.3 s
+    takeoff_ramp_s=3.0,             # soft ramp: 1.05–1.74 m up 5 s after arming at vz = −1
+    params=(                        # "parameters": the full set, integers typed INT32
+        ("COM_OF_LOSS_T", 1.0, F32),     # "setpoints stop": after COM_OF_LOSS_T = 1.0 s
+        ("COM_OBL_RC_ACT", 0.0, I32),    # 0 Position: no RC, so PX4 falls back to AUTO.RTL
+        ("COM_DISARM_LAND", 2.0, F32),   # "auto-disarm": 2.0 s after "Landing detected"
+        ("COM_DISARM_PRFLT", 10.0, F32),  # never took off: 11.2–12.2 s
+        ("MIS_TAKEOFF_ALT", 2.5, F32),
+        ("MPC_LAND_SPEED", 0.7, F32),
+        ("MPC_TKO_RAMP_T", 3.0, F32),
+        ("MPC_TKO_SPEED", 1.5, F32),
+        ("MPC_ACC_HOR", 3.0, F32),
+        ("MPC_JERK_MAX", 8.0, F32),
+        ("NAV_DLL_ACT", 0.0, I32),       # GCS link loss: off (PX4 default)
+        ("NAV_RCL_ACT", 2.0, I32),
+        ("COM_RC_IN_MODE", 3.0, I32),
+        ("COM_DL_LOSS_T", 10.0, I32),
+        ("COM_RCL_EXCEPT", 0.0, I32),
+        ("RTL_RETURN_ALT", 60.0, F32),   # "setpoints stop": RTL climbs to the return altitude
+        ("RTL_DESCEND_ALT", 30.0, F32),
+        ("RTL_CONE_ANG", 45.0, I32),
+        ("NAV_ACC_RAD", 2.0, F32),       # RTL lands directly within this of home
+        ("SYS_HAS_GPS", 1.0, I32),       # 0: no origin until SET_GPS_GLOBAL_ORIGIN
+        ("EKF2_GPS_CTRL", 7.0, I32),
+        ("EKF2_EV_CTRL", 0.0, I32),
+        ("EKF2_HGT_REF", 1.0, I32),
+        ("BAT1_CAPACITY", 5000.0, F32),
+        ("BAT1_N_CELLS", 4.0, I32),
+        ("BAT_LOW_THR", 0.15, F32),
+        ("BAT_CRIT_THR", 0.07, F32),
+        ("COM_LOW_BAT_ACT", 2.0, I32),   # mock lands (real default 0), as in --ideal
+        ("MAV_SYS_ID", 1.0, I32),
+    ),
+    param_bytewise=True,
+)
+
+REALISM = {"px4": PX4_REAL, "ardupilot": ARDUPILOT_REAL}
+
+PX4_OBL_ACTIONS = {0: "RTL", 1: "RTL", 2: "RTL", 3: "RTL", 4: "LAND", 5: "LOITER"}
+"""Realistic COM_OBL_RC_ACT: 0 Position, 1 Altitude, 2 Stabilized (need RC: without it PX4
+falls back to Return, measured), 3 Return, 4 Land, 5 Hold; 6/7 terminate/disarm."""

@@ -10,10 +10,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
 from sitl_mock.battery import Battery
-from sitl_mock.flavour import Behaviour, Flavour, Mode
+from sitl_mock.flavour import PX4_OBL_ACTIONS, Behaviour, Flavour, Mode, Realism
 from sitl_mock.fleet import GUIDANCE_WIDTH, KP_XY_1_S, KP_Z_1_S
 
 NAN = math.nan
@@ -22,6 +23,12 @@ TAKEOFF_TOL_M = 0.1
 """Takeoff is complete within this of the target altitude [m]."""
 RTL_ARRIVE_M = 0.3
 """RTL starts its descent within this horizontal distance of home [m]."""
+RTL_CLIMB_TOL_M = 0.3
+"""Realistic RTL turns home within this of its return altitude [m]."""
+RTL_FAST_DOWN_M_S = 1.5
+"""Realistic RTL descent rate above RTL_SLOW_BELOW_M (PX4 MPC_Z_V_AUTO_DN) [m/s]."""
+RTL_SLOW_BELOW_M = 2.0
+"""Below this height above home RTL descends at the landing speed [m]."""
 SEV_INFO, SEV_WARNING, SEV_CRITICAL = (mav.MAV_SEVERITY_INFO, mav.MAV_SEVERITY_WARNING,
                                        mav.MAV_SEVERITY_CRITICAL)
 
@@ -44,9 +51,13 @@ class Flight:
     """State machine of one vehicle. Reads ``params`` (a dict shared with vehicle.py) live."""
 
     def __init__(self, flavour: Flavour, params: dict[str, float],
-                 start_ned_m: tuple[float, float, float]) -> None:
+                 start_ned_m: tuple[float, float, float], real: Realism | None = None,
+                 rng: np.random.Generator | None = None) -> None:
         self.flavour = flavour
         self.params = params
+        self.real = real
+        """Measured behaviour of the real autopilot, or None (--ideal: instant vehicle)."""
+        self.rng = rng if rng is not None else np.random.default_rng(0)
         self.stats = FlightStats()
         self.pos = list(start_ned_m)
         self.vel = [0.0, 0.0, 0.0]
@@ -55,6 +66,21 @@ class Flight:
         self.armed = not self.on_ground
         self.was_airborne = self.armed
         self.ground_since_s: float | None = None
+        self.landed = self.on_ground
+        """Realistic: the land detector's verdict (lags touchdown by Realism.land_detect_s)."""
+        self.touchdown_s: float | None = None
+        self._detect_after_s = 0.0
+        self.not_ready: str | None = None
+        """Realistic: why the estimator / prearm checks do not allow arming yet (vehicle.py)."""
+        self.has_position = True
+        """Realistic: the estimator has an origin (modes needing position are allowed)."""
+        self.arm_s = -math.inf
+        self._climb_limit = NAN
+        self._rtl_phase = ""
+        self._rtl_down = 0.0
+        self._prflt_extra_s = real.prflt_extra_s.draw(self.rng) if real else 0.0
+        self.home_amsl_m = 0.0
+        """Ground altitude at down = 0 [m AMSL] (vehicle.py sets it; RTL texts)."""
         self.home_ned = [start_ned_m[0], start_ned_m[1], 0.0 if self.armed else start_ned_m[2]]
         self.home_version = 0
         """Incremented whenever home moves (vehicle.py then sends HOME_POSITION)."""
@@ -74,7 +100,8 @@ class Flight:
         self._rtl_landing = False
         self._last_t = 0.0
         self.hold_ned = self._stop_point()
-        self.mode = flavour.mode(flavour.hold_mode if self.armed else flavour.boot_mode)
+        air_mode = (real.air_start_mode if real else "") or flavour.hold_mode
+        self.mode = flavour.mode(air_mode if self.armed else flavour.boot_mode)
         self.guidance = self._compute_guidance()
 
     # ---------------------------------------------------------------- helpers
@@ -84,9 +111,19 @@ class Flight:
     def _say(self, severity: int, text: str) -> None:
         self.events.append((severity, text))
 
-    def _reject(self, text: str) -> tuple[int, str]:
-        self._say(SEV_WARNING, text)
+    def _reject(self, text: str, key: str = "") -> tuple[int, str]:
+        """Refuse; realistic vehicles say ``texts[key]`` instead ('' = nothing) when key given."""
+        if self.real and key:
+            text = self.real.texts[key]
+        if text:
+            self._say(SEV_WARNING, text)
         return self.flavour.reject, text
+
+    def _text(self, key: str, ideal: str, severity: int = SEV_INFO) -> None:
+        """Say the realistic text for ``key`` (if any) or the --ideal one."""
+        text = self.real.texts[key] if self.real else ideal
+        if text:
+            self._say(severity, text)
 
     def _stop_point(self) -> list[float]:
         """Where a P-controlled stop from the current velocity ends (velocity stays continuous)."""
@@ -97,8 +134,15 @@ class Flight:
 
     @property
     def behaviour(self) -> Behaviour:
-        """What the current mode does."""
+        """What the current mode does (realistic ArduPilot pilot modes sink without RC)."""
+        if self.real and self.mode.name in self.real.descend_modes:
+            return Behaviour.DESCEND
         return self.mode.behaviour
+
+    @property
+    def grounded(self) -> bool:
+        """On the ground as the autopilot believes it (realistic: the land detector)."""
+        return self.landed if self.real else self.on_ground
 
     @property
     def loss_timeout_s(self) -> float:
@@ -109,7 +153,7 @@ class Flight:
     def landed_state(self) -> int:
         """MAV_LANDED_STATE for EXTENDED_SYS_STATE."""
         climbing = self.armed and (self.behaviour is Behaviour.TAKEOFF or self._guided_takeoff)
-        if self.on_ground:
+        if self.grounded:
             return mav.MAV_LANDED_STATE_TAKEOFF if climbing else mav.MAV_LANDED_STATE_ON_GROUND
         if climbing:
             return mav.MAV_LANDED_STATE_TAKEOFF
@@ -119,6 +163,8 @@ class Flight:
 
     def armable_reason(self) -> str | None:
         """Why arming would be refused now, or None."""
+        if self.not_ready:
+            return self.not_ready
         if self.faults:
             return f"Preflight Fail: {sorted(self.faults)[0]} sensor fault"
         if self._battery_low(critical=True):
@@ -142,9 +188,32 @@ class Flight:
         self._sp_stopped = self.flavour.name != "px4"
         self._guided_takeoff = False
         self._rtl_landing = False
+        self._rtl_phase = ""
         if mode.behaviour is Behaviour.TAKEOFF:
             self._takeoff_down = self.home_ned[2] - self._p("MIS_TAKEOFF_ALT", 2.5)
+        if mode.behaviour is Behaviour.RTL and self.real and self.flavour.name == "px4":
+            self._start_px4_rtl()
         self.guidance = self._compute_guidance()
+
+    def _start_px4_rtl(self) -> None:
+        """PX4 RTL: climb to the return altitude (RTL_RETURN_ALT, RTL_CONE_ANG), fly home, land;
+        within NAV_ACC_RAD of home it lands at once."""
+        dn, de = self.home_ned[0] - self.pos[0], self.home_ned[1] - self.pos[1]
+        dist = math.hypot(dn, de)
+        if dist < self._p("NAV_ACC_RAD", 2.0):
+            self._rtl_phase, self._rtl_landing = "land", True
+            self._say(SEV_INFO, "RTL: land at destination")
+            return
+        ret, desc = self._p("RTL_RETURN_ALT", 60.0), self._p("RTL_DESCEND_ALT", 30.0)
+        cone = self._p("RTL_CONE_ANG", 45.0)
+        alt = ret
+        if 0.0 < cone < 90.0:
+            alt = min(max(dist / math.tan(math.radians(cone)), min(ret, desc)), ret)
+        alt = max(alt, self.home_ned[2] - self.pos[2])
+        self._rtl_down = self.home_ned[2] - alt
+        self._rtl_phase = "climb"
+        amsl = self.home_amsl_m + alt
+        self._say(SEV_INFO, f"RTL: start return at {amsl:.0f} m ({alt:.0f} m above destination)")
 
     def request_mode(self, mode: Mode | None, t_s: float) -> tuple[int, str | None]:
         """Switch to ``mode`` (None: unknown mode) following the flavour's rules."""
@@ -158,6 +227,9 @@ class Flight:
         if mode.behaviour is Behaviour.OFFBOARD and self.flavour.name == "px4" \
                 and not self._setpoint_fresh(t_s):
             return self._reject("Switching to Offboard is currently not available")
+        if not self.has_position and mode.behaviour in (Behaviour.OFFBOARD, Behaviour.TAKEOFF,
+                                                        Behaviour.RTL):
+            return self._reject(f"Mode change to {mode.name} failed: requires position")
         self._enter(mode, t_s)
         return ACCEPTED, None
 
@@ -170,7 +242,8 @@ class Flight:
         if reason:
             return self._reject(reason)
         self.armed, self.was_airborne = True, False
-        self.ground_since_s = t_s if self.on_ground else None
+        self.arm_s = t_s
+        self.ground_since_s = t_s if self.grounded else None
         self.home_ned = [self.pos[0], self.pos[1], max(self.pos[2], 0.0)] if self.on_ground \
             else self.home_ned
         self.home_version += 1
@@ -178,23 +251,27 @@ class Flight:
         if self.behaviour is Behaviour.TAKEOFF:
             self._takeoff_down = self.home_ned[2] - self._p("MIS_TAKEOFF_ALT", 2.5)
         self.mode_version += 1
+        self._update_climb_limit(t_s)
         self.guidance = self._compute_guidance()
-        self._say(SEV_INFO, "Armed")
+        self._text("armed", "Armed")
         return ACCEPTED, None
 
-    def disarm(self, t_s: float, force: bool = False, reason: str = "") -> tuple[int, str | None]:
-        """Disarm; refused in the air unless forced (then the vehicle falls)."""
+    def disarm(self, t_s: float, force: bool = False, reason: str = "",
+               key: str = "disarmed") -> tuple[int, str | None]:
+        """Disarm; refused in the air unless forced (then the vehicle falls). Realistic: refused
+        until the land detector has triggered (Realism.land_detect_s after touchdown)."""
         self._last_t = t_s
         if not self.armed:
             return ACCEPTED, None
-        if not self.on_ground and not force:
-            return self._reject("Disarming denied: not landed")
+        if not self.grounded and not force:
+            return self._reject("Disarming denied: not landed", "deny_disarm")
         self.armed = False
         self.failsafe = None
         self._guided_takeoff = False
+        self._rtl_phase = ""
         self.mode_version += 1
         self.guidance = self._compute_guidance()
-        self._say(SEV_INFO, f"Disarmed{reason}")
+        self._text(key, f"Disarmed{reason}")
         return ACCEPTED, None
 
     def takeoff(self, alt_rel_m: float | None, t_s: float) -> tuple[int, str | None]:
@@ -210,13 +287,13 @@ class Flight:
                 self.guidance = self._compute_guidance()
             return result
         if self.behaviour is not Behaviour.OFFBOARD:
-            return self._reject("Takeoff: mode must be GUIDED")
+            return self._reject("Takeoff: mode must be GUIDED", "deny_takeoff")
         if not self.armed:
-            return self._reject("Takeoff: motors not armed")
-        if not self.on_ground:
-            return self._reject("Takeoff: already flying")
+            return self._reject("Takeoff: motors not armed", "deny_takeoff")
+        if not self.grounded:
+            return self._reject("Takeoff: already flying", "deny_takeoff")
         if alt_rel_m is None or not alt_rel_m > 0.0:
-            return self._reject("Takeoff: altitude must be > 0")
+            return self._reject("Takeoff: altitude must be > 0", "deny_takeoff")
         self._takeoff_down = self.home_ned[2] - alt_rel_m
         self._guided_takeoff = True
         self.guidance = self._compute_guidance()
@@ -226,7 +303,7 @@ class Flight:
                  yaw_rate_rad_s: float, t_s: float) -> None:
         """A velocity/acceleration target (NaN entries unused); acts in OFFBOARD/GUIDED only."""
         self._last_t = t_s
-        self._sp = [NAN, NAN, NAN, *vel_ned, *acc_ned, yaw_rad, yaw_rate_rad_s]
+        self._sp = [NAN, NAN, NAN, *vel_ned, *acc_ned, yaw_rad, yaw_rate_rad_s, NAN]
         self.sp_t_s = t_s
         self.stats.setpoints += 1
         if self.behaviour is Behaviour.OFFBOARD:
@@ -241,7 +318,7 @@ class Flight:
         self._say(SEV_CRITICAL, f"Sensor failure: {sensor}")
         self.stats.health_failsafes += 1
         if self.armed and self.on_ground:
-            self.disarm(t_s, force=True, reason=" (sensor failure)")
+            self.disarm(t_s, force=True, reason=" (sensor failure)", key="disarmed_idle")
         elif self.armed:
             self._failsafe_mode("health", self.flavour.land_mode, t_s)
 
@@ -257,20 +334,23 @@ class Flight:
         self._last_t = t_s
         self.pos, self.vel, self.yaw_rad, self.on_ground = pos, vel, yaw_rad, on_ground
         self.battery.step(thrust_ratio, self.armed, on_ground, dt_s)
+        changed = self._land_detector(t_s) if self.real else False
         if not self.armed:
             return
-        changed = False
-        if not on_ground:
+        if not self.grounded:
             self.was_airborne, self.ground_since_s = True, None
         elif self.ground_since_s is None:
             self.ground_since_s = t_s
         if self._auto_disarm(t_s):
             return
+        changed = self._update_climb_limit(t_s) or changed
         behaviour = self.behaviour
         if behaviour is Behaviour.TAKEOFF or self._guided_takeoff:
-            changed = self._check_takeoff_done(t_s)
+            changed = self._check_takeoff_done(t_s) or changed
         elif behaviour is Behaviour.OFFBOARD:
-            changed = self._check_setpoint_loss(t_s)
+            changed = self._check_setpoint_loss(t_s) or changed
+        elif behaviour is Behaviour.RTL and self._rtl_phase:
+            changed = self._px4_rtl_progress() or changed
         elif behaviour is Behaviour.RTL and not self._rtl_landing:
             dn, de = self.pos[0] - self.home_ned[0], self.pos[1] - self.home_ned[1]
             if dn * dn + de * de < RTL_ARRIVE_M ** 2:
@@ -279,23 +359,88 @@ class Flight:
         if changed:
             self.guidance = self._compute_guidance()
 
+    def _land_detector(self, t_s: float) -> bool:
+        """Realistic land detector: 'landed' Realism.land_detect_s after touchdown, 'flying' at
+        lift-off. True when the verdict changed."""
+        real = self.real
+        assert real is not None
+        if not self.on_ground:
+            self.touchdown_s = None
+            if not self.landed:
+                return False
+            self.landed = False
+            self._text("takeoff_detected", "")
+            return True
+        if self.landed:
+            return False
+        if self.touchdown_s is None:
+            self.touchdown_s = t_s
+            span = real.land_mode_detect_s if (real.land_mode_detect_s and self.behaviour
+                                               is Behaviour.LAND) else real.land_detect_s
+            self._detect_after_s = span.draw(self.rng)
+            return False
+        if t_s - self.touchdown_s < self._detect_after_s:
+            return False
+        self.landed = True
+        self._rtl_phase = ""
+        self._text("landing_detected", "")
+        return True
+
+    def _update_climb_limit(self, t_s: float) -> bool:
+        """Realistic PX4 takeoff from the ground: no lift for spool_s after arming, then the
+        climb-rate limit ramps up over takeoff_ramp_s. True when the limit changed."""
+        real = self.real
+        if real is None or not real.spool_s or not self.armed:
+            return False
+        since = t_s - self.arm_s - real.spool_s
+        if since >= real.takeoff_ramp_s:
+            limit = NAN
+        else:
+            limit = self._p("MPC_TKO_SPEED", 1.5) * max(0.0, since) / real.takeoff_ramp_s
+        if math.isnan(limit) and math.isnan(self._climb_limit):
+            return False
+        self._climb_limit = limit
+        return True
+
+    def _px4_rtl_progress(self) -> bool:
+        """Realistic PX4 RTL phases: climb -> home -> land. True on a phase change."""
+        if self._rtl_phase == "climb" and abs(self.pos[2] - self._rtl_down) < RTL_CLIMB_TOL_M:
+            self._rtl_phase = "home"
+            return True
+        if self._rtl_phase == "home":
+            dn, de = self.pos[0] - self.home_ned[0], self.pos[1] - self.home_ned[1]
+            if dn * dn + de * de < RTL_ARRIVE_M ** 2:
+                self._rtl_phase, self._rtl_landing = "land", True
+                self._say(SEV_INFO, "RTL: land at destination")
+                return True
+        if self._rtl_phase == "land":
+            return True  # descent rate depends on height
+        return False
+
     def _auto_disarm(self, t_s: float) -> bool:
         if self.ground_since_s is None:
             return False
         if self.flavour.name == "px4":
             delay = self._p("COM_DISARM_LAND" if self.was_airborne else "COM_DISARM_PRFLT")
+            if delay > 0 and not self.was_airborne:
+                delay += self._prflt_extra_s
         else:
             delay = self._p("DISARM_DELAY")
+            if self.real and self.real.disarm_on_land_mode and self.was_airborne \
+                    and self.behaviour is Behaviour.LAND:
+                delay = 1e-9  # ArduCopter LAND disarms as soon as it is landed
         if delay <= 0 or t_s - self.ground_since_s < delay:
             return False
         self.stats.auto_disarms += 1
-        self.disarm(t_s, reason=" (landed)" if self.was_airborne else " (idle on ground)")
+        self.disarm(t_s, reason=" (landed)" if self.was_airborne else " (idle on ground)",
+                    key="disarmed_land" if self.was_airborne else "disarmed_idle")
         return True
 
     def _check_takeoff_done(self, t_s: float) -> bool:
         if abs(self.pos[2] - self._takeoff_down) > TAKEOFF_TOL_M:
             return False
-        self._say(SEV_INFO, "Takeoff complete")
+        if not self.real:
+            self._say(SEV_INFO, "Takeoff complete")
         if self._guided_takeoff:
             self._guided_takeoff = False
             self.hold_ned = [self.pos[0], self.pos[1], self._takeoff_down]
@@ -307,6 +452,15 @@ class Flight:
     def _check_setpoint_loss(self, t_s: float) -> bool:
         if t_s - self.sp_t_s <= self.loss_timeout_s:
             return False
+        if self.flavour.name == "px4" and self.real:
+            self.stats.offboard_losses += 1
+            action = int(self._p("COM_OBL_RC_ACT"))
+            self._text("failsafe", "", SEV_CRITICAL)
+            if action in PX4_OBL_ACTIONS:
+                self._enter(self.flavour.mode(PX4_OBL_ACTIONS[action]), t_s)
+            else:  # 6 terminate, 7 disarm: motors off
+                self.disarm(t_s, force=True)
+            return True
         if self.flavour.name == "px4":
             self.stats.offboard_losses += 1
             action = int(self._p("COM_OBL_RC_ACT"))
@@ -357,14 +511,26 @@ class Flight:
                 hold = self.home_ned
             speed = self._p("MPC_LAND_SPEED", 0.7) if self.flavour.name == "px4" else \
                 self._p("LAND_SPEED", 50.0) / 100.0
+            if self._rtl_phase and self.home_ned[2] - self.pos[2] > RTL_SLOW_BELOW_M:
+                speed = RTL_FAST_DOWN_M_S
             row[0:2] = hold[0:2]
             row[5] = speed
+        elif b is Behaviour.RTL and self._rtl_phase == "climb":
+            row[0:3] = [hold[0], hold[1], self._rtl_down]
         elif b is Behaviour.RTL:
-            row[0:3] = [self.home_ned[0], self.home_ned[1], hold[2]]
+            row[0:3] = [self.home_ned[0], self.home_ned[1],
+                        self._rtl_down if self._rtl_phase else hold[2]]
+        elif b is Behaviour.DESCEND:
+            row[0:2] = hold[0:2]
+            row[5] = self.real.descend_m_s if self.real else 0.0
+        elif b is Behaviour.OFFBOARD and self.real and self.flavour.name == "ardupilot" \
+                and self.landed:
+            row[0:3] = [self.pos[0], self.pos[1], 0.0]  # GUIDED on the ground: needs a takeoff
         elif b is Behaviour.OFFBOARD and not self._sp_stopped:
             row = list(self._sp)
         else:
             row[0:3] = hold
+        row[11] = self._climb_limit
         return row
 
 

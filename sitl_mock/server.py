@@ -21,7 +21,7 @@ import numpy as np
 from drca_common.mavlink_codec import Codec
 from sitl_mock.config import ServerConfig
 from sitl_mock.faults import Addr, FaultyLink
-from sitl_mock.fleet import Fleet
+from sitl_mock.fleet import fleet_for
 from sitl_mock.mocap import MocapPublisher
 from sitl_mock.vehicle import Msg, Vehicle
 
@@ -97,9 +97,9 @@ class SitlServer:
 
     def __init__(self, cfg: ServerConfig) -> None:
         self.cfg = cfg
-        self.vehicles = [Vehicle(v, cfg.home) for v in cfg.vehicles]
-        self.fleet = Fleet(np.array([v.start_ned_m for v in cfg.vehicles], dtype=float),
-                           cfg.quad)
+        self.vehicles = [Vehicle(v, cfg.home, seed=cfg.seed) for v in cfg.vehicles]
+        self.fleet = fleet_for([v.real for v in self.vehicles],
+                               [v.start_ned_m for v in cfg.vehicles], cfg.quad)
         self.endpoints: list[VehicleEndpoint] = []
         self.ticks = 0
         self.overruns = 0

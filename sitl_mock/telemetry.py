@@ -63,10 +63,6 @@ def _i16(x: float) -> int:
     return max(-32768, min(32767, round(x)))
 
 
-def _boot_ms(t_s: float) -> int:
-    return int(t_s * 1000.0) & 0xFFFFFFFF
-
-
 def heartbeat(v: Vehicle, t_s: float) -> mav.MAVLink_message:
     f = v.flight
     base = S.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | f.mode.base_flags
@@ -75,6 +71,8 @@ def heartbeat(v: Vehicle, t_s: float) -> mav.MAVLink_message:
     status = S.MAV_STATE_ACTIVE if f.armed else S.MAV_STATE_STANDBY
     if f.armed and f.failsafe:
         status = S.MAV_STATE_CRITICAL
+    if not f.armed and v.uninit(t_s):
+        status = S.MAV_STATE_UNINIT
     return mav.MAVLink_heartbeat_message(S.MAV_TYPE_QUADROTOR, v.flavour.autopilot, base,
                                          f.mode.custom_mode, status, 3)
 
@@ -97,24 +95,38 @@ def extended_sys_state(v: Vehicle, t_s: float) -> mav.MAVLink_message:
                                                   v.flight.landed_state())
 
 
+def geodetic_to_ned(home_lat_deg: float, home_lon_deg: float, home_alt_amsl_m: float,
+                    lat_deg: float, lon_deg: float, alt_amsl_m: float) -> list[float]:
+    """Inverse of :func:`ned_to_geodetic` [m; NED from home]."""
+    north = math.radians(lat_deg - home_lat_deg) * EARTH_RADIUS_M
+    east = math.radians(lon_deg - home_lon_deg) * EARTH_RADIUS_M * math.cos(
+        math.radians(home_lat_deg))
+    return [north, east, home_alt_amsl_m - alt_amsl_m]
+
+
 def local_position_ned(v: Vehicle, t_s: float) -> mav.MAVLink_message:
-    p = v.flight.pos
+    p = v.local_ned(v.flight.pos, noisy=True)
     vn, ve, vd = corrupt_velocity(v.flight.vel, v.velocity_bug)
-    return mav.MAVLink_local_position_ned_message(_boot_ms(t_s), p[0], p[1], p[2], vn, ve, vd)
+    return mav.MAVLink_local_position_ned_message(v.boot_ms(t_s), p[0], p[1], p[2], vn, ve, vd)
 
 
 def attitude(v: Vehicle, t_s: float) -> mav.MAVLink_message:
-    return mav.MAVLink_attitude_message(_boot_ms(t_s), v.roll_rad, v.pitch_rad, v.flight.yaw_rad,
+    return mav.MAVLink_attitude_message(v.boot_ms(t_s), v.roll_rad, v.pitch_rad, v.flight.yaw_rad,
                                         0.0, 0.0, v.yaw_rate_rad_s)
 
 
+def _quaternion(roll: float, pitch: float, yaw: float) -> list[float]:
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
+
+
 def attitude_quaternion(v: Vehicle, t_s: float) -> mav.MAVLink_message:
-    cr, sr = math.cos(v.roll_rad / 2), math.sin(v.roll_rad / 2)
-    cp, sp = math.cos(v.pitch_rad / 2), math.sin(v.pitch_rad / 2)
-    cy, sy = math.cos(v.flight.yaw_rad / 2), math.sin(v.flight.yaw_rad / 2)
-    return mav.MAVLink_attitude_quaternion_message(
-        _boot_ms(t_s), cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy, 0.0, 0.0, v.yaw_rate_rad_s)
+    q = _quaternion(v.roll_rad, v.pitch_rad, v.flight.yaw_rad)
+    return mav.MAVLink_attitude_quaternion_message(v.boot_ms(t_s), *q, 0.0, 0.0,
+                                                   v.yaw_rate_rad_s)
 
 
 def global_position_int(v: Vehicle, t_s: float) -> mav.MAVLink_message:
@@ -123,16 +135,59 @@ def global_position_int(v: Vehicle, t_s: float) -> mav.MAVLink_message:
     vn, ve, vd = corrupt_velocity(f.vel, v.velocity_bug)
     hdg = round(math.degrees(f.yaw_rad) * 100) % 36000
     return mav.MAVLink_global_position_int_message(
-        _boot_ms(t_s), lat, lon, alt, round((f.home_ned[2] - f.pos[2]) * 1000),
+        v.boot_ms(t_s), lat, lon, alt, round((f.home_ned[2] - f.pos[2]) * 1000),
         _i16(vn * 100), _i16(ve * 100), _i16(vd * 100), hdg)
 
 
 def home_position(v: Vehicle, t_s: float) -> mav.MAVLink_message:
     h, home = v.home_geo, v.flight.home_ned
     lat, lon, alt = ned_to_geodetic(h.lat_deg, h.lon_deg, h.alt_amsl_m, home)
-    return mav.MAVLink_home_position_message(lat, lon, alt, home[0], home[1], home[2],
+    x, y, z = v.local_ned(home)
+    return mav.MAVLink_home_position_message(lat, lon, alt, x, y, z,
                                              [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
                                              int(t_s * 1e6))
+
+
+def gps_global_origin(v: Vehicle, t_s: float) -> mav.MAVLink_message:
+    lat, lon, alt = v.origin_geo or (0, 0, 0)
+    return mav.MAVLink_gps_global_origin_message(lat, lon, alt, int(t_s * 1e6))
+
+
+def gps_raw_int(v: Vehicle, t_s: float) -> mav.MAVLink_message:
+    f, h = v.flight, v.home_geo
+    lat, lon, alt = ned_to_geodetic(h.lat_deg, h.lon_deg, h.alt_amsl_m, f.pos)
+    fix = 0 if "gps" in f.faults or not v.has_gps else 3
+    speed = round(math.hypot(f.vel[0], f.vel[1]) * 100)
+    cog = round(math.degrees(math.atan2(f.vel[1], f.vel[0])) * 100) % 36000
+    return mav.MAVLink_gps_raw_int_message(int(t_s * 1e6), fix, lat, lon, alt, 70, 90, speed,
+                                           cog, 10 if fix else 0)
+
+
+def vfr_hud(v: Vehicle, t_s: float) -> mav.MAVLink_message:
+    f = v.flight
+    speed = math.hypot(f.vel[0], f.vel[1])
+    hdg = round(math.degrees(f.yaw_rad)) % 360
+    alt = v.home_geo.alt_amsl_m - f.pos[2]
+    return mav.MAVLink_vfr_hud_message(speed, speed, hdg, round(50 * v.thrust_ratio), alt,
+                                       -f.vel[2])
+
+
+def attitude_target(v: Vehicle, t_s: float) -> mav.MAVLink_message:
+    q = _quaternion(v.roll_rad, v.pitch_rad, v.flight.yaw_rad)
+    return mav.MAVLink_attitude_target_message(v.boot_ms(t_s), 0, q, 0.0, 0.0,
+                                               v.yaw_rate_rad_s, 0.5 * v.thrust_ratio)
+
+
+def position_target_local_ned(v: Vehicle, t_s: float) -> mav.MAVLink_message:
+    g = v.flight.guidance
+    vel = [0.0 if math.isnan(x) else x for x in g[3:6]]
+    return mav.MAVLink_position_target_local_ned_message(
+        v.boot_ms(t_s), mav.MAV_FRAME_LOCAL_NED, 0x0DC7, 0.0, 0.0, 0.0, *vel, 0.0, 0.0, 0.0,
+        0.0 if math.isnan(g[9]) else g[9], 0.0)
+
+
+def timesync(v: Vehicle, t_s: float) -> mav.MAVLink_message:
+    return mav.MAVLink_timesync_message(0, int(t_s * 1e9))
 
 
 def battery_status(v: Vehicle, t_s: float) -> mav.MAVLink_message:
@@ -163,7 +218,23 @@ BUILDERS: dict[int, Builder] = {
     S.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
     S.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
 }
-"""Messages that REQUEST_MESSAGE can ask for."""
+"""Messages that REQUEST_MESSAGE can ask for (--ideal)."""
+
+REAL_BUILDERS: dict[int, Builder] = {
+    **BUILDERS,
+    S.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: gps_global_origin,
+    S.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
+    S.MAVLINK_MSG_ID_VFR_HUD: vfr_hud,
+    S.MAVLINK_MSG_ID_ATTITUDE_TARGET: attitude_target,
+    S.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: position_target_local_ned,
+    S.MAVLINK_MSG_ID_TIMESYNC: timesync,
+}
+"""Messages of the realistic vehicle (streamable and requestable; AUTOPILOT_VERSION only on
+request)."""
+NEEDS_ORIGIN = frozenset((S.MAVLINK_MSG_ID_LOCAL_POSITION_NED, S.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+                          S.MAVLINK_MSG_ID_HOME_POSITION, S.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN,
+                          S.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED))
+"""Not sent (realistic) while the estimator has no origin."""
 
 DEFAULT_RATES_HZ: dict[int, float] = {
     S.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
@@ -190,15 +261,22 @@ DATA_STREAMS: dict[int, tuple[int, ...]] = {
 
 
 class Streams:
-    """Per-message intervals and due times; :meth:`due` yields what to send now."""
+    """Per-message intervals and due times; :meth:`due` yields what to send now.
 
-    def __init__(self, t_s: float = 0.0) -> None:
+    ``defaults``: rates at boot [Hz] (and for interval 0); ``streamable``: the ids
+    SET_MESSAGE_INTERVAL accepts (default: those of ``defaults``).
+    """
+
+    def __init__(self, t_s: float = 0.0, defaults: dict[int, float] | None = None,
+                 streamable: frozenset[int] | None = None) -> None:
+        self.defaults = DEFAULT_RATES_HZ if defaults is None else defaults
+        self.streamable = frozenset(self.defaults) if streamable is None else streamable
         self.interval_s: dict[int, float] = {}
         self._next_s: dict[int, float] = {}
         self._next_min_s = math.inf
         self.skipped = 0
         """Messages not sent because a tick came later than their whole interval."""
-        for msg_id, hz in DEFAULT_RATES_HZ.items():
+        for msg_id, hz in self.defaults.items():
             self.set_rate(msg_id, hz, t_s)
 
     def set_rate(self, msg_id: int, hz: float, t_s: float) -> None:
@@ -213,10 +291,10 @@ class Streams:
 
     def set_interval_us(self, msg_id: int, interval_us: float, t_s: float) -> bool:
         """SET_MESSAGE_INTERVAL semantics: -1 stop, 0 default, > 0 interval. False: unknown."""
-        if msg_id not in DEFAULT_RATES_HZ:
+        if msg_id not in self.streamable:
             return False
         if interval_us == 0:
-            hz = DEFAULT_RATES_HZ[msg_id]
+            hz = self.defaults.get(msg_id, 0.0)
         else:
             hz = 1e6 / interval_us if interval_us > 0 else 0.0
         self.set_rate(msg_id, hz, t_s)
@@ -224,7 +302,7 @@ class Streams:
 
     def interval_us(self, msg_id: int) -> int:
         """MESSAGE_INTERVAL value: -1 off, 0 not available, else µs."""
-        if msg_id not in DEFAULT_RATES_HZ:
+        if msg_id not in self.streamable:
             return 0
         interval = self.interval_s.get(msg_id)
         return -1 if interval is None else round(interval * 1e6)

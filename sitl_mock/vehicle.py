@@ -12,12 +12,15 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
 from sitl_mock import telemetry as tm
 from sitl_mock.config import HomeGeo, VehicleConfig
-from sitl_mock.flavour import FLAVOURS, Flavour
+from sitl_mock.estimator import Estimator
+from sitl_mock.flavour import FLAVOURS, REALISM, Flavour, Realism
 from sitl_mock.flight import Flight
+from sitl_mock.params import REAL32, ParamTable
 
 Msg = mav.MAVLink_message
 UNSUPPORTED = mav.MAV_RESULT_UNSUPPORTED
@@ -30,6 +33,7 @@ _BODY_FRAMES = (mav.MAV_FRAME_BODY_NED, mav.MAV_FRAME_BODY_OFFSET_NED, mav.MAV_F
 _NED_FRAMES = (mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_LOCAL_OFFSET_NED)
 _GLOBAL_FRAMES = (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT,
                   mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+REAL_STREAMABLE = frozenset(tm.REAL_BUILDERS) - {mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION}
 
 
 @dataclass(slots=True)
@@ -66,27 +70,32 @@ class Vehicle:
     """MAVLink behaviour of one vehicle (sysid ``cfg.sys_id``, component 1)."""
 
     def __init__(self, cfg: VehicleConfig, home_geo: HomeGeo = DEFAULT_HOME,
-                 t_s: float = 0.0) -> None:
+                 t_s: float = 0.0, seed: int = 0) -> None:
         self.sys_id = cfg.sys_id
         self.flavour: Flavour = FLAVOURS[cfg.flavour]
-        self.params = dict(self.flavour.params)
-        self._sysid_param = "MAV_SYS_ID" if cfg.flavour == "px4" else "SYSID_THISMAV"
-        self.params[self._sysid_param] = float(cfg.sys_id)
+        self.real: Realism | None = None if cfg.ideal else REALISM[cfg.flavour]
+        """Measured behaviour of the real autopilot; None with --ideal."""
+        self.rng = np.random.default_rng([seed, cfg.sys_id])
+        self.param_table = param_table(cfg.flavour, self.real, cfg.sys_id)
+        self.params = self.param_table.values
         for name, value in cfg.params:
             if name not in self.params:
                 raise ValueError(f"unknown {cfg.flavour} parameter {name!r}")
             self.params[name] = float(value)
-        self.flight = Flight(self.flavour, self.params, cfg.start_ned_m)
-        self._sync_params()
         self.home_geo = home_geo
+        self.ekf_warmup_s = cfg.ekf_warmup_s
+        self.flight = self._new_flight(cfg.start_ned_m)
+        self._sync_params()
         self.velocity_bug = cfg.velocity_bug
         self._pending_fault = cfg.sensor_fault
-        self.streams = tm.Streams(t_s)
         self.stats = VehicleStats()
         self.roll_rad = self.pitch_rad = self.yaw_rate_rad_s = 0.0
+        self.thrust_ratio = 0.0
         self.last_gcs_heartbeat_s = -math.inf
-        self._mode_seen = self.flight.mode_version
-        self._home_seen = self.flight.home_version
+        self._pending_sp: list[tuple[float, tuple[list[float], list[float], float, float]]] = []
+        self._reboot_due = False
+        self.estimator: Estimator | None = None
+        self._boot(list(cfg.start_ned_m), t_s)
         self._handlers: dict[int, Callable[[Msg, float], list[Msg]]] = {
             mav.MAVLINK_MSG_ID_HEARTBEAT: self._on_heartbeat,
             mav.MAVLINK_MSG_ID_COMMAND_LONG: self._on_command_long,
@@ -101,10 +110,61 @@ class Vehicle:
             mav.MAVLINK_MSG_ID_TIMESYNC: self._on_timesync,
             mav.MAVLINK_MSG_ID_REQUEST_DATA_STREAM: self._on_request_data_stream,
         }
+        if self.real is not None:
+            self._handlers[mav.MAVLINK_MSG_ID_SET_GPS_GLOBAL_ORIGIN] = self._on_set_origin
+        self.builders = tm.BUILDERS if self.real is None else tm.REAL_BUILDERS
+
+    def _new_flight(self, start_ned_m: tuple[float, ...] | list[float]) -> Flight:
+        s = (float(start_ned_m[0]), float(start_ned_m[1]), float(start_ned_m[2]))
+        flight = Flight(self.flavour, self.params, s, self.real, self.rng)
+        flight.home_amsl_m = self.home_geo.alt_amsl_m
+        return flight
+
+    def _boot(self, boot_ned_m: list[float], t_s: float) -> None:
+        """(Re)start the autopilot software: streams and estimator from scratch."""
+        self.boot_s = t_s
+        self._mode_seen = self.flight.mode_version
+        self._home_seen = self.flight.home_version
+        if self.real is None:
+            self.streams = tm.Streams(t_s)
+            return
+        self.streams = tm.Streams(t_s, dict(self.real.streams_hz), REAL_STREAMABLE)
+        self.estimator = Estimator(self.real, self.flavour.name, self.home_geo, boot_ned_m, t_s,
+                                   self.rng, self.ekf_warmup_s)
+        self.flight.has_position = False
+        self.flight.not_ready = self.estimator.not_ready(t_s)
+
+    # ------------------------------------------------------------------ frame
+    def boot_ms(self, t_s: float) -> int:
+        """time_boot_ms of a message sent at t_s."""
+        return int((t_s - self.boot_s) * 1000.0) & 0xFFFFFFFF
+
+    def local_ned(self, pos_ned_m: list[float], noisy: bool = False) -> list[float]:
+        """A fleet-frame position as this vehicle reports it (--ideal: unchanged)."""
+        if self.estimator is None:
+            return list(pos_ned_m)
+        return self.estimator.local_ned(pos_ned_m, noisy)
+
+    @property
+    def origin_geo(self) -> tuple[int, int, int] | None:
+        """GPS_GLOBAL_ORIGIN (lat degE7, lon degE7, alt mm), None until the EKF has one."""
+        return None if self.estimator is None else self.estimator.origin_geo
+
+    @property
+    def has_gps(self) -> bool:
+        """A GPS feeds the estimator (realistic PX4: SYS_HAS_GPS, and no GPS fault)."""
+        return "gps" not in self.flight.faults and self.params.get("SYS_HAS_GPS", 1.0) != 0.0
+
+    def uninit(self, t_s: float) -> bool:
+        """HEARTBEAT system_status UNINIT (realistic PX4 start-up, or without an origin)."""
+        return self.estimator is not None and self.estimator.uninit(t_s)
 
     # ------------------------------------------------------------------ inputs
     def handle(self, msg: Msg, t_s: float) -> list[Msg]:
         """Replies (for the sender) to one decoded message; drops messages for others."""
+        if self.estimator is not None and \
+                self.estimator.since_boot(t_s) < self.estimator.real.telemetry_from_s:
+            return []  # the MAVLink module is not up yet
         target = getattr(msg, "target_system", 0)
         if target not in (0, self.sys_id):
             self.stats.foreign += 1
@@ -131,11 +191,27 @@ class Vehicle:
              thrust_ratio: float) -> list[Msg]:
         """Advance timers with the new kinematics [m, m/s; NED]; return the telemetry due."""
         self.roll_rad, self.pitch_rad, self.yaw_rate_rad_s = roll_rad, pitch_rad, yaw_rate_rad_s
+        self.thrust_ratio = thrust_ratio
+        if self._reboot_due:
+            self._reboot(pos, t_s)
+        while self._pending_sp and self._pending_sp[0][0] <= t_s:
+            _, (v_sp, a_sp, yaw_sp, rate_sp) = self._pending_sp.pop(0)
+            self.flight.setpoint(v_sp, a_sp, yaw_sp, rate_sp, t_s)
         f = self.flight
         f.update(t_s, dt_s, pos, vel, yaw_rad, on_ground, thrust_ratio)
         if self._pending_fault is not None and t_s >= self._pending_fault.at_s:
             f.inject_fault(self._pending_fault.sensor, t_s)
             self._pending_fault = None
+        est = self.estimator
+        if est is not None:
+            for text in est.update(t_s, self.has_gps):
+                f.events.append((mav.MAV_SEVERITY_INFO, text))
+            f.has_position = est.origin_ned_m is not None
+            f.not_ready = est.not_ready(t_s)
+            if est.since_boot(t_s) < est.real.telemetry_from_s:
+                return []
+            if est.since_boot(t_s) < est.real.first_heartbeat_s:
+                self._mode_seen, self._home_seen = f.mode_version, f.home_version
         out: list[Msg] = []
         if f.events:
             out += [mav.MAVLink_statustext_message(sev, text.encode("ascii", "replace")[:50])
@@ -146,10 +222,23 @@ class Vehicle:
             out.append(tm.heartbeat(self, t_s))
         if f.home_version != self._home_seen:
             self._home_seen = f.home_version
-            out.append(tm.home_position(self, t_s))
+            if est is None or est.available(mav.MAVLINK_MSG_ID_HOME_POSITION, t_s):
+                out.append(tm.home_position(self, t_s))
         for msg_id in self.streams.due(t_s):
-            out.append(tm.BUILDERS[msg_id](self, t_s))
+            if est is None or est.available(msg_id, t_s):
+                out.append(self.builders[msg_id](self, t_s))
         return out
+
+    def _reboot(self, pos: list[float], t_s: float) -> None:
+        """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: fresh flight state, streams and estimator where
+        the vehicle stands (disarmed on the ground; the battery keeps its charge)."""
+        self._reboot_due = False
+        battery = self.flight.battery
+        self._pending_sp.clear()
+        self.flight = self._new_flight([pos[0], pos[1], 0.0])
+        self.flight.battery = battery
+        self._sync_params()
+        self._boot(pos, t_s)
 
     @property
     def guidance(self) -> list[float]:
@@ -196,7 +285,7 @@ class Vehicle:
         if command == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return f.request_mode(fl.mode(fl.rtl_mode), t_s)[0]
         if command == mav.MAV_CMD_NAV_LOITER_UNLIM:
-            return f.request_mode(fl.mode(fl.hold_mode), t_s)[0]
+            return f.request_mode(fl.mode("LOITER"), t_s)[0]
         if command == mav.MAV_CMD_DO_SET_MODE:
             custom = fl.decode_set_mode(p[0], p[1], p[2])
             return f.request_mode(None if custom is None else fl.by_custom(custom), t_s)[0]
@@ -212,10 +301,19 @@ class Vehicle:
             msg_id = (mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION
                       if command == mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES
                       else int(p[0]) if _finite(p[0]) else -1)
-            builder = tm.BUILDERS.get(msg_id)
+            builder = self.builders.get(msg_id)
             if builder is None:
                 return UNSUPPORTED
-            extra.append(builder(self, t_s))
+            if self.estimator is None or msg_id == mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION \
+                    or self.estimator.available(msg_id, t_s):
+                extra.append(builder(self, t_s))
+            return ACCEPTED
+        if command == mav.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN and self.real is not None:
+            if not (_finite(p[0]) and round(p[0]) == 1):
+                return UNSUPPORTED
+            if f.armed:
+                return fl.reject
+            self._reboot_due = True
             return ACCEPTED
         return UNSUPPORTED
 
@@ -259,7 +357,24 @@ class Vehicle:
             vel, acc = self._body_to_ned(vel), self._body_to_ned(acc)
         yaw = msg.yaw if not mask & 1024 and _finite(msg.yaw) else NAN
         yaw_rate = msg.yaw_rate if not mask & 2048 and _finite(msg.yaw_rate) else NAN
-        self.flight.setpoint(vel, acc, yaw, yaw_rate, t_s)
+        if self.real is None:
+            self.flight.setpoint(vel, acc, yaw, yaw_rate, t_s)
+        else:  # the controller sees it after the measured transport delay
+            self._pending_sp.append((t_s + self.real.setpoint_delay_s, (vel, acc, yaw, yaw_rate)))
+        return []
+
+    def _on_set_origin(self, msg: Msg, t_s: float) -> list[Msg]:
+        """SET_GPS_GLOBAL_ORIGIN: PX4 uses it without GPS; ArduPilot until it has an origin."""
+        est = self.estimator
+        assert est is not None
+        px4 = self.flavour.name == "px4"
+        if (px4 and self.has_gps) or (not px4 and est.origin_ned_m is not None):
+            return []  # ignored
+        h = self.home_geo
+        est.set_origin(tm.geodetic_to_ned(h.lat_deg, h.lon_deg, h.alt_amsl_m, msg.latitude / 1e7,
+                                          msg.longitude / 1e7, msg.altitude / 1000.0))
+        if self.real is not None and self.real.texts["origin"]:
+            self.flight.events.append((mav.MAV_SEVERITY_INFO, self.real.texts["origin"]))
         return []
 
     def _body_to_ned(self, v: list[float]) -> list[float]:
@@ -273,10 +388,7 @@ class Vehicle:
 
     # ------------------------------------------------------------- parameters
     def _param_value(self, name: str) -> Msg:
-        names = list(self.params)
-        return mav.MAVLink_param_value_message(name.encode("ascii"), self.params[name],
-                                               mav.MAV_PARAM_TYPE_REAL32, len(names),
-                                               names.index(name))
+        return self.param_table.message(name)
 
     def _on_param_list(self, msg: Msg, t_s: float) -> list[Msg]:
         return [self._param_value(name) for name in self.params]
@@ -296,8 +408,7 @@ class Vehicle:
         if name not in self.params:
             self.stats.param_unknown += 1
             return []
-        if name != self._sysid_param and _finite(msg.param_value):
-            self.params[name] = float(msg.param_value)
+        if self.param_table.set_from_wire(name, msg.param_value, msg.param_type):
             self._sync_params()
         return [self._param_value(name)]
 
@@ -331,3 +442,14 @@ class Vehicle:
             for msg_id in ids:
                 self.streams.set_rate(msg_id, hz, t_s)
         return []
+
+
+def param_table(flavour: str, real: Realism | None, sys_id: int) -> ParamTable:
+    """The parameter set of a vehicle: --ideal's all-REAL32 table or the autopilot's own."""
+    if real is None:
+        sysid = "MAV_SYS_ID" if flavour == "px4" else "SYSID_THISMAV"
+        table = ParamTable([(n, v, REAL32) for n, v in FLAVOURS[flavour].params], False, sysid)
+    else:
+        table = ParamTable(list(real.params), real.param_bytewise, real.sysid_param)
+    table.values[table.read_only] = float(sys_id)
+    return table

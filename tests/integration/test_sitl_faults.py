@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import functools
 import socket
 import time
 
@@ -14,6 +15,9 @@ from drca_common.mocap_wire import decode_frame
 from sitl_mock.config import LinkFaults, MocapConfig, ServerConfig, VehicleConfig
 from tests.integration import mavutil_client as mc
 from tests.integration.sitl_net import LOCALHOST, free_udp_ports, running
+
+IdealConfig = functools.partial(VehicleConfig, ideal=True)
+"""These tests pin the --ideal (instant) vehicle; test_sitl_realism.py the realistic one."""
 
 pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(60)]
 M = mavutil.mavlink
@@ -58,7 +62,7 @@ def ardupilot_guided_timeout(port: int) -> tuple[float, float, str]:
 
 async def test_px4_offboard_loss_failsafe_within_com_of_loss_t():
     gcs = free_udp_ports(1)
-    cfg = ServerConfig((VehicleConfig(1, "px4", start_ned_m=AIRBORNE),), base_port=0,
+    cfg = ServerConfig((IdealConfig(1, "px4", start_ned_m=AIRBORNE),), base_port=0,
                        gcs=(LOCALHOST, gcs))
     async with running(cfg) as server:
         elapsed = await asyncio.to_thread(px4_offboard_loss, gcs)
@@ -68,7 +72,7 @@ async def test_px4_offboard_loss_failsafe_within_com_of_loss_t():
 
 async def test_ardupilot_guided_timeout_stops_and_stays_guided():
     gcs = free_udp_ports(1)
-    cfg = ServerConfig((VehicleConfig(1, "ardupilot", start_ned_m=AIRBORNE),), base_port=0,
+    cfg = ServerConfig((IdealConfig(1, "ardupilot", start_ned_m=AIRBORNE),), base_port=0,
                        gcs=(LOCALHOST, gcs))
     async with running(cfg) as server:
         before, after, mode = await asyncio.to_thread(ardupilot_guided_timeout, gcs)
@@ -94,7 +98,7 @@ def signing_flow(port: int) -> tuple[int | None, int | None]:
 
 async def test_signing_refuses_unsigned_commands():
     gcs = free_udp_ports(1)
-    cfg = ServerConfig((VehicleConfig(1, "px4"),), base_port=0, gcs=(LOCALHOST, gcs),
+    cfg = ServerConfig((IdealConfig(1, "px4"),), base_port=0, gcs=(LOCALHOST, gcs),
                        signing_key=KEY)
     async with running(cfg) as server:
         refused, accepted = await asyncio.to_thread(signing_flow, gcs)
@@ -103,7 +107,7 @@ async def test_signing_refuses_unsigned_commands():
 
 
 async def test_fuzz_random_datagrams_never_crash_a_vehicle():
-    cfg = ServerConfig((VehicleConfig(1, "px4"), VehicleConfig(2, "ardupilot")), base_port=0,
+    cfg = ServerConfig((IdealConfig(1, "px4"), IdealConfig(2, "ardupilot")), base_port=0,
                        gcs=None)
     rng = np.random.default_rng(7)
     good = mavutil.mavlink.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
@@ -165,7 +169,7 @@ def delayed_ack(port: int) -> tuple[float, float]:
 async def test_command_delay_latency_and_loss():
     gcs = free_udp_ports(1)
     faults = LinkFaults(loss=0.3, latency_s=0.05, command_delay_s=1.0)
-    cfg = ServerConfig((VehicleConfig(1, "px4", faults=faults),), base_port=0,
+    cfg = ServerConfig((IdealConfig(1, "px4", faults=faults),), base_port=0,
                        gcs=(LOCALHOST, gcs), seed=3)
     async with running(cfg) as server:
         ack_s, lpn_hz = await asyncio.to_thread(delayed_ack, gcs)
@@ -182,8 +186,8 @@ async def test_mocap_frames_over_udp():
     recv.setblocking(False)
     mocap = MocapConfig((LOCALHOST, recv.getsockname()[1]), latency_s=0.010, noise_std_m=0.001,
                         origin_ned_m=(0.0, -100.0, 0.0))  # origin 100 m west
-    cfg = ServerConfig((VehicleConfig(4, start_ned_m=(1.0, 2.0, 0.0)),
-                        VehicleConfig(9, start_ned_m=(-3.0, 0.0, -1.5))), base_port=0, gcs=None,
+    cfg = ServerConfig((IdealConfig(4, start_ned_m=(1.0, 2.0, 0.0)),
+                        IdealConfig(9, start_ned_m=(-3.0, 0.0, -1.5))), base_port=0, gcs=None,
                        mocap=mocap)
     loop = asyncio.get_running_loop()
     frames, lags = [], []

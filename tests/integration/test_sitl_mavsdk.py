@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import functools
 
 import pytest
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
@@ -12,6 +13,9 @@ from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState, TelemetryA
 
 from sitl_mock.config import ServerConfig, VehicleConfig
 from tests.integration.sitl_net import LOCALHOST, free_udp_ports, running, wait_for
+
+IdealConfig = functools.partial(VehicleConfig, ideal=True)
+"""These tests pin the --ideal (instant) vehicle; test_sitl_realism.py the realistic one."""
 
 pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(60)]
 
@@ -66,7 +70,7 @@ async def fly_flow(url: str, sys_id: int, flavour: str) -> None:
 
 async def test_single_px4_vehicle_full_flow():
     gcs = free_udp_ports(1)
-    cfg = ServerConfig((VehicleConfig(1, "px4"),), base_port=0, gcs=(LOCALHOST, gcs))
+    cfg = ServerConfig((IdealConfig(1, "px4"),), base_port=0, gcs=(LOCALHOST, gcs))
     async with running(cfg) as server:
         await fly_flow(f"udpin://{LOCALHOST}:{gcs}", 1, "px4")
         stats = server.stats()[1]
@@ -77,7 +81,7 @@ async def test_single_px4_vehicle_full_flow():
 async def test_three_vehicles_three_ports_at_once():
     gcs = free_udp_ports(3)
     flavours = ("px4", "ardupilot", "px4")
-    cfg = ServerConfig(tuple(VehicleConfig(i + 1, f, start_ned_m=(0.0, 3.0 * i, 0.0))
+    cfg = ServerConfig(tuple(IdealConfig(i + 1, f, start_ned_m=(0.0, 3.0 * i, 0.0))
                              for i, f in enumerate(flavours)),
                        base_port=0, gcs=(LOCALHOST, gcs), gcs_per_vehicle=True)
     async with running(cfg) as server:
@@ -91,7 +95,7 @@ async def test_three_vehicles_three_ports_at_once():
 
 async def test_mavsdk_udpout_to_the_vehicle_port():
     """No --gcs: MAVSDK connects out to the vehicle's own port; its heartbeat introduces it."""
-    cfg = ServerConfig((VehicleConfig(7, "px4"),), base_port=0, gcs=None)
+    cfg = ServerConfig((IdealConfig(7, "px4"),), base_port=0, gcs=None)
     async with running(cfg) as server, Mavsdk(gcs_config()) as mavsdk:
         await mavsdk.add_any_connection(f"udpout://{LOCALHOST}:{server.ports[0]}")
         system = await mavsdk.first_autopilot(timeout_s=5.0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import functools
 
 import pytest
 from pymavlink import mavutil
@@ -10,6 +11,9 @@ from pymavlink import mavutil
 from sitl_mock.config import ServerConfig, VehicleConfig
 from tests.integration import mavutil_client as mc
 from tests.integration.sitl_net import LOCALHOST, free_udp_ports, running
+
+IdealConfig = functools.partial(VehicleConfig, ideal=True)
+"""These tests pin the --ideal (instant) vehicle; test_sitl_realism.py the realistic one."""
 
 pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(60)]
 M = mavutil.mavlink
@@ -62,7 +66,7 @@ def flow(port: int, flavour: str) -> None:
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 async def test_mavutil_flow(flavour):
     gcs = free_udp_ports(1)
-    cfg = ServerConfig((VehicleConfig(1, flavour),), base_port=0, gcs=(LOCALHOST, gcs))
+    cfg = ServerConfig((IdealConfig(1, flavour),), base_port=0, gcs=(LOCALHOST, gcs))
     async with running(cfg) as server:
         await asyncio.to_thread(flow, gcs, flavour)
         stats = server.stats()[1]
@@ -84,7 +88,7 @@ def shared_port_commands(port: int) -> set[int]:
 async def test_shared_gcs_port_routes_by_sysid():
     """All vehicles push to one port; mavutil's replies reach every socket; only sysid 2 arms."""
     gcs = free_udp_ports(1)
-    cfg = ServerConfig(tuple(VehicleConfig(i, "px4") for i in (1, 2, 3)), base_port=0,
+    cfg = ServerConfig(tuple(IdealConfig(i, "px4") for i in (1, 2, 3)), base_port=0,
                        gcs=(LOCALHOST, gcs), gcs_per_vehicle=False)
     async with running(cfg) as server:
         seen = await asyncio.to_thread(shared_port_commands, gcs)

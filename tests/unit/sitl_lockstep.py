@@ -13,8 +13,8 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
 from drca_common.mavlink_codec import Codec
-from sitl_mock.config import VehicleConfig
-from sitl_mock.fleet import Fleet
+from sitl_mock.config import HomeGeo, VehicleConfig
+from sitl_mock.fleet import fleet_for
 from sitl_mock.vehicle import Msg, Vehicle
 
 NAN = math.nan
@@ -24,10 +24,11 @@ class Lockstep:
     """N vehicles, one fake GCS (sysid 245, compid 190)."""
 
     def __init__(self, *cfgs: VehicleConfig, dt_s: float = 0.01,
-                 signing_key: bytes | None = None) -> None:
-        self.vehicles = [Vehicle(c) for c in cfgs]
+                 signing_key: bytes | None = None, seed: int = 0,
+                 home: HomeGeo | None = None) -> None:
+        self.vehicles = [Vehicle(c, home or HomeGeo(), seed=seed) for c in cfgs]
         self.codecs = [Codec(c.sys_id, signing_key, initial_timestamp=0) for c in cfgs]
-        self.fleet = Fleet(np.array([c.start_ned_m for c in cfgs], dtype=float))
+        self.fleet = fleet_for([v.real for v in self.vehicles], [c.start_ned_m for c in cfgs])
         self.gcs = mav.MAVLink(None, srcSystem=245, srcComponent=190)
         self.t_s = 0.0
         self.dt_s = dt_s

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -10,6 +11,9 @@ from pymavlink.dialects.v20 import common as mav
 
 from sitl_mock.config import SensorFault, VehicleConfig
 from tests.unit.sitl_lockstep import NAN, Lockstep
+
+IdealConfig = functools.partial(VehicleConfig, ideal=True)
+"""These tests pin the --ideal (instant) vehicle; test_sitl_realism.py the realistic one."""
 
 ACCEPTED, TEMP_REJECTED, FAILED, UNSUPPORTED = 0, 1, 4, 3
 ARM, TAKEOFF, LAND, SET_MODE = 400, 22, 21, 176
@@ -20,11 +24,11 @@ ARM_FRAME = bytes.fromhex("fd20000000f5be4c00000000803f" + "00" * 24 + "90010101
 
 
 def px4(**kw) -> Lockstep:
-    return Lockstep(VehicleConfig(1, "px4", **kw))
+    return Lockstep(IdealConfig(1, "px4", **kw))
 
 
 def ardu(**kw) -> Lockstep:
-    return Lockstep(VehicleConfig(1, "ardupilot", **kw))
+    return Lockstep(IdealConfig(1, "ardupilot", **kw))
 
 
 def heartbeat(ls: Lockstep, seconds: float = 1.0):
@@ -170,7 +174,7 @@ def test_px4_preflight_auto_disarm():
 # ------------------------------------------------------------------------- setpoints
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 def test_velocity_setpoint_is_followed(flavour):
-    ls = Lockstep(VehicleConfig(1, flavour))
+    ls = Lockstep(IdealConfig(1, flavour))
     ls.airborne(2.0)
     ls.run(0.5, stream(ls, 1.0, -0.5))
     mode = (129, 6, 0) if flavour == "px4" else (1, 4)
@@ -399,7 +403,7 @@ def _signed(msg, key: bytes, link_id: int = 1):
 
 
 def test_signing_refuses_unsigned_and_wrongly_signed():
-    ls = Lockstep(VehicleConfig(1, "px4"), signing_key=KEY)
+    ls = Lockstep(IdealConfig(1, "px4"), signing_key=KEY)
     arm = mav.MAVLink_command_long_message(1, 1, ARM, 0, 1, *[NAN] * 6)
     assert ls.send_bytes(ARM_FRAME) == []  # unsigned
     assert ls.send_bytes(_signed(arm, bytes(32))) == []  # wrong key
@@ -415,7 +419,7 @@ def test_signing_refuses_unsigned_and_wrongly_signed():
 # ------------------------------------------------------------------------------- fuzz
 def test_fuzz_random_and_truncated_frames_never_crash():
     rng = np.random.default_rng(42)
-    ls = Lockstep(VehicleConfig(1, "px4"), VehicleConfig(2, "ardupilot"))
+    ls = Lockstep(IdealConfig(1, "px4"), IdealConfig(2, "ardupilot"))
     good = [ARM_FRAME, mav.MAVLink_set_position_target_local_ned_message(
         0, 1, 1, 1, 0x09C7, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0).pack(mav.MAVLink(None, 245, 190))]
     for k in range(3000):
