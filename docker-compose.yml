@@ -20,7 +20,7 @@ services:
   sitl:
     <<: *drca-image
     command: ["sitl-mock", "--mission", "missions/scenario4_four_vehicle.mission",
-              "--base-port", "18570", "--gcs", "none", "--mocap", "127.0.0.1:25000"]
+              "--base-port", "18570", "--gcs", "none", "--mocap", "127.0.0.1:25000", "--ideal"]
 
   daemon:
     <<: *drca-image

@@ -78,7 +78,7 @@ def run(n: int, window_s: float, warmup_s: float) -> Result:
     rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
     rx.bind((LOCALHOST, gcs_port))
     argv = [sys.executable, "-m", "sitl_mock", "--vehicles", str(n), "--base-port", str(base),
-            "--gcs", f"{LOCALHOST}:{gcs_port}", "--gcs-mode", "shared"]
+            "--gcs", f"{LOCALHOST}:{gcs_port}", "--gcs-mode", "shared", "--ideal"]
     with subprocess.Popen(argv, stdout=subprocess.PIPE, text=True) as proc:
         try:
             for _ in range(n):

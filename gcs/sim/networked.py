@@ -57,7 +57,7 @@ async def sitl_mock(mission_path: Path, mocap_port: int,
     """Start sitl-mock for the mission's vehicles; yields {sys_id: port}; stops it on exit."""
     proc = await asyncio.create_subprocess_exec(
         sys.executable, "-m", "sitl_mock", "--mission", str(mission_path), "--base-port", "0",
-        "--gcs", "none", "--mocap", f"127.0.0.1:{mocap_port}", *extra_args,
+        "--gcs", "none", "--mocap", f"127.0.0.1:{mocap_port}", "--ideal", *extra_args,
         stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
     ports: dict[int, int] = {}
     try:
