@@ -49,11 +49,14 @@ class Estimator:
         """Time since (re)boot [s]."""
         return t_s - self.boot_s
 
-    def set_origin(self, origin_ned_m: list[float]) -> None:
-        """Make ``origin_ned_m`` (fleet frame) the EKF origin."""
+    def set_origin(self, origin_ned_m: list[float],
+                   geo: tuple[int, int, int] | None = None) -> None:
+        """Make ``origin_ned_m`` (fleet frame) the EKF origin; ``geo``: GPS_GLOBAL_ORIGIN as set
+        by a GCS (default: the geodetic position of origin_ned_m)."""
         self.origin_ned_m = list(origin_ned_m)
         h = self.home
-        self.origin_geo = tm.ned_to_geodetic(h.lat_deg, h.lon_deg, h.alt_amsl_m, origin_ned_m)
+        self.origin_geo = geo or tm.ned_to_geodetic(h.lat_deg, h.lon_deg, h.alt_amsl_m,
+                                                    origin_ned_m)
 
     def update(self, t_s: float, has_gps: bool) -> list[str]:
         """Advance the timeline; returns the status texts due (origin set, ready)."""

@@ -222,6 +222,8 @@ class Realism:
     """Touchdown -> land detector: landed_state ON_GROUND, GCS disarm accepted [s]."""
     setpoint_delay_s: float
     """Transport delay of velocity setpoints; with the response below gives the dead time [s]."""
+    loss_from_receipt: bool
+    """The setpoint-loss timer counts from receipt (True) or from when the controller got it."""
     quad: QuadParams
     """Velocity response: loop time constant, acceleration and jerk limits."""
     tail_fraction: float = 0.0
@@ -277,6 +279,7 @@ ARDUPILOT_REAL = Realism(
                 M.MAVLINK_MSG_ID_TIMESYNC: 0.1},  # STATUSTEXT, TIMESYNC until requested
     land_detect_s=Span(3.1, 3.5),   # "disarm": FAILED for 3.1–3.5 s after touchdown;
                                     # ON_GROUND ≈3 s after touchdown (issue 9: +3.45 s)
+    loss_from_receipt=True,         # "modes": GUIDED setpoint timeout 3.27 s (GUID_TIMEOUT 3)
     setpoint_delay_s=0.10,          # "1 m/s GUIDED velocity step": dead time 0.24 s (with the
     quad=QuadParams(                # loop below), t63 0.73 s, t90 1.28 s, peak 1.44 m/s², 0–3 %
         tau_vel_xy_s=0.5, max_jerk_xy_m_s3=5.0,  # PSC_JERK_XY 5 m/s³
@@ -331,6 +334,7 @@ PX4_REAL = Realism(
                 M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 0.5},  # "GPS_GLOBAL_ORIGIN streamed"
     land_detect_s=Span(3.8, 5.4),   # "ON_GROUND after touchdown" 1.2–5.4 s and "GCS disarm
                                     # after touchdown" accepted 3.8–6.8 s: both in 3.8–5.4
+    loss_from_receipt=False,        # "setpoints stop": AUTO.RTL 1.1–1.5 s after the last one
     setpoint_delay_s=0.125,         # "1 m/s OFFBOARD velocity step": dead 0.22–0.27 s,
     quad=QuadParams(                # t63 0.97–1.37 s, t90 3.4–4.9 s, peak 1.33–1.45 m/s²
         tau_vel_xy_s=0.25, max_jerk_xy_m_s3=8.0,  # MPC_JERK_MAX 8 m/s³
@@ -349,7 +353,6 @@ PX4_REAL = Realism(
         ("MIS_TAKEOFF_ALT", 2.5, F32),
         ("MPC_LAND_SPEED", 0.7, F32),
         ("MPC_TKO_RAMP_T", 3.0, F32),
-        ("MPC_TKO_SPEED", 1.5, F32),
         ("MPC_ACC_HOR", 3.0, F32),
         ("MPC_JERK_MAX", 8.0, F32),
         ("NAV_DLL_ACT", 0.0, I32),       # GCS link loss: off (PX4 default)

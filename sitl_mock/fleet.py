@@ -7,7 +7,7 @@ NaN meaning "not used":
     [3:6] velocity target [m/s; NED]
     [6:9] acceleration target [m/s^2; NED] (overrides the velocity loop per axis, dynamics.py)
     [9]   yaw target [rad, clockwise from north]; [10] yaw rate target [rad/s]
-    [11]  climb-rate limit [m/s, >= 0] (PX4's takeoff ramp)
+    [11]  climb scale [0..1]: upward velocity commands are multiplied by it (PX4's takeoff ramp)
 
 Vehicles may fly different QuadParams (realistic flavours): they are stepped in groups. A
 realistic PX4 also passes part of each velocity target through a slow lag (``tails``).
@@ -56,8 +56,8 @@ def command_from_guidance(pos_ned_m: np.ndarray, guidance: np.ndarray) -> Comman
     vel = np.where(has_pos, p_term + np.nan_to_num(vel_t, nan=0.0), vel_t)
     climb = guidance[:, 11]
     if np.isfinite(climb).any():
-        vel[:, 2] = np.where(np.isfinite(climb), np.maximum(np.nan_to_num(vel[:, 2]), -climb),
-                             vel[:, 2])
+        vz = np.nan_to_num(vel[:, 2])
+        vel[:, 2] = np.where(np.isfinite(climb), np.where(vz < 0.0, vz * climb, vz), vel[:, 2])
     return Command(vel_ned_m_s=vel, acc_ned_m_s2=acc_t)
 
 

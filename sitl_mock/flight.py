@@ -300,11 +300,13 @@ class Flight:
         return ACCEPTED, None
 
     def setpoint(self, vel_ned: list[float], acc_ned: list[float], yaw_rad: float,
-                 yaw_rate_rad_s: float, t_s: float) -> None:
-        """A velocity/acceleration target (NaN entries unused); acts in OFFBOARD/GUIDED only."""
+                 yaw_rate_rad_s: float, t_s: float, rx_t_s: float | None = None) -> None:
+        """A velocity/acceleration target (NaN entries unused); acts in OFFBOARD/GUIDED only.
+        ``rx_t_s``: when it was received, if earlier (realistic transport delay)."""
         self._last_t = t_s
         self._sp = [NAN, NAN, NAN, *vel_ned, *acc_ned, yaw_rad, yaw_rate_rad_s, NAN]
-        self.sp_t_s = t_s
+        from_rx = rx_t_s is not None and self.real is not None and self.real.loss_from_receipt
+        self.sp_t_s = rx_t_s if from_rx and rx_t_s is not None else t_s
         self.stats.setpoints += 1
         if self.behaviour is Behaviour.OFFBOARD:
             self._sp_stopped = False
@@ -387,8 +389,8 @@ class Flight:
         return True
 
     def _update_climb_limit(self, t_s: float) -> bool:
-        """Realistic PX4 takeoff from the ground: no lift for spool_s after arming, then the
-        climb-rate limit ramps up over takeoff_ramp_s. True when the limit changed."""
+        """Realistic PX4 takeoff from the ground: no lift for spool_s after arming, then climb
+        commands are scaled by a ramp 0 -> 1 over takeoff_ramp_s. True when it changed."""
         real = self.real
         if real is None or not real.spool_s or not self.armed:
             return False
@@ -396,7 +398,7 @@ class Flight:
         if since >= real.takeoff_ramp_s:
             limit = NAN
         else:
-            limit = self._p("MPC_TKO_SPEED", 1.5) * max(0.0, since) / real.takeoff_ramp_s
+            limit = max(0.0, since) / real.takeoff_ramp_s
         if math.isnan(limit) and math.isnan(self._climb_limit):
             return False
         self._climb_limit = limit

@@ -307,6 +307,12 @@ class Streams:
         interval = self.interval_s.get(msg_id)
         return -1 if interval is None else round(interval * 1e6)
 
+    def restart(self, t_s: float) -> None:
+        """Every stream due now (the MAVLink module comes up)."""
+        for msg_id in self._next_s:
+            self._next_s[msg_id] = t_s
+        self._next_min_s = min(self._next_s.values(), default=math.inf)
+
     def due(self, t_s: float) -> list[int]:
         """Message ids due at t_s (advances their schedule without drift)."""
         if t_s < self._next_min_s:

@@ -131,6 +131,7 @@ class Vehicle:
         self.streams = tm.Streams(t_s, dict(self.real.streams_hz), REAL_STREAMABLE)
         self.estimator = Estimator(self.real, self.flavour.name, self.home_geo, boot_ned_m, t_s,
                                    self.rng, self.ekf_warmup_s)
+        self._since_boot_s = -1.0
         self.flight.has_position = False
         self.flight.not_ready = self.estimator.not_ready(t_s)
 
@@ -195,8 +196,9 @@ class Vehicle:
         if self._reboot_due:
             self._reboot(pos, t_s)
         while self._pending_sp and self._pending_sp[0][0] <= t_s:
-            _, (v_sp, a_sp, yaw_sp, rate_sp) = self._pending_sp.pop(0)
-            self.flight.setpoint(v_sp, a_sp, yaw_sp, rate_sp, t_s)
+            due_s, (v_sp, a_sp, yaw_sp, rate_sp) = self._pending_sp.pop(0)
+            rx_s = due_s - self.real.setpoint_delay_s if self.real else t_s
+            self.flight.setpoint(v_sp, a_sp, yaw_sp, rate_sp, t_s, rx_s)
         f = self.flight
         f.update(t_s, dt_s, pos, vel, yaw_rad, on_ground, thrust_ratio)
         if self._pending_fault is not None and t_s >= self._pending_fault.at_s:
@@ -208,10 +210,16 @@ class Vehicle:
                 f.events.append((mav.MAV_SEVERITY_INFO, text))
             f.has_position = est.origin_ned_m is not None
             f.not_ready = est.not_ready(t_s)
-            if est.since_boot(t_s) < est.real.telemetry_from_s:
+            since, before = est.since_boot(t_s), self._since_boot_s
+            self._since_boot_s = since
+            if since < est.real.telemetry_from_s:
                 return []
-            if est.since_boot(t_s) < est.real.first_heartbeat_s:
+            if since < est.real.first_heartbeat_s:
                 self._mode_seen, self._home_seen = f.mode_version, f.home_version
+            elif before < est.real.first_heartbeat_s:
+                self.streams.restart(t_s)  # HEARTBEAT and the rest start now
+            if before < est.real.home_s <= since:
+                self._home_seen = -1  # HOME_POSITION at once when home is set
         out: list[Msg] = []
         if f.events:
             out += [mav.MAVLink_statustext_message(sev, text.encode("ascii", "replace")[:50])
@@ -371,8 +379,13 @@ class Vehicle:
         if (px4 and self.has_gps) or (not px4 and est.origin_ned_m is not None):
             return []  # ignored
         h = self.home_geo
-        est.set_origin(tm.geodetic_to_ned(h.lat_deg, h.lon_deg, h.alt_amsl_m, msg.latitude / 1e7,
-                                          msg.longitude / 1e7, msg.altitude / 1000.0))
+        ned = tm.geodetic_to_ned(h.lat_deg, h.lon_deg, h.alt_amsl_m, msg.latitude / 1e7,
+                                 msg.longitude / 1e7, h.alt_amsl_m)
+        if px4:  # height from vision, not the origin: a non-zero altitude only shifts local z
+            ned[2] = msg.altitude / 1000.0
+        else:
+            ned[2] = h.alt_amsl_m - msg.altitude / 1000.0
+        est.set_origin(ned, (msg.latitude, msg.longitude, msg.altitude))
         if self.real is not None and self.real.texts["origin"]:
             self.flight.events.append((mav.MAV_SEVERITY_INFO, self.real.texts["origin"]))
         return []

@@ -33,6 +33,8 @@ class Lockstep:
         self.t_s = 0.0
         self.dt_s = dt_s
         self.telemetry: list[list[Msg]] = [[] for _ in cfgs]
+        self.log: list[list[tuple[float, Msg]]] = [[] for _ in cfgs]
+        """Every telemetry message with its send time (not drained by take)."""
 
     @property
     def v(self) -> Vehicle:
@@ -95,11 +97,13 @@ class Lockstep:
         self.t_s += self.dt_s
         s = f.state
         for i, v in enumerate(vs):
-            self.telemetry[i] += v.tick(self.t_s, self.dt_s, s.pos_ned_m[i].tolist(),
-                                        s.vel_ned_m_s[i].tolist(), float(f.roll_rad[i]),
-                                        float(f.pitch_rad[i]), float(f.yaw_rad[i]),
-                                        float(f.yaw_rate_rad_s[i]), bool(s.on_ground[i]),
-                                        float(f.thrust_ratio[i]))
+            out = v.tick(self.t_s, self.dt_s, s.pos_ned_m[i].tolist(),
+                         s.vel_ned_m_s[i].tolist(), float(f.roll_rad[i]),
+                         float(f.pitch_rad[i]), float(f.yaw_rad[i]),
+                         float(f.yaw_rate_rad_s[i]), bool(s.on_ground[i]),
+                         float(f.thrust_ratio[i]))
+            self.telemetry[i] += out
+            self.log[i] += [(self.t_s, m) for m in out]
 
     def take(self, kind: str, i: int = 0) -> list[Msg]:
         """Telemetry of a type sent so far (and forget it)."""
