@@ -250,6 +250,8 @@ class Realism:
     """Touchdown -> land detector in the land mode, if it differs (ArduCopter LAND)."""
     disarm_on_land_mode: bool = False
     """Disarm as soon as the land detector triggers in the land mode (ArduCopter LAND)."""
+    needs_rc: tuple[str, ...] = ()
+    """Modes that refuse arming without RC (PX4 POSCTL, ALTCTL)."""
     params: tuple[tuple[str, float, int], ...] = ()
     """The parameter set (name, default, MAV_PARAM_TYPE), in PARAM_REQUEST_LIST order."""
     param_bytewise: bool = False
@@ -343,6 +345,7 @@ PX4_REAL = Realism(
     ground_z_m=Span(-0.5, -0.15),   # "local z on the ground": −0.15 to −0.5 m
     pos_noise_m=0.01,
     prflt_extra_s=Span(1.2, 2.2),   # "auto-disarm": 11.2–12.2 s with COM_DISARM_PRFLT 10 s
+    needs_rc=("POSCTL", "ALTCTL"),  # "arming without RC": POSCTL TEMPORARILY_REJECTED
     spool_s=1.9,                    # "OFFBOARD from the ground": takeoff detected 1.7–2.3 s
     takeoff_ramp_s=3.0,             # soft ramp: 1.05–1.74 m up 5 s after arming at vz = −1
     params=(                        # "parameters": the full set, integers typed INT32
@@ -352,6 +355,8 @@ PX4_REAL = Realism(
         ("COM_DISARM_PRFLT", 10.0, F32),  # never took off: 11.2–12.2 s
         ("MIS_TAKEOFF_ALT", 2.5, F32),
         ("MPC_LAND_SPEED", 0.7, F32),
+        ("MPC_LAND_ALT3", 1.0, F32),     # "MAV_CMD_NAV_LAND from 2 m": touchdown 4.3–4.75 s
+        ("MPC_LAND_CRWL", 0.3, F32),     # after the command: 1 m at 0.7, the last 1 m at 0.3
         ("MPC_TKO_RAMP_T", 3.0, F32),
         ("MPC_ACC_HOR", 3.0, F32),
         ("MPC_JERK_MAX", 8.0, F32),

@@ -171,6 +171,8 @@ class Flight:
             return "Preflight Fail: battery low"
         if not self.mode.armable:
             return f"Arming denied: mode {self.mode.name} not armable"
+        if self.real and self.mode.name in self.real.needs_rc:
+            return "Arming denied: Resolve system health failures first"
         if self.behaviour is Behaviour.OFFBOARD and self.flavour.name == "px4" \
                 and not self._setpoint_fresh(self._last_t):
             return "Arming denied: no offboard signal"
@@ -347,6 +349,8 @@ class Flight:
             return
         changed = self._update_climb_limit(t_s) or changed
         behaviour = self.behaviour
+        if self.real and behaviour is Behaviour.LAND:
+            changed = True  # descent rate depends on height
         if behaviour is Behaviour.TAKEOFF or self._guided_takeoff:
             changed = self._check_takeoff_done(t_s) or changed
         elif behaviour is Behaviour.OFFBOARD:
@@ -513,8 +517,11 @@ class Flight:
                 hold = self.home_ned
             speed = self._p("MPC_LAND_SPEED", 0.7) if self.flavour.name == "px4" else \
                 self._p("LAND_SPEED", 50.0) / 100.0
-            if self._rtl_phase and self.home_ned[2] - self.pos[2] > RTL_SLOW_BELOW_M:
+            height = self.home_ned[2] - self.pos[2]
+            if self._rtl_phase and height > RTL_SLOW_BELOW_M:
                 speed = RTL_FAST_DOWN_M_S
+            if self.real and self.flavour.name == "px4" and height < self._p("MPC_LAND_ALT3"):
+                speed = self._p("MPC_LAND_CRWL", speed)  # crawl over the last metre
             row[0:2] = hold[0:2]
             row[5] = speed
         elif b is Behaviour.RTL and self._rtl_phase == "climb":

@@ -21,8 +21,9 @@ from sitl_mock.config import VehicleConfig
 from tests.unit.sitl_lockstep import NAN, Lockstep
 
 ACCEPTED = mav.MAV_RESULT_ACCEPTED
-ARM, TAKEOFF, LAND, SET_MODE = 400, 22, 21, 176
+ARM, TAKEOFF, SET_MODE = 400, 22, 176
 INTERVAL, REQUEST = 511, 512
+LAND = 21
 LPN, GPI = mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
 ESS, SYS = mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, mav.MAVLINK_MSG_ID_SYS_STATUS
 ON_GROUND = mav.MAV_LANDED_STATE_ON_GROUND
@@ -178,6 +179,36 @@ class Probe:
         t_on = self.first("EXTENDED_SYS_STATE", lambda m: m.landed_state == ON_GROUND, t_td)
         return t_acc - t_td, t_on - t_td, refusals
 
+    def waypoint_overshoot_m(self, leg_m: float = 13.0) -> float:
+        """Fly a leg at 1 m/s by velocity setpoints, stop when the reported position reaches
+        its end; how far past it the vehicle goes [m]."""
+        x0 = self.last("LOCAL_POSITION_NED").x
+        self.until(lambda: self.last("LOCAL_POSITION_NED").x - x0 >= leg_m, 30.0,
+                   (1.0, 0.0, 0.0))
+        self.stream(5.0, (0.0, 0.0, 0.0))
+        xs = [m.x for _, m in self.ls.log[0][-2000:] if m.get_type() == "LOCAL_POSITION_NED"]
+        return max(xs) - x0 - leg_m
+
+    def nav_land(self) -> tuple[float, float, float]:
+        """MAV_CMD_NAV_LAND from the hover: (command -> touchdown, touchdown -> ON_GROUND,
+        touchdown -> auto-disarm) [s]."""
+        t0 = self.ls.t_s
+        assert self.result(LAND) == ACCEPTED
+        t_td = self.until(lambda: bool(self.ls.fleet.state.on_ground[0]), 30.0)
+        t_dis = self.until(lambda: not self.ls.v.flight.armed, 15.0)
+        self.ls.run(1.0)
+        t_on = self.first("EXTENDED_SYS_STATE", lambda m: m.landed_state == ON_GROUND, t_td)
+        return t_td - t0, t_on - t_td, t_dis - t_td
+
+    def landed_states(self, after_s: float) -> list[int]:
+        """The sequence of distinct EXTENDED_SYS_STATE landed states since after_s."""
+        seq: list[int] = []
+        for t, m in self.ls.log[0]:
+            if t > after_s and m.get_type() == "EXTENDED_SYS_STATE" and \
+                    (not seq or seq[-1] != m.landed_state):
+                seq.append(m.landed_state)
+        return seq
+
     def two_vehicle_frames(self) -> tuple[float, float]:
         """Two vehicles booted 14 m apart: (distance between their LOCAL_POSITION_NED, between
         their GLOBAL_POSITION_INT) [m]."""
@@ -214,7 +245,14 @@ def measure(flavour: str, ideal: bool) -> dict[str, str]:
     out["1 m/s step"] = (f"dead {r['dead_s']:.2f} s, t63 {r['t63_s']:.2f} s, t90 "
                          f"{_fmt(r['t90_s'], ' s')}, peak {r['peak_m_s2']:.2f} m/s², "
                          f"overshoot {r['overshoot_pct']:.1f} %")
+    out["13 m leg at 1 m/s, overshoot"] = f"{p.waypoint_overshoot_m():.2f} m"
     out["setpoint timeout"] = _fmt(p.setpoint_timeout_s(), " s")
+    p = Probe(flavour, ideal)
+    p.boot()
+    p.airborne()
+    td, on, dis = p.nav_land()
+    out["NAV_LAND from 2 m"] = (f"touchdown {td:.2f} s after the command, ON_GROUND +{on:.2f} s, "
+                                f"auto-disarm +{dis:.2f} s")
     p = Probe(flavour, ideal)
     p.boot()
     p.airborne()

@@ -304,3 +304,37 @@ def test_px4_params_full_set_int32_bytewise_and_set_acknowledged():
     (pv,) = p.ls.send(mav.MAVLink_param_set_message(1, 1, b"COM_OBL_RC_ACT", 4.0,
                                                     mav.MAV_PARAM_TYPE_REAL32))
     assert bytewise_to_int(pv.param_value) == 5  # type mismatch: kept, answered
+
+
+def test_ap_landed_state_sequence_leg_overshoot_and_land_mode():
+    p = ap()
+    p.boot()
+    t0 = p.ls.t_s - 1.0
+    p.airborne(2.0)
+    assert p.landed_states(t0)[:3] == [mav.MAV_LANDED_STATE_ON_GROUND,
+                                       mav.MAV_LANDED_STATE_TAKEOFF, mav.MAV_LANDED_STATE_IN_AIR]
+    assert 0.6 <= p.waypoint_overshoot_m() <= 0.8  # "waypoint overshoot on a 13 m leg: 0.6–0.8 m"
+    _, on_ground_s, disarm_s = p.nav_land()
+    assert 2.0 <= disarm_s <= 2.3  # "LAND ... auto-disarm 2.1 s after touchdown"
+    assert on_ground_s <= disarm_s + 0.2
+
+
+def test_px4_nav_land_hold_and_arming_without_rc():
+    p = Probe("px4")
+    p.boot()
+    assert p.result(SET_MODE, 129, 3, 0) == ACCEPTED  # POSCTL
+    assert p.result(ARM, 1) == TEMP_REJECTED  # "POSCTL is refused (TEMPORARILY_REJECTED, ...)"
+    p.ls.run(0.05)
+    assert any(x.startswith("Arming denied: Resolve system health") for x in p.texts())
+    p.airborne(2.0)
+    assert p.result(SET_MODE, *PX4_HOLD) == ACCEPTED
+    z = []
+    p.until(lambda: z.append(-p.ls.pos()[2]) and False, 20.0)
+    assert 1.73 <= min(z) and max(z) <= 2.14  # "Hold ... altitude 1.73–2.14 m"
+    assert p.result(SET_MODE, 129, 6, 0) == TEMP_REJECTED  # no setpoints: no OFFBOARD
+    t0 = p.ls.t_s
+    touchdown_s, on_ground_s, disarm_s = p.nav_land()
+    assert 4.3 <= touchdown_s <= 4.9  # "touchdown 4.3–4.75 s after the command"
+    assert on_ground_s <= 5.4 + 1.0 and 5.8 <= disarm_s <= 7.5  # "auto-disarm 7.4–7.5 s"
+    assert p.landed_states(t0)[-2:] == [mav.MAV_LANDED_STATE_LANDING,
+                                        mav.MAV_LANDED_STATE_ON_GROUND]
