@@ -71,3 +71,23 @@ def test_bad_flags_exit_2_with_one_line(argv, flag, capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and flag in err and err.startswith("sitl-mock: error:")
+
+
+def test_realistic_by_default_ideal_and_warmup_flags():
+    c = cfg("--vehicles", "2", "--autopilot", "ardupilot")
+    assert all(not v.ideal and v.ekf_warmup_s is None for v in c.vehicles)
+    c = cfg("--ideal", "--ekf-warmup-s", "2.5")
+    assert c.vehicles[0].ideal and c.vehicles[0].ekf_warmup_s == 2.5
+    # the realistic parameter sets: ArduCopter 4.7 calls its system id MAV_SYSID
+    assert cfg("--autopilot", "ardupilot", "--param", "FS_GCS_ENABLE=1").vehicles[0].params
+    assert cfg("--param", "RTL_RETURN_ALT=10").vehicles[0].params == (("RTL_RETURN_ALT", 10.0),)
+
+
+@pytest.mark.parametrize(("argv", "flag"), [
+    (["--ekf-warmup-s", "-1"], "--ekf-warmup-s"),
+    (["--ideal", "--param", "RTL_RETURN_ALT=10"], "--param"),  # not in the --ideal set
+])
+def test_bad_realism_flags_exit_2(argv, flag, capsys):
+    with pytest.raises(SystemExit) as exc:
+        cfg(*argv)
+    assert exc.value.code == 2 and flag in capsys.readouterr().err
