@@ -43,8 +43,8 @@ def test_ardupilot_two_vehicles_own_origins_and_streams_only_on_request():
         assert kinds <= {"HEARTBEAT", "TIMESYNC", "STATUSTEXT"}, kinds
         local, origin = [], []
         for m in ms:
-            assert mc.command(m, M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-                              1e5) == M.MAV_RESULT_ACCEPTED
+            lpn_id = M.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+            assert mc.command(m, M.MAV_CMD_SET_MESSAGE_INTERVAL, lpn_id, 1e5) == 0
             local.append(mc.last(m, "LOCAL_POSITION_NED", 4.0))
             m.mav.command_long_send(1 + ms.index(m), 1, M.MAV_CMD_REQUEST_MESSAGE, 0,
                                     M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, 0, 0, 0, 0, 0, 0)
