@@ -255,8 +255,9 @@ def measure(flavour: str, ideal: bool) -> dict[str, str]:
                                 f"auto-disarm +{dis:.2f} s")
     p = Probe(flavour, ideal)
     p.boot()
+    p.request(ESS, 10.0)
     p.airborne()
-    acc, on_ground, refusals = p.disarm_after_touchdown()
+    acc, on_ground, refusals = p.disarm_after_touchdown(0.3 if p.px4 else 0.1)
     out["disarm after touchdown"] = f"accepted {acc:.2f} s after ({len(refusals)} refused)"
     out["ON_GROUND after touchdown"] = _fmt(on_ground, " s")
     p = Probe(flavour, ideal, starts=((0.0, 0.0, 0.0), (14.0, 0.0, 0.0)))
