@@ -76,6 +76,7 @@ class Flight:
         """Realistic: the estimator has an origin (modes needing position are allowed)."""
         self.arm_s = -math.inf
         self._climb_limit = NAN
+        self._ramp_from_s: float | None = None
         self._rtl_phase = ""
         self._rtl_down = 0.0
         self._prflt_extra_s = real.prflt_extra_s.draw(self.rng) if real else 0.0
@@ -253,7 +254,8 @@ class Flight:
         if self.behaviour is Behaviour.TAKEOFF:
             self._takeoff_down = self.home_ned[2] - self._p("MIS_TAKEOFF_ALT", 2.5)
         self.mode_version += 1
-        self._update_climb_limit(t_s)
+        self._ramp_from_s = None  # realistic PX4 on the ground: spool up, then ramp
+        self._climb_limit = 0.0 if self.real and self.real.spool_s and self.grounded else NAN
         self.guidance = self._compute_guidance()
         self._text("armed", "Armed")
         return ACCEPTED, None
@@ -393,20 +395,27 @@ class Flight:
         return True
 
     def _update_climb_limit(self, t_s: float) -> bool:
-        """Realistic PX4 takeoff from the ground: no lift for spool_s after arming, then climb
-        commands are scaled by a ramp 0 -> 1 over takeoff_ramp_s. True when it changed."""
+        """Realistic PX4 takeoff from the ground: no lift for spool_s after arming; from the
+        first climb demand after that, climb commands are scaled by a ramp 0 -> 1 over
+        takeoff_ramp_s (MPC_TKO_RAMP_T). True when the scale changed."""
         real = self.real
-        if real is None or not real.spool_s or not self.armed:
+        if real is None or math.isnan(self._climb_limit) or not self.armed:
             return False
-        since = t_s - self.arm_s - real.spool_s
-        if since >= real.takeoff_ramp_s:
-            limit = NAN
-        else:
-            limit = max(0.0, since) / real.takeoff_ramp_s
-        if math.isnan(limit) and math.isnan(self._climb_limit):
-            return False
-        self._climb_limit = limit
+        if self._ramp_from_s is None:
+            if t_s - self.arm_s < real.spool_s or not self._climb_demanded():
+                return False
+            self._ramp_from_s = t_s
+        since = t_s - self._ramp_from_s
+        self._climb_limit = NAN if since >= real.takeoff_ramp_s else since / real.takeoff_ramp_s
         return True
+
+    def _climb_demanded(self) -> bool:
+        b = self.behaviour
+        if b is Behaviour.TAKEOFF or self._guided_takeoff:
+            return True
+        vz, az = self._sp[5], self._sp[8]
+        return b is Behaviour.OFFBOARD and ((math.isfinite(vz) and vz < 0.0)
+                                            or (math.isfinite(az) and az < 0.0))
 
     def _px4_rtl_progress(self) -> bool:
         """Realistic PX4 RTL phases: climb -> home -> land. True on a phase change."""

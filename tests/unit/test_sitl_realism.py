@@ -338,3 +338,16 @@ def test_px4_nav_land_hold_and_arming_without_rc():
     assert on_ground_s <= 5.4 + 1.0 and 5.8 <= disarm_s <= 7.5  # "auto-disarm 7.4–7.5 s"
     assert p.landed_states(t0)[-2:] == [mav.MAV_LANDED_STATE_LANDING,
                                         mav.MAV_LANDED_STATE_ON_GROUND]
+
+
+def test_px4_takeoff_ramp_starts_at_the_climb_demand_not_at_arming():
+    p = Probe("px4")
+    p.boot()
+    p.stream(1.5, (0.0, 0.0, 0.0))
+    assert p.result(SET_MODE, 129, 6, 0) == ACCEPTED and p.result(ARM, 1) == ACCEPTED
+    p.stream(5.0, (0.0, 0.0, 0.0))  # spooled up, no climb asked
+    assert p.ls.fleet.state.on_ground[0]
+    p.stream(1.0, (0.0, 0.0, -1.0))
+    assert -p.ls.pos()[2] < 0.2  # still the soft ramp
+    p.stream(4.0, (0.0, 0.0, -1.0))
+    assert 1.05 <= -p.ls.pos()[2] <= 3.5
