@@ -42,7 +42,7 @@ class Estimator:
         self.origin_ned_m: list[float] | None = None
         self.origin_geo: tuple[int, int, int] | None = None
         """GPS_GLOBAL_ORIGIN (lat degE7, lon degE7, alt mm AMSL)."""
-        self.announced_ready = False
+        self.announced_ready = self.announced_gps = False
         self._rng = rng
 
     def since_boot(self, t_s: float) -> float:
@@ -67,6 +67,11 @@ class Estimator:
             self.set_origin([n, e, -self.z_offset_m])
             if self.real.texts["origin"]:
                 texts.append(self.real.texts["origin"])
+        gps_s = self.origin_at_s + self.real.gps_after_origin_s
+        if not self.announced_gps and has_gps and since >= gps_s:
+            self.announced_gps = True
+            if self.real.texts["gps"]:
+                texts.append(self.real.texts["gps"])
         if self.not_ready(t_s) is None and not self.announced_ready:
             self.announced_ready = True
             if self.real.texts["ready"]:

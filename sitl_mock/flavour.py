@@ -203,7 +203,7 @@ class Realism:
 
     texts: dict[str, str]
     """STATUSTEXT per event ('' = none): armed, disarmed, disarmed_land, disarmed_idle,
-    deny_disarm, deny_takeoff, takeoff_detected, landing_detected, failsafe, ready, origin."""
+    deny_disarm, deny_takeoff, takeoff_detected, landing_detected, failsafe, ready, origin, gps."""
     telemetry_from_s: float
     """Nothing at all is sent (or answered) before this, after boot [s]."""
     first_heartbeat_s: float
@@ -257,6 +257,8 @@ class Realism:
     param_bytewise: bool = False
     """Integers encoded bytewise in PARAM_VALUE.param_value (PX4) rather than C-cast (ArduPilot)."""
     sysid_param: str = "MAV_SYS_ID"
+    gps_after_origin_s: float = math.inf
+    """Status text "gps" this long after the origin (ArduPilot: GPS in use ≈50 s after boot)."""
 
 
 def _accel_bank_deg(accel_m_s2: float) -> float:
@@ -270,7 +272,7 @@ ARDUPILOT_REAL = Realism(
            "disarmed_land": "Disarming motors", "disarmed_idle": "Disarming motors",
            "deny_disarm": "", "deny_takeoff": "",  # "disarm" / "takeoff" rows: FAILED, no text
            "takeoff_detected": "", "landing_detected": "", "failsafe": "",
-           "ready": "", "origin": "EKF3 IMU0 origin set"},
+           "ready": "", "origin": "EKF3 IMU0 origin set", "gps": "EKF3 IMU0 is using GPS"},
     telemetry_from_s=0.0,
     first_heartbeat_s=0.0,
     origin_s=28.0,                  # "start-up": local position ≈28 s after boot (EKF origin)
@@ -308,6 +310,7 @@ ARDUPILOT_REAL = Realism(
         ("MAV_SYSID", 1.0, I16),        # 4.7 replaces SYSID_THISMAV (README "Running it")
     ),
     sysid_param="MAV_SYSID",
+    gps_after_origin_s=22.0,        # "start-up": "EKF3 IMU0 is using GPS" ≈50 s (origin 28 s)
 )
 
 _PX4_STREAMS_50 = (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
@@ -321,7 +324,8 @@ PX4_REAL = Realism(
            "disarmed_idle": "Disarmed by auto preflight disarming",
            "deny_disarm": "Disarming denied: not landed", "deny_takeoff": "",
            "takeoff_detected": "Takeoff detected", "landing_detected": "Landing detected",
-           "failsafe": "Failsafe activated", "ready": "Ready for takeoff!", "origin": ""},
+           "failsafe": "Failsafe activated", "ready": "Ready for takeoff!", "origin": "",
+           "gps": ""},
     telemetry_from_s=0.5,           # "start-up": LOCAL_POSITION_NED and GPS fix after 0.5 s,
     first_heartbeat_s=1.3,          # before the first HEARTBEAT (1.3 s); GPS_GLOBAL_ORIGIN 1.3 s
     origin_s=0.5,

@@ -41,6 +41,10 @@ def test_ap_startup_nothing_streams_until_requested_and_no_position_before_the_o
     t_origin = p.until(lambda: p.first("LOCAL_POSITION_NED") < math.inf, 40.0)
     assert 27.5 <= t_origin <= 28.5  # "local position ≈28 s after boot (EKF origin)"
     assert "EKF3 IMU0 origin set" in p.texts()
+    p.ls.run(49.5 - p.ls.t_s)
+    assert "EKF3 IMU0 is using GPS" not in p.texts()
+    p.ls.run(1.0)
+    assert "EKF3 IMU0 is using GPS" in p.texts()  # "EKF3 IMU0 is using GPS" ≈50 s
     for hz in (30.0, 50.0, 100.0):  # "29.9 / 48.6 / 97.2 Hz for 30 / 50 / 100 requested"
         p.request(LPN, hz)
         assert p.rates_hz(2.0)["LOCAL_POSITION_NED"] == pytest.approx(hz, rel=0.05)
