@@ -355,3 +355,34 @@ def test_px4_takeoff_ramp_starts_at_the_climb_demand_not_at_arming():
     assert -p.ls.pos()[2] < 0.2  # still the soft ramp
     p.stream(4.0, (0.0, 0.0, -1.0))
     assert 1.05 <= -p.ls.pos()[2] <= 3.5
+
+
+def test_realistic_vehicles_survive_every_command_and_garbage():
+    """Every command id the mock knows, with odd parameters, and random bytes: no handler
+    error, still answering (the realistic paths: reboot, origin, typed PARAM_SET, ...)."""
+    import numpy as np
+
+    from sitl_mock.config import VehicleConfig
+    from tests.unit.sitl_lockstep import Lockstep
+    ls = Lockstep(VehicleConfig(1, "px4"), VehicleConfig(2, "ardupilot", ekf_warmup_s=0.5))
+    ls.run(8.0)
+    rng = np.random.default_rng(1)
+    commands = (ARM, TAKEOFF, 21, 20, 17, SET_MODE, 511, 510, REQUEST, 520, 246, 12345)
+    odd = (math.nan, math.inf, -1.0, 0.0, 1.0, 21196.0, 1e9)
+    for k in range(600):
+        i = k % 2
+        params = [float(rng.choice(odd)) for _ in range(7)]
+        ls.command(commands[k % len(commands)], *params, i=i)
+        ls.send(mav.MAVLink_set_gps_global_origin_message(i + 1, int(rng.integers(-9e8, 9e8)),
+                                                          int(rng.integers(-18e8, 18e8)),
+                                                          int(rng.integers(-1e6, 1e6))), i)
+        ls.send(mav.MAVLink_param_set_message(i + 1, 1, b"COM_OBL_RC_ACT" if i == 0
+                                              else b"DISARM_DELAY", float(rng.choice(odd)),
+                                              int(rng.integers(1, 11))), i)
+        ls.send_bytes(rng.integers(0, 256, 40, dtype=np.uint8).tobytes(), i)
+        if k % 10 == 0:
+            ls.step()
+    for v in ls.vehicles:
+        assert v.stats.handler_errors == 0
+    ls.run(8.0)
+    assert ls.command(520, 1)[0].result == ACCEPTED
