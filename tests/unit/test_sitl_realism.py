@@ -29,7 +29,13 @@ ORIGIN = mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN
 
 
 def ap(**kw) -> Probe:
+    """ArduPilot with the EKF origin after 1 s (the 28 s row has its own test)."""
     return Probe("ardupilot", warmup_s=kw.pop("warmup_s", 1.0), **kw)
+
+
+def px4(**kw) -> Probe:
+    """PX4 ready to arm after 1 s (the start-up rows have their own test)."""
+    return Probe("px4", warmup_s=1.0, **kw)
 
 
 # ------------------------------------------------------------------------------ ArduPilot
@@ -217,7 +223,7 @@ def test_px4_set_gps_global_origin_used_without_gps():
 
 
 def test_px4_offboard_climbs_from_the_ground_softly():
-    p = Probe("px4")
+    p = px4()
     p.boot()
     p.stream(1.5, (0.0, 0.0, -1.0))
     assert p.result(SET_MODE, 129, 6, 0) == ACCEPTED and p.result(ARM, 1) == ACCEPTED
@@ -230,7 +236,7 @@ def test_px4_offboard_climbs_from_the_ground_softly():
 
 
 def test_px4_velocity_step_response():
-    p = Probe("px4")
+    p = px4()
     p.boot()
     p.airborne(2.0)
     r = p.step_response(repeats=1)
@@ -242,7 +248,7 @@ def test_px4_velocity_step_response():
 
 @pytest.mark.parametrize(("action", "mode"), [(None, "RTL"), (4, "LAND"), (5, "LOITER")])
 def test_px4_offboard_loss_takes_com_obl_rc_act_rtl_by_default(action, mode):
-    p = Probe("px4")
+    p = px4()
     p.boot()
     if action is not None:
         p.ls.send(mav.MAVLink_param_set_message(1, 1, b"COM_OBL_RC_ACT",
@@ -265,14 +271,14 @@ def _int_wire(value: int) -> float:
 
 
 def test_px4_disarm_rejected_until_the_land_detector_then_auto_disarm():
-    p = Probe("px4")
+    p = px4()
     p.boot()
     p.airborne(2.0)
     accepted_s, on_ground_s, refusals = p.disarm_after_touchdown(every_s=0.3)
     assert 3.8 <= accepted_s <= 6.8 and set(refusals) == {TEMP_REJECTED}
     assert 1.2 <= on_ground_s <= 5.4 + 1.0  # EXTENDED_SYS_STATE at 1 Hz
     assert "Landing detected" in p.texts() and "Disarmed by external command" in p.texts()
-    q = Probe("px4", seed=7)
+    q = px4(seed=7)
     q.boot()
     q.airborne(2.0)
     t_td = q.descend_to_touchdown()
@@ -283,7 +289,7 @@ def test_px4_disarm_rejected_until_the_land_detector_then_auto_disarm():
 
 
 def test_px4_preflight_auto_disarm_and_hold():
-    p = Probe("px4")
+    p = px4()
     p.boot()
     assert p.result(SET_MODE, *PX4_HOLD) == ACCEPTED and p.result(ARM, 1) == ACCEPTED
     t_arm = p.ls.t_s
@@ -292,7 +298,7 @@ def test_px4_preflight_auto_disarm_and_hold():
 
 
 def test_px4_params_full_set_int32_bytewise_and_set_acknowledged():
-    p = Probe("px4")
+    p = px4()
     p.boot()
     values = {m.param_id: m for m in p.ls.send(mav.MAVLink_param_request_list_message(1, 1))}
     for name in ("COM_OF_LOSS_T", "COM_OBL_RC_ACT", "COM_DISARM_PRFLT", "COM_DISARM_LAND",
@@ -324,7 +330,7 @@ def test_ap_landed_state_sequence_leg_overshoot_and_land_mode():
 
 
 def test_px4_nav_land_hold_and_arming_without_rc():
-    p = Probe("px4")
+    p = px4()
     p.boot()
     assert p.result(SET_MODE, 129, 3, 0) == ACCEPTED  # POSCTL
     assert p.result(ARM, 1) == TEMP_REJECTED  # "POSCTL is refused (TEMPORARILY_REJECTED, ...)"
@@ -345,7 +351,7 @@ def test_px4_nav_land_hold_and_arming_without_rc():
 
 
 def test_px4_takeoff_ramp_starts_at_the_climb_demand_not_at_arming():
-    p = Probe("px4")
+    p = px4()
     p.boot()
     p.stream(1.5, (0.0, 0.0, 0.0))
     assert p.result(SET_MODE, 129, 6, 0) == ACCEPTED and p.result(ARM, 1) == ACCEPTED
