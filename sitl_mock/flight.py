@@ -194,29 +194,9 @@ class Flight:
         self._rtl_phase = ""
         if mode.behaviour is Behaviour.TAKEOFF:
             self._takeoff_down = self.home_ned[2] - self._p("MIS_TAKEOFF_ALT", 2.5)
-        if mode.behaviour is Behaviour.RTL and self.real and self.flavour.name == "px4":
+        if mode.behaviour is Behaviour.RTL and self.flavour.name == "px4":
             self._start_px4_rtl()
         self.guidance = self._compute_guidance()
-
-    def _start_px4_rtl(self) -> None:
-        """PX4 RTL: climb to the return altitude (RTL_RETURN_ALT, RTL_CONE_ANG), fly home, land;
-        within NAV_ACC_RAD of home it lands at once."""
-        dn, de = self.home_ned[0] - self.pos[0], self.home_ned[1] - self.pos[1]
-        dist = math.hypot(dn, de)
-        if dist < self._p("NAV_ACC_RAD", 2.0):
-            self._rtl_phase, self._rtl_landing = "land", True
-            self._say(SEV_INFO, "RTL: land at destination")
-            return
-        ret, desc = self._p("RTL_RETURN_ALT", 60.0), self._p("RTL_DESCEND_ALT", 30.0)
-        cone = self._p("RTL_CONE_ANG", 45.0)
-        alt = ret
-        if 0.0 < cone < 90.0:
-            alt = min(max(dist / math.tan(math.radians(cone)), min(ret, desc)), ret)
-        alt = max(alt, self.home_ned[2] - self.pos[2])
-        self._rtl_down = self.home_ned[2] - alt
-        self._rtl_phase = "climb"
-        amsl = self.home_amsl_m + alt
-        self._say(SEV_INFO, f"RTL: start return at {amsl:.0f} m ({alt:.0f} m above destination)")
 
     def request_mode(self, mode: Mode | None, t_s: float) -> tuple[int, str | None]:
         """Switch to ``mode`` (None: unknown mode) following the flavour's rules."""
@@ -340,7 +320,7 @@ class Flight:
         self._last_t = t_s
         self.pos, self.vel, self.yaw_rad, self.on_ground = pos, vel, yaw_rad, on_ground
         self.battery.step(thrust_ratio, self.armed, on_ground, dt_s)
-        changed = self._land_detector(t_s) if self.real else False
+        changed = self._land_detector(t_s)
         if not self.armed:
             return
         if not self.grounded:
@@ -367,69 +347,20 @@ class Flight:
         if changed:
             self.guidance = self._compute_guidance()
 
+    # ------------------------------------------------ realistic hooks (real_flight.py)
+    def _start_px4_rtl(self) -> None:
+        """Realistic PX4 RTL set-up (RealFlight)."""
+
     def _land_detector(self, t_s: float) -> bool:
-        """Realistic land detector: 'landed' Realism.land_detect_s after touchdown, 'flying' at
-        lift-off. True when the verdict changed."""
-        real = self.real
-        assert real is not None
-        if not self.on_ground:
-            self.touchdown_s = None
-            if not self.landed:
-                return False
-            self.landed = False
-            self._text("takeoff_detected", "")
-            return True
-        if self.landed:
-            return False
-        if self.touchdown_s is None:
-            self.touchdown_s = t_s
-            span = real.land_mode_detect_s if (real.land_mode_detect_s and self.behaviour
-                                               is Behaviour.LAND) else real.land_detect_s
-            self._detect_after_s = span.draw(self.rng)
-            return False
-        if t_s - self.touchdown_s < self._detect_after_s:
-            return False
-        self.landed = True
-        self._rtl_phase = ""
-        self._text("landing_detected", "")
-        return True
+        """Realistic land detector (RealFlight); True when its verdict changed."""
+        return False
 
     def _update_climb_limit(self, t_s: float) -> bool:
-        """Realistic PX4 takeoff from the ground: no lift for spool_s after arming; from the
-        first climb demand after that, climb commands are scaled by a ramp 0 -> 1 over
-        takeoff_ramp_s (MPC_TKO_RAMP_T). True when the scale changed."""
-        real = self.real
-        if real is None or math.isnan(self._climb_limit) or not self.armed:
-            return False
-        if self._ramp_from_s is None:
-            if t_s - self.arm_s < real.spool_s or not self._climb_demanded():
-                return False
-            self._ramp_from_s = t_s
-        since = t_s - self._ramp_from_s
-        self._climb_limit = NAN if since >= real.takeoff_ramp_s else since / real.takeoff_ramp_s
-        return True
-
-    def _climb_demanded(self) -> bool:
-        b = self.behaviour
-        if b is Behaviour.TAKEOFF or self._guided_takeoff:
-            return True
-        vz, az = self._sp[5], self._sp[8]
-        return b is Behaviour.OFFBOARD and ((math.isfinite(vz) and vz < 0.0)
-                                            or (math.isfinite(az) and az < 0.0))
+        """Realistic PX4 takeoff ramp (RealFlight); True when it changed."""
+        return False
 
     def _px4_rtl_progress(self) -> bool:
-        """Realistic PX4 RTL phases: climb -> home -> land. True on a phase change."""
-        if self._rtl_phase == "climb" and abs(self.pos[2] - self._rtl_down) < RTL_CLIMB_TOL_M:
-            self._rtl_phase = "home"
-            return True
-        if self._rtl_phase == "home":
-            dn, de = self.pos[0] - self.home_ned[0], self.pos[1] - self.home_ned[1]
-            if dn * dn + de * de < RTL_ARRIVE_M ** 2:
-                self._rtl_phase, self._rtl_landing = "land", True
-                self._say(SEV_INFO, "RTL: land at destination")
-                return True
-        if self._rtl_phase == "land":
-            return True  # descent rate depends on height
+        """Realistic PX4 RTL phases (RealFlight); True on a change."""
         return False
 
     def _auto_disarm(self, t_s: float) -> bool:

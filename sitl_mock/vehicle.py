@@ -21,6 +21,7 @@ from sitl_mock.estimator import Estimator
 from sitl_mock.flavour import FLAVOURS, REALISM, Flavour, Realism
 from sitl_mock.flight import Flight
 from sitl_mock.params import REAL32, ParamTable
+from sitl_mock.real_flight import RealFlight
 
 Msg = mav.MAVLink_message
 UNSUPPORTED = mav.MAV_RESULT_UNSUPPORTED
@@ -116,7 +117,8 @@ class Vehicle:
 
     def _new_flight(self, start_ned_m: tuple[float, ...] | list[float]) -> Flight:
         s = (float(start_ned_m[0]), float(start_ned_m[1]), float(start_ned_m[2]))
-        flight = Flight(self.flavour, self.params, s, self.real, self.rng)
+        kind = Flight if self.real is None else RealFlight
+        flight = kind(self.flavour, self.params, s, self.real, self.rng)
         flight.home_amsl_m = self.home_geo.alt_amsl_m
         return flight
 
