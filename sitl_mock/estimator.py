@@ -26,7 +26,8 @@ class Estimator:
     """Boot timeline and EKF origin of one vehicle (drawn from the vehicle's seeded rng)."""
 
     def __init__(self, real: Realism, flavour: str, home: HomeGeo, boot_ned_m: list[float],
-                 t_s: float, rng: np.random.Generator, warmup_s: float | None) -> None:
+                 t_s: float, rng: np.random.Generator, warmup_s: float | None,
+                 noise_rng: np.random.Generator | None = None) -> None:
         self.real, self.flavour, self.home = real, flavour, home
         self.boot_s = t_s
         self.boot_ned_m = [boot_ned_m[0], boot_ned_m[1], 0.0]
@@ -43,7 +44,7 @@ class Estimator:
         self.origin_geo: tuple[int, int, int] | None = None
         """GPS_GLOBAL_ORIGIN (lat degE7, lon degE7, alt mm AMSL)."""
         self.announced_ready = self.announced_gps = False
-        self._rng = rng
+        self._noise_rng = noise_rng if noise_rng is not None else rng
 
     def since_boot(self, t_s: float) -> float:
         """Time since (re)boot [s]."""
@@ -105,6 +106,6 @@ class Estimator:
         o = self.origin_ned_m or self.boot_ned_m
         out = [pos_ned_m[0] - o[0], pos_ned_m[1] - o[1], pos_ned_m[2] - o[2]]
         if noisy and self.real.pos_noise_m > 0.0:
-            noise = self._rng.normal(0.0, self.real.pos_noise_m, 3)
+            noise = self._noise_rng.normal(0.0, self.real.pos_noise_m, 3)
             out = [x + float(dx) for x, dx in zip(out, noise, strict=True)]
         return out

@@ -340,6 +340,8 @@ PX4_REAL = Realism(
                 M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 0.5},  # "GPS_GLOBAL_ORIGIN streamed"
     land_detect_s=Span(3.8, 5.4),   # "ON_GROUND after touchdown" 1.2–5.4 s and "GCS disarm
                                     # after touchdown" accepted 3.8–6.8 s: both in 3.8–5.4
+    land_mode_detect_s=Span(5.4, 5.5),  # "MAV_CMD_NAV_LAND from 2 m": ON_GROUND 5.4 s after
+                                        # touchdown, auto-disarm 7.4–7.5 s (COM_DISARM_LAND 2)
     loss_from_receipt=False,        # "setpoints stop": AUTO.RTL 1.1–1.5 s after the last one
     setpoint_delay_s=0.125,         # "1 m/s OFFBOARD velocity step": dead 0.22–0.27 s,
     quad=QuadParams(                # t63 0.97–1.37 s, t90 3.4–4.9 s, peak 1.33–1.45 m/s²

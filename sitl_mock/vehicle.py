@@ -77,6 +77,9 @@ class Vehicle:
         self.real: Realism | None = None if cfg.ideal else REALISM[cfg.flavour]
         """Measured behaviour of the real autopilot; None with --ideal."""
         self.rng = np.random.default_rng([seed, cfg.sys_id])
+        """Draws of the measured ranges (start-up, land detector, z offset)."""
+        self.noise_rng = np.random.default_rng([seed, cfg.sys_id, 1])
+        """Estimate noise (its own stream: message rates do not shift the draws above)."""
         self.param_table = param_table(cfg.flavour, self.real, cfg.sys_id)
         self.params = self.param_table.values
         for name, value in cfg.params:
@@ -132,7 +135,7 @@ class Vehicle:
             return
         self.streams = tm.Streams(t_s, dict(self.real.streams_hz), REAL_STREAMABLE)
         self.estimator = Estimator(self.real, self.flavour.name, self.home_geo, boot_ned_m, t_s,
-                                   self.rng, self.ekf_warmup_s)
+                                   self.rng, self.ekf_warmup_s, self.noise_rng)
         self._since_boot_s = -1.0
         self.flight.has_position = False
         self.flight.not_ready = self.estimator.not_ready(t_s)

@@ -345,7 +345,8 @@ def test_px4_nav_land_hold_and_arming_without_rc():
     t0 = p.ls.t_s
     touchdown_s, on_ground_s, disarm_s = p.nav_land()
     assert 4.3 <= touchdown_s <= 4.9  # "touchdown 4.3–4.75 s after the command"
-    assert on_ground_s <= 5.4 + 1.0 and 5.8 <= disarm_s <= 7.5  # "auto-disarm 7.4–7.5 s"
+    assert 5.4 <= on_ground_s <= 5.5 + 1.0  # "ON_GROUND 5.4 s after true touchdown"
+    assert 7.4 <= disarm_s <= 7.5 + 0.02  # "auto-disarm 7.4–7.5 s after touchdown"
     assert p.landed_states(t0)[-2:] == [mav.MAV_LANDED_STATE_LANDING,
                                         mav.MAV_LANDED_STATE_ON_GROUND]
 
