@@ -278,7 +278,7 @@ ARDUPILOT_REAL = Realism(
     origin_s=28.0,                  # "start-up": local position ≈28 s after boot (EKF origin)
     ready_s=Span(0.0, 0.0),         # arming needs the position estimate: from the origin
     standby_s=Span(0.0, 0.0),
-    home_s=28.0,                    # home is set with the origin
+    home_s=0.0,                     # home comes with the origin (HOME_POSITION needs it)
     streams_hz={M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,  # "default telemetry": HEARTBEAT 1 Hz,
                 M.MAVLINK_MSG_ID_TIMESYNC: 0.1},  # STATUSTEXT, TIMESYNC until requested
     land_detect_s=Span(3.1, 3.5),   # "disarm": FAILED for 3.1–3.5 s after touchdown;

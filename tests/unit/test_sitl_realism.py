@@ -393,3 +393,11 @@ def test_realistic_vehicles_survive_every_command_and_garbage():
         assert v.stats.handler_errors == 0
     ls.run(8.0)
     assert ls.command(520, 1)[0].result == ACCEPTED
+
+
+def test_ap_home_position_comes_with_a_shortened_origin():
+    p = ap(warmup_s=2.0)
+    p.ls.run(2.5)
+    ack, home = p.ls.command(REQUEST, mav.MAVLINK_MSG_ID_HOME_POSITION)
+    assert ack.result == ACCEPTED and home.get_type() == "HOME_POSITION"
+    assert (home.x, home.y) == (0.0, 0.0)  # its own frame: home is where it booted
