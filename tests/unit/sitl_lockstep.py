@@ -13,8 +13,8 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
 from drca_common.mavlink_codec import Codec
-from sitl_mock.config import VehicleConfig
-from sitl_mock.fleet import Fleet
+from sitl_mock.config import HomeGeo, VehicleConfig
+from sitl_mock.fleet import fleet_for
 from sitl_mock.vehicle import Msg, Vehicle
 
 NAN = math.nan
@@ -24,14 +24,17 @@ class Lockstep:
     """N vehicles, one fake GCS (sysid 245, compid 190)."""
 
     def __init__(self, *cfgs: VehicleConfig, dt_s: float = 0.01,
-                 signing_key: bytes | None = None) -> None:
-        self.vehicles = [Vehicle(c) for c in cfgs]
+                 signing_key: bytes | None = None, seed: int = 0,
+                 home: HomeGeo | None = None) -> None:
+        self.vehicles = [Vehicle(c, home or HomeGeo(), seed=seed) for c in cfgs]
         self.codecs = [Codec(c.sys_id, signing_key, initial_timestamp=0) for c in cfgs]
-        self.fleet = Fleet(np.array([c.start_ned_m for c in cfgs], dtype=float))
+        self.fleet = fleet_for([v.real for v in self.vehicles], [c.start_ned_m for c in cfgs])
         self.gcs = mav.MAVLink(None, srcSystem=245, srcComponent=190)
         self.t_s = 0.0
         self.dt_s = dt_s
         self.telemetry: list[list[Msg]] = [[] for _ in cfgs]
+        self.log: list[list[tuple[float, Msg]]] = [[] for _ in cfgs]
+        """Every telemetry message with its send time (not drained by take)."""
 
     @property
     def v(self) -> Vehicle:
@@ -94,11 +97,13 @@ class Lockstep:
         self.t_s += self.dt_s
         s = f.state
         for i, v in enumerate(vs):
-            self.telemetry[i] += v.tick(self.t_s, self.dt_s, s.pos_ned_m[i].tolist(),
-                                        s.vel_ned_m_s[i].tolist(), float(f.roll_rad[i]),
-                                        float(f.pitch_rad[i]), float(f.yaw_rad[i]),
-                                        float(f.yaw_rate_rad_s[i]), bool(s.on_ground[i]),
-                                        float(f.thrust_ratio[i]))
+            out = v.tick(self.t_s, self.dt_s, s.pos_ned_m[i].tolist(),
+                         s.vel_ned_m_s[i].tolist(), float(f.roll_rad[i]),
+                         float(f.pitch_rad[i]), float(f.yaw_rad[i]),
+                         float(f.yaw_rate_rad_s[i]), bool(s.on_ground[i]),
+                         float(f.thrust_ratio[i]))
+            self.telemetry[i] += out
+            self.log[i] += [(self.t_s, m) for m in out]
 
     def take(self, kind: str, i: int = 0) -> list[Msg]:
         """Telemetry of a type sent so far (and forget it)."""
