@@ -30,6 +30,7 @@ from gcs.errors import GcsError
 from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
+from gcs.kernels import drca_step_for
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import tick_record
 from gcs.mission.executor import MissionExecutor
@@ -110,6 +111,7 @@ class ControlLoop:
         n = len(links)
         self.ids = [link.sys_id for link in links]
         self.executor = MissionExecutor(mission, s_max_m_s=params.s_max_m_s)
+        self.drca_step = drca_step_for(params)   # compiled (or loaded) now, not in a tick
         self.active = np.array([v.drca for v in mission.vehicles], bool)
         self.fusion = StateFusion(n, params.d_sep_m)
         self.monitor = VelocityMonitor(n)
@@ -190,7 +192,8 @@ class ControlLoop:
             v_d, phase = np.zeros_like(pos), ("ground",) * len(pos)
         present = airborne(pos) & known
         out = run_path(self.settings.command_path, pos, vel, v_d, self.params,
-                       active=self.active, present=present, d_sep_m=snap.d_sep_m)
+                       active=self.active, present=present, d_sep_m=snap.d_sep_m,
+                       drca_step=self.drca_step)
         self._check_velocity(snap, out.setpoint_vel_ned_m_s[:, :2])
         self._send_setpoints(out, snap)
         self.sent_s = self.clock.now_s()

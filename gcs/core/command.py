@@ -14,6 +14,7 @@ Arrays: rows are vehicles; (N, 3) arrays are NED.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,10 @@ from gcs.core import drca
 from gcs.core.params import DrcaParams, Geofence
 
 PATHS = ("velocity", "acceleration")
+
+#: An implementation of :func:`gcs.core.drca.step` (same arguments, same result): the numpy
+#: reference or a compiled kernel (gcs.kernels.drca_step_for picks one from DrcaParams.kernel).
+DrcaStep = Callable[..., drca.DrcaResult]
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,10 +72,12 @@ def apply_geofence(pos_ned_m: np.ndarray, vel_des_ned_m_s: np.ndarray,
 def run_path(path: str, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
              vel_des_ned_m_s: np.ndarray, params: DrcaParams, *,
              active: np.ndarray | None = None, present: np.ndarray | None = None,
-             d_sep_m: np.ndarray | None = None) -> CommandOutput:
+             d_sep_m: np.ndarray | None = None,
+             drca_step: DrcaStep = drca.step) -> CommandOutput:
     """One tick of the named command path ("velocity" or "acceleration") for all vehicles.
 
     pos_ned_m, vel_ned_m_s, vel_des_ned_m_s: (N, 3). active, present, d_sep_m: see drca.step.
+    drca_step: the DRCA implementation to run (default the numpy reference).
     """
     if path not in PATHS:
         raise ValueError(f"command path must be one of {PATHS}, got {path!r}")
@@ -78,7 +85,7 @@ def run_path(path: str, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
     vel_ne = vel_ned_m_s[:, :2]
     gain_s = params.dt_gain_s if path == "velocity" else params.accel_tau_s
     u_d = (v_d[:, :2] - vel_ne) / gain_s
-    result = drca.step(pos_ned_m[:, :2], vel_ne, u_d, params,
+    result = drca_step(pos_ned_m[:, :2], vel_ne, u_d, params,
                        active=active, present=present, d_sep_m=d_sep_m)
     nan3 = np.full_like(v_d, np.nan)
     if path == "velocity":

@@ -20,6 +20,7 @@ BANK_30_ACCEL_M_S2 = GRAVITY_M_S2 * math.tan(math.radians(30.0))
 
 TURNS = ("left", "right")
 DECOMPOSITIONS = ("world", "body")
+KERNELS = ("numpy", "numba")
 
 
 class ParamError(ConfigError):
@@ -113,6 +114,11 @@ class DrcaParams:
     geofence: Geofence | None = None
     """Optional keep-in box; None disables boundary keeping."""
 
+    kernel: str = "numpy"
+    """Implementation of the DRCA step: "numpy" (gcs/core/drca.py, the reference) or "numba"
+    (gcs/kernels/drca_numba.py, compiled, the same results to 1e-9; docs/drca.md). Where numba
+    is missing, "numba" runs numpy with a warning."""
+
     def __post_init__(self) -> None:
         for name in ("d_sep_m", "s_max_m_s", "u_max_m_s2", "eps_m_s", "gamma_m", "rate_hz",
                      "accel_tau_s", "hover_speed_m_s"):
@@ -139,6 +145,8 @@ class DrcaParams:
         if self.decomposition not in DECOMPOSITIONS:
             raise ParamError("decomposition",
                              f"must be one of {DECOMPOSITIONS}, got {self.decomposition!r}")
+        if self.kernel not in KERNELS:
+            raise ParamError("kernel", f"must be one of {KERNELS}, got {self.kernel!r}")
 
     @property
     def dt_gain_s(self) -> float:

@@ -32,11 +32,11 @@ from typing import Any
 import numpy as np
 
 from drca_common.dynamics import Command, QuadParams, QuadState, set_armed, step_quad
-from gcs.core import drca
-from gcs.core.command import CommandOutput, apply_geofence, run_path
+from gcs.core.command import CommandOutput, DrcaStep, apply_geofence, run_path
 from gcs.core.fleet_state import airborne
 from gcs.core.params import DrcaParams
 from gcs.core.separation import SeparationTracker
+from gcs.kernels import drca_step_for
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import params_record, tick_record
 from gcs.mission.executor import MissionExecutor
@@ -154,6 +154,7 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
     executor = MissionExecutor(mission, s_max_m_s=params.s_max_m_s)
     active = np.array([v.drca for v in mission.vehicles], dtype=bool)
     orca = _make_orca(options, n, params)
+    drca_step = drca_step_for(params)
     compute_s: list[float] = []
     tracker = SeparationTracker(n, params.d_sep_m, radius_m=params.gamma_m)
     delay_ticks = round(options.command_delay_s / tick_s)
@@ -169,7 +170,7 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
         state = _apply_actions(state, guidance.actions, writer, t_s, mission)
         present = airborne(state.pos_ned_m)
         out = _avoid(options, state, guidance.vel_des_ned_m_s, params, active, present, orca,
-                     compute_s)
+                     compute_s, drca_step)
         res = out.drca
         for i, j in tracker.update(state.pos_ned_m[:, :2], present, res.in_bound, res.conflict):
             if writer is not None:
@@ -225,13 +226,13 @@ def _make_orca(options: SimOptions, n: int, params: DrcaParams) -> Any:
 
 def _avoid(options: SimOptions, state: QuadState, vel_des_ned_m_s: np.ndarray,
            params: DrcaParams, active: np.ndarray, present: np.ndarray, orca: Any,
-           compute_s: list[float]) -> CommandOutput:
+           compute_s: list[float], drca_step: DrcaStep) -> CommandOutput:
     """One tick of the avoidance method; appends the timed call's wall time to compute_s."""
     pos, vel = state.pos_ned_m, state.vel_ned_m_s
     if options.method == "drca":
         t0 = time.perf_counter()
         out = run_path(options.path, pos, vel, vel_des_ned_m_s, params, active=active,
-                       present=present)
+                       present=present, drca_step=drca_step)
         compute_s.append(time.perf_counter() - t0)
         return out
     t0 = time.perf_counter()
@@ -242,15 +243,16 @@ def _avoid(options: SimOptions, state: QuadState, vel_des_ned_m_s: np.ndarray,
     else:
         vel_new_ne = v_d[:, :2].copy()
     compute_s.append(time.perf_counter() - t0)
-    return _baseline_output(pos, vel, v_d, vel_new_ne, params, present)
+    return _baseline_output(pos, vel, v_d, vel_new_ne, params, present, drca_step)
 
 
 def _baseline_output(pos: np.ndarray, vel: np.ndarray, v_d: np.ndarray, vel_new_ne: np.ndarray,
-                     params: DrcaParams, present: np.ndarray) -> CommandOutput:
+                     params: DrcaParams, present: np.ndarray,
+                     drca_step: DrcaStep) -> CommandOutput:
     """CommandOutput of a non-DRCA tick: DRCA's geometric flags (DRCA inactive), our setpoint."""
     gain_s = params.dt_gain_s
     u_d = (v_d[:, :2] - vel[:, :2]) / gain_s
-    flags = drca.step(pos[:, :2], vel[:, :2], u_d, params,
+    flags = drca_step(pos[:, :2], vel[:, :2], u_d, params,
                       active=np.zeros(len(pos), bool), present=present)
     setpoint = v_d.copy()
     setpoint[:, :2] = vel_new_ne

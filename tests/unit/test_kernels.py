@@ -1,0 +1,71 @@
+"""Choosing the DRCA kernel: DrcaParams.kernel, the numpy fallback, and the kernel's own checks."""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import sys
+
+import numpy as np
+import pytest
+
+from gcs.core import drca
+from gcs.core.params import DrcaParams, ParamError
+from gcs.kernels import drca_numba, drca_step_for
+
+
+def test_kernel_parameter_selects_the_implementation():
+    assert drca_step_for(DrcaParams()) is drca.step
+    assert drca_step_for(DrcaParams(kernel="numba")) is drca_numba.step
+
+
+def test_unknown_kernel_is_a_param_error_naming_it():
+    with pytest.raises(ParamError, match=r"kernel: must be one of \('numpy', 'numba'\)"):
+        DrcaParams(kernel="cuda")
+
+
+def test_without_numba_the_numpy_kernel_runs_with_one_warning(monkeypatch, caplog):
+    monkeypatch.setitem(sys.modules, "gcs.kernels.drca_numba", None)   # import fails
+    with caplog.at_level(logging.WARNING, logger="gcs.kernels"):
+        assert drca_step_for(DrcaParams(kernel="numba")) is drca.step
+    [record] = caplog.records
+    assert "drca.kernel 'numba' unavailable" in record.getMessage()
+    assert "running the numpy kernel" in record.getMessage()
+
+
+@dataclasses.dataclass(frozen=True)
+class FutureParams(DrcaParams):
+    """DrcaParams with a field the compiled kernel does not know (e.g. a new maneuver)."""
+
+    maneuver: str = "all_turn_left"
+
+
+def test_parameters_the_kernel_lacks_fall_back_to_numpy(caplog):
+    assert drca_step_for(FutureParams(kernel="numba")) is drca_numba.step   # default: fine
+    params = FutureParams(kernel="numba", maneuver="roundabout")
+    with caplog.at_level(logging.WARNING, logger="gcs.kernels"):
+        assert drca_step_for(params) is drca.step
+    assert "does not implement maneuver='roundabout'" in caplog.text
+    with pytest.raises(ValueError, match="does not implement maneuver='roundabout'"):
+        drca_numba.step(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), params)
+
+
+def test_kernel_rejects_masks_of_the_wrong_shape_and_non_finite_input():
+    z = np.zeros((3, 2))
+    with pytest.raises(ValueError, match=r"present must have shape \(3,\), got \(2,\)"):
+        drca_numba.step(z, z, z, DrcaParams(), present=np.ones(2, bool))
+    with pytest.raises(ValueError, match=r"d_sep_m must have shape \(3,\), got \(3, 1\)"):
+        drca_numba.step(z, z, z, DrcaParams(), d_sep_m=np.ones((3, 1)))
+    with pytest.raises(ValueError, match="u_d_ne_m_s2 must be finite"):
+        drca_numba.step(z, z, np.full((3, 2), np.inf), DrcaParams())
+
+
+def test_kernel_takes_strided_and_integer_input_and_leaves_it_alone():
+    pos = np.array([[-2, 0, -1], [2, 0, -1]])             # ints, (N, 3) sliced below
+    vel = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+    before = vel.copy()
+    res = drca_numba.step(pos[:, :2], vel[:, :2], np.zeros((2, 2)), DrcaParams())
+    ref = drca.step(pos[:, :2], vel[:, :2], np.zeros((2, 2)), DrcaParams())
+    np.testing.assert_array_equal(res.u_ne_m_s2, ref.u_ne_m_s2)
+    np.testing.assert_array_equal(vel, before)
+    assert list(res.mode) == [drca.MODE_MANEUVER] * 2
