@@ -5,5 +5,8 @@ COPY pyproject.toml README.md ./
 COPY gcs gcs
 COPY sitl_mock sitl_mock
 RUN pip install --no-cache-dir .
+# Compile the numba DRCA kernel into the image's cache (~/.cache/drca-gcs/numba), so that a
+# daemon start loads it in under a second instead of compiling (docs/drca.md).
+RUN python -c "from gcs.kernels import drca_numba; drca_numba.warm_up()"
 COPY missions missions
 COPY config config
