@@ -31,6 +31,7 @@ from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapReceiver, MocapTracker
 from gcs.io.telemetry import daemon_telemetry
+from gcs.kernels import drca_step_for
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import params_record
 from gcs.mission.model import Mission
@@ -210,12 +211,14 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
     stop = stop or asyncio.Event()
     params = params_for_mission(mission, overrides, base=settings.drca)
     vehicles = vehicles_for(settings, mission)
+    drca_step = drca_step_for(params)   # a first compile blocks: before any link is open
     async with contextlib.AsyncExitStack() as stack:
         links, tracker, tlog = await open_adapters(stack, settings, vehicles, clock,
                                                    log_path.with_suffix(".tlog"))
         writer = stack.enter_context(FlightLogWriter(log_path))
         writer.meta(_meta(settings, mission, params))
-        loop = ControlLoop(settings, params, mission, links, tracker, clock, writer, tlog)
+        loop = ControlLoop(settings, params, mission, links, tracker, clock, writer, tlog,
+                           drca_step=drca_step)
         telemetry = (await stack.enter_async_context(daemon_telemetry(settings.zenoh, loop,
                                                                       mission))
                      if settings.zenoh.enabled else None)

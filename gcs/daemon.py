@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from gcs.clock import Clock
-from gcs.core.command import run_path, setpoints_sane
+from gcs.core.command import DrcaStep, run_path, setpoints_sane
 from gcs.core.drca import MODE_NAMES
 from gcs.core.fleet_state import FleetSnapshot, StateFusion, airborne
 from gcs.core.monitor import VelocityMonitor
@@ -104,14 +104,15 @@ class ControlLoop:
 
     def __init__(self, settings: Settings, params: DrcaParams, mission: Mission,
                  links: list[VehicleLink], tracker: MocapTracker | None, clock: Clock,
-                 writer: FlightLogWriter | None, tlog: TlogWriter | None = None) -> None:
+                 writer: FlightLogWriter | None, tlog: TlogWriter | None = None,
+                 drca_step: DrcaStep | None = None) -> None:
         self.settings, self.params, self.mission = settings, params, mission
         self.links, self.tracker, self.clock, self.writer = links, tracker, clock, writer
         self.tlog = tlog
         n = len(links)
         self.ids = [link.sys_id for link in links]
         self.executor = MissionExecutor(mission, s_max_m_s=params.s_max_m_s)
-        self.drca_step = drca_step_for(params)   # compiled (or loaded) now, not in a tick
+        self.drca_step = drca_step or drca_step_for(params)  # compiled now, not in a tick
         self.active = np.array([v.drca for v in mission.vehicles], bool)
         self.fusion = StateFusion(n, params.d_sep_m)
         self.monitor = VelocityMonitor(n)
