@@ -77,7 +77,7 @@ def unsupported(params: DrcaParams) -> tuple[str, ...]:
                  and getattr(params, f.name) != getattr(default, f.name))
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _inside(cross, dot, sin_a):
     """|beta| < alpha for beta = atan2(cross, dot), alpha = asin(sin_a), without the trigonometry
     unless the answer is within TRIG_BAND of the cone edge: there, the reference's own test."""
@@ -131,7 +131,7 @@ def _cone(st, i, j):
     return dist, dist < d_pair, maneuver, vx, vy, ex, ey, inx, iny, limit
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _p_axis(ex, ey, e_sq, inx, iny, limit, ax0, ax1, p_plus, p_minus):
     """One pair's p+ and p- along one axis, folded into the running minima (drca._p_extremes)."""
     if e_sq <= EPS * EPS:
@@ -299,7 +299,7 @@ def _kernel(pos, vel, u_d, active, present, d_veh, gamma, eps, eps_sq,
     return u_ne, mode, flags, p_plus, p_minus, u_d_box, nearest, n_pairs
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _saturate(u_t, u_n, v_t, v_n, u_max, s_max):
     """drca.saturate for one vehicle."""
     prod_t, prod_n = u_t * v_t, u_n * v_n
