@@ -10,12 +10,14 @@ tests/scenarios/test_kernel_scenarios.py every mission flown with each). What di
   stencil. Both find exactly the pairs with |r|^2 < gamma^2.
 * **One cone per unordered pair**: every quantity of the pair (j, i) is bit-exactly the copy or the
   negation of (i, j)'s (r, v, c, e and the inward direction change sign; beta, alpha, |e|^2 do
-  not), so each pair's trigonometry is done once and accumulated into both vehicles.
+  not), so each pair's cone is computed once and accumulated into both vehicles.
 * **No pair arrays**: p+, p-, the flags, the nearest distance and the hovering rule's nearest
   conflict are reduced per vehicle as the pairs are found (ties broken by the larger index, as
   the reference's stable sort does).
-* **libm's atan2/asin**: numpy's SIMD loops differ from them by an ulp; that can only change a
-  decision where |beta| is within an ulp of alpha (a vehicle exactly on a cone edge).
+* **The conflict test by sines**: |beta| < alpha is decided by |r x v| against
+  sin(alpha) |(r x v, r . v)| (receding pairs, r . v <= 0, never conflict); only within
+  ``TRIG_BAND`` of the edge does it take atan2 and asin, libm's. numpy's SIMD loops differ from
+  libm by an ulp: the kernels can disagree only where |beta| is within an ulp of alpha.
 
 Only the thesis's maneuver is compiled: :func:`unsupported` names the DrcaParams fields this
 kernel does not implement whose values are not the default (gcs.kernels then runs numpy).
@@ -48,8 +50,10 @@ from gcs.core.params import DrcaParams  # noqa: E402
 EPS = drca.EPS
 MODE_FREE, MODE_MAINTAIN, MODE_MANEUVER = drca.MODE_FREE, drca.MODE_MAINTAIN, drca.MODE_MANEUVER
 
-#: Up to this many present vehicles every pair is tested; above, the cell list (measured on the
-#: bench's circle: the two cost the same near 64 vehicles).
+#: Up to this many present vehicles every pair is tested; above, the cell list. Measured (CPU
+#: time per step): on the bench's circle the two cost the same near 48 vehicles and the cells
+#: save 23 % at 128; on a packed 1.5 m square, where most pairs are in bound anyway, all pairs
+#: stay 5-15 % cheaper up to 256.
 DENSE_MAX_N = 64
 #: Cells are this much wider than gamma: rounding of x/cell can then never put two vehicles
 #: closer than gamma two cells apart (for coordinates below 1e9 gamma).
