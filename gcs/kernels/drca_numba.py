@@ -82,6 +82,16 @@ def unsupported(params: DrcaParams) -> tuple[str, ...]:
 
 
 @numba.njit(cache=True, nogil=True)
+def _all_finite(pos, vel, u_d):
+    """The reference's input check, finite part, without three numpy reductions."""
+    for arr in (pos, vel, u_d):
+        for x in arr.ravel():
+            if not math.isfinite(x):
+                return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
 def _inside(cross, dot, sin_a):
     """|beta| < alpha for beta = atan2(cross, dot), alpha = asin(sin_a), without the trigonometry
     unless the answer is within TRIG_BAND of the cone edge: there, the reference's own test."""
@@ -266,11 +276,12 @@ def _kernel(pos, vel, u_d, active, present, d_veh, gamma, eps, eps_sq,
 
     u_ne, u_d_box = np.empty((n, 2)), np.empty((n, 2))
     mode = np.zeros(n, np.int8)
-    flags = np.zeros((n, 3), np.bool_)         # in bound, collision, conflict (incl. colliding)
+    in_bound, collision = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
+    conflict = np.zeros(n, np.bool_)           # the flag reported: not colliding
     p_plus, p_minus, nearest = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
     for i in range(n):
-        flags[i, 0], flags[i, 1], flags[i, 2] = st[i, IN_BOUND] > 0, st[i, COLLIDE] > 0, \
-            st[i, CONFLICT] > 0
+        in_bound[i], collision[i] = st[i, IN_BOUND] > 0, st[i, COLLIDE] > 0
+        conflict[i] = st[i, CONFLICT] > 0 and not collision[i]
         p_plus[i, 0], p_plus[i, 1] = st[i, PP_T], st[i, PP_N]
         p_minus[i, 0], p_minus[i, 1] = st[i, PM_T], st[i, PM_N]
         nearest[i] = st[i, NEAR]
@@ -280,7 +291,7 @@ def _kernel(pos, vel, u_d, active, present, d_veh, gamma, eps, eps_sq,
         v_t = vel[i, 0] * t0 + vel[i, 1] * t1
         v_n = vel[i, 0] * n0 + vel[i, 1] * n1
         u_t, u_n = ud_t, ud_n
-        if active[i] and present[i] and flags[i, 2]:
+        if active[i] and present[i] and st[i, CONFLICT] > 0:   # colliding and closing too
             mode[i] = MODE_MANEUVER
             h0, h1 = heading[i, 0], heading[i, 1]
             if speed[i] < hover:       # hovering rule: turn the nearest conflict's v_i - v_j
@@ -290,7 +301,7 @@ def _kernel(pos, vel, u_d, active, present, d_veh, gamma, eps, eps_sq,
             a0, a1 = u_max * h0, u_max * h1
             m0, m1 = turn_sign * a1, -turn_sign * a0          # u_max L h
             u_t, u_n = m0 * t0 + m1 * t1, m0 * n0 + m1 * n1
-        elif active[i] and present[i] and flags[i, 0]:
+        elif active[i] and present[i] and in_bound[i]:
             mode[i] = MODE_MAINTAIN
             u_min = -u_max
             u_t = ((u_min / eps) * p_plus[i, 0] + (u_max / eps) * p_minus[i, 0]
@@ -300,7 +311,7 @@ def _kernel(pos, vel, u_d, active, present, d_veh, gamma, eps, eps_sq,
         u_t, u_n = _saturate(u_t, u_n, v_t, v_n, u_max, s_max)
         u_ne[i, 0], u_ne[i, 1] = u_t * t0 + u_n * n0, u_t * t1 + u_n * n1
         u_d_box[i, 0], u_d_box[i, 1] = ud_t * t0 + ud_n * n0, ud_t * t1 + ud_n * n1
-    return u_ne, mode, flags, p_plus, p_minus, u_d_box, nearest, n_pairs
+    return u_ne, mode, in_bound, conflict, collision, p_plus, p_minus, u_d_box, nearest, n_pairs
 
 
 @numba.njit(cache=True, nogil=True)
@@ -346,18 +357,22 @@ def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
     pos = np.ascontiguousarray(pos_ne_m, dtype=np.float64)
     vel = np.ascontiguousarray(vel_ne_m_s, dtype=np.float64)
     u_d = np.ascontiguousarray(u_d_ne_m_s2, dtype=np.float64)
-    n_veh = drca._check_inputs(pos, vel, u_d)
-    u_ne, mode, flags, p_plus, p_minus, u_d_box, nearest, n_pairs = _kernel(
+    n_veh = pos.shape[0] if pos.ndim == 2 else -1
+    if pos.shape != (n_veh, 2) or vel.shape != pos.shape or u_d.shape != pos.shape \
+            or not _all_finite(pos, vel, u_d):
+        drca._check_inputs(pos, vel, u_d)   # raises the reference's error
+    out = _kernel(
         pos, vel, u_d, _mask(active, n_veh, "active", np.bool_, True),
         _mask(present, n_veh, "present", np.bool_, True),
         _mask(d_sep_m, n_veh, "d_sep_m", np.float64, params.d_sep_m),
         float(params.gamma_m), float(params.eps_m_s), float(params.eps_m_s**2),
         float(params.u_max_m_s2), float(params.s_max_m_s), float(params.hover_speed_m_s),
         params.decomposition == "body", 1.0 if params.turn == "left" else -1.0, int(dense_max_n))
+    u_ne, mode, in_bound, conflict, collision, p_plus, p_minus, u_d_box, nearest, n_pairs = out
     return drca.DrcaResult(
-        u_ne_m_s2=u_ne, mode=mode, in_bound=flags[:, 0].copy(),
-        conflict=flags[:, 2] & ~flags[:, 1], collision=flags[:, 1].copy(), p_plus=p_plus,
-        p_minus=p_minus, u_d_box_ne_m_s2=u_d_box, nearest_m=nearest, n_pairs=int(n_pairs))
+        u_ne_m_s2=u_ne, mode=mode, in_bound=in_bound, conflict=conflict, collision=collision,
+        p_plus=p_plus, p_minus=p_minus, u_d_box_ne_m_s2=u_d_box, nearest_m=nearest,
+        n_pairs=int(n_pairs))
 
 
 def warm_up() -> None:
