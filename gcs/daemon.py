@@ -24,6 +24,7 @@ import numpy as np
 
 from gcs.clock import Clock
 from gcs.control.controller import Controller, Snapshot, TickOutput
+from gcs.core.command import DrcaStep
 from gcs.core.drca import MODE_NAMES
 from gcs.core.fleet_state import FleetSnapshot, StateFusion
 from gcs.core.monitor import VelocityMonitor
@@ -34,6 +35,7 @@ from gcs.io.mavlink.autopilots import IN_AIR, ON_GROUND
 from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
+from gcs.kernels import drca_step_for
 from gcs.log.background import BackgroundFlightLog
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import tick_record
@@ -115,14 +117,16 @@ class ControlLoop:
     def __init__(self, settings: Settings, params: DrcaParams, mission: Mission,
                  links: list[VehicleLink], tracker: MocapTracker | None, clock: Clock,
                  writer: FlightLogWriter | BackgroundFlightLog | None,
-                 tlog: TlogWriter | None = None) -> None:
+                 tlog: TlogWriter | None = None, drca_step: DrcaStep | None = None) -> None:
         self.settings, self.params, self.mission = settings, params, mission
         self.links, self.tracker, self.clock, self.writer = links, tracker, clock, writer
         self.tlog = tlog
         n = len(links)
         self.ids = [link.sys_id for link in links]
-        self.controller = Controller(mission, params, command_path=settings.command_path)
-        """The per-tick logic shared with the lockstep simulation (gcs/control)."""
+        self.controller = Controller(mission, params, command_path=settings.command_path,
+                                     drca_step=drca_step or drca_step_for(params))
+        """The per-tick logic shared with the lockstep simulation (gcs/control); the DRCA
+        kernel is compiled now, not in a tick."""
         self.executor = self.controller.executor
         self.metrics = self.controller.metrics
         self.fusion = StateFusion(n, params.d_sep_m)

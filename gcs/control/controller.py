@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.core.command import CommandOutput, run_path, setpoints_sane
+from gcs.core import drca
+from gcs.core.command import CommandOutput, DrcaStep, run_path, setpoints_sane
 from gcs.core.fleet_state import airborne
 from gcs.core.params import DrcaParams
 from gcs.core.separation import SeparationTracker
@@ -94,7 +95,7 @@ class Controller:
     """The per-tick logic of one mission on N vehicles."""
 
     def __init__(self, mission: Mission, params: DrcaParams, *, command_path: str = "velocity",
-                 avoid: Avoider | None = None) -> None:
+                 avoid: Avoider | None = None, drca_step: DrcaStep = drca.step) -> None:
         self.mission, self.params, self.command_path = mission, params, command_path
         n = len(mission.vehicles)
         self.ids = [v.sys_id for v in mission.vehicles]
@@ -106,6 +107,7 @@ class Controller:
         self.hold_all = False
         """Shutdown: the mission stops and every vehicle is commanded to hold still."""
         self._avoid = avoid or self._command_path
+        self._drca_step = drca_step
         self._start_ned_m = np.array([[*v.start_ne_m, -v.start_alt_m] for v in mission.vehicles],
                                      dtype=float).reshape(n, 3)
         self._conflict = np.zeros(n, bool)
@@ -114,7 +116,7 @@ class Controller:
     def _command_path(self, pos: np.ndarray, vel: np.ndarray, v_d: np.ndarray,
                       present: np.ndarray, d_sep_m: np.ndarray | None) -> CommandOutput:
         return run_path(self.command_path, pos, vel, v_d, self.params, active=self.active,
-                        present=present, d_sep_m=d_sep_m)
+                        present=present, d_sep_m=d_sep_m, drca_step=self._drca_step)
 
     def start(self) -> None:
         """The mission starts at the next tick (the vehicles are armed and ready)."""

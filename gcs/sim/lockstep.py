@@ -33,9 +33,9 @@ import numpy as np
 
 from drca_common.dynamics import Command, QuadParams, QuadState, set_armed, step_quad
 from gcs.control.controller import Controller, Snapshot
-from gcs.core import drca
-from gcs.core.command import CommandOutput, apply_geofence, run_path
+from gcs.core.command import CommandOutput, DrcaStep, apply_geofence, run_path
 from gcs.core.params import DrcaParams
+from gcs.kernels import drca_step_for
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import params_record, tick_record
 from gcs.mission.model import Mission
@@ -151,11 +151,13 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
     state = _start_state(mission)
     active = np.array([v.drca for v in mission.vehicles], dtype=bool)
     orca = _make_orca(options, n, params)
+    drca_step = drca_step_for(params)
     compute_s: list[float] = []
 
     def avoid(pos: np.ndarray, vel: np.ndarray, v_d: np.ndarray, present: np.ndarray,
               d_sep_m: np.ndarray | None) -> CommandOutput:
-        return _avoid(options, pos, vel, v_d, params, active, present, orca, compute_s)
+        return _avoid(options, pos, vel, v_d, params, active, present, orca, compute_s,
+                      drca_step)
 
     controller = Controller(mission, params, command_path=options.path, avoid=avoid)
     controller.start()
@@ -226,12 +228,12 @@ def _make_orca(options: SimOptions, n: int, params: DrcaParams) -> Any:
 
 def _avoid(options: SimOptions, pos: np.ndarray, vel: np.ndarray, vel_des_ned_m_s: np.ndarray,
            params: DrcaParams, active: np.ndarray, present: np.ndarray, orca: Any,
-           compute_s: list[float]) -> CommandOutput:
+           compute_s: list[float], drca_step: DrcaStep) -> CommandOutput:
     """One tick of the avoidance method; appends the timed call's wall time to compute_s."""
     if options.method == "drca":
         t0 = time.perf_counter()
         out = run_path(options.path, pos, vel, vel_des_ned_m_s, params, active=active,
-                       present=present)
+                       present=present, drca_step=drca_step)
         compute_s.append(time.perf_counter() - t0)
         return out
     t0 = time.perf_counter()
@@ -242,15 +244,16 @@ def _avoid(options: SimOptions, pos: np.ndarray, vel: np.ndarray, vel_des_ned_m_
     else:
         vel_new_ne = v_d[:, :2].copy()
     compute_s.append(time.perf_counter() - t0)
-    return _baseline_output(pos, vel, v_d, vel_new_ne, params, present)
+    return _baseline_output(pos, vel, v_d, vel_new_ne, params, present, drca_step)
 
 
 def _baseline_output(pos: np.ndarray, vel: np.ndarray, v_d: np.ndarray, vel_new_ne: np.ndarray,
-                     params: DrcaParams, present: np.ndarray) -> CommandOutput:
+                     params: DrcaParams, present: np.ndarray,
+                     drca_step: DrcaStep) -> CommandOutput:
     """CommandOutput of a non-DRCA tick: DRCA's geometric flags (DRCA inactive), our setpoint."""
     gain_s = params.dt_gain_s
     u_d = (v_d[:, :2] - vel[:, :2]) / gain_s
-    flags = drca.step(pos[:, :2], vel[:, :2], u_d, params,
+    flags = drca_step(pos[:, :2], vel[:, :2], u_d, params,
                       active=np.zeros(len(pos), bool), present=present)
     setpoint = v_d.copy()
     setpoint[:, :2] = vel_new_ne
