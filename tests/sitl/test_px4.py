@@ -6,10 +6,16 @@ The truth is each instance's HIL_STATE_QUATERNION on its SIH link, read by the t
 
 from __future__ import annotations
 
+import json
+import signal
+import subprocess
+import sys
 import time
 
+import numpy as np
 import pytest
 
+from gcs.log.flightlog import read_log
 from gcs.mission import load_mission
 from tests.sitl.ardupilot import REPO, arducopters
 from tests.sitl.head_on import check_head_on, fleet_config, homes_at_starts, run_daemon
@@ -73,3 +79,56 @@ def test_px4_default_offboard_loss_action_is_refused_before_arming(tmp_path):
     last = result.stderr.strip().splitlines()[-1]
     assert "vehicle 1: PX4 parameter COM_OBL_RC_ACT is 0, expected 4 or 5" in last, last
     assert not truth.ever_armed
+
+
+def test_daemon_frozen_2_s_px4s_hold_not_rtl_and_are_landed_after(tmp_path):
+    path = _scenario1_at(tmp_path, ALT_M)
+    mission = load_mission(path)
+    with px4s(homes_at_starts(mission, FLEET_ORIGIN), tmp_path) as vehicles:
+        config = fleet_config(tmp_path, [v.endpoint for v in vehicles], FLEET_ORIGIN,
+                              extra=GPS_MARGIN)
+        proc = subprocess.Popen([sys.executable, "-m", "gcs", "run", "--config", str(config),
+                                 "--mission", str(path), "--json"], cwd=REPO, text=True,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        try:
+            log_path = tmp_path / "scenario1_head_on.mcap"
+            deadline = time.monotonic() + 120
+            while not _mission_phase(log_path, "goto") and time.monotonic() < deadline:
+                time.sleep(1.0)
+            time.sleep(2.0)                          # flying toward each other
+            proc.send_signal(signal.SIGSTOP)
+            time.sleep(2.0)
+            proc.send_signal(signal.SIGCONT)
+            out, err = proc.communicate(timeout=120)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate()
+        time.sleep(4.0)                              # PX4 disarms 2 s after "Landing detected"
+        truths = [v.link.truth for v in vehicles]
+    assert proc.returncode == 1, err[-2000:]
+    summary = json.loads(out)
+    assert not summary["completed"] and "left OFFBOARD for AUTO.LOITER" in summary["failed"]
+    events = read_log(tmp_path / "scenario1_head_on.mcap").events
+    modes = [e["mode"] for e in events if e["kind"] == "mode_changed"]
+    assert "AUTO.LOITER" in modes and "AUTO.RTL" not in modes, modes
+    failed = {e["vehicle"] for e in events if e["kind"] == "unexpected_mode"}
+    assert failed == {1, 2}, events
+    assert "AUTO.LAND" in modes                      # the daemon landed them afterwards
+    for k, truth in enumerate(truths):
+        track = truth.ned_m(FLEET_ORIGIN)
+        height = track[0, 2] - track[:, 2]
+        assert height.max() < ALT_M + 1.0, f"vehicle {k + 1} climbed to {height.max():.2f} m"
+        assert height[-1] < 0.3 and not truth.armed_now, (k + 1, height[-1], truth.armed_t_s)
+    assert "vehicle 1: left OFFBOARD for AUTO.LOITER on its own" in err
+
+
+def _mission_phase(log_path, phase: str) -> bool:
+    """Has the daemon's flight log (being written) reached ``phase`` for some vehicle?"""
+    if not log_path.exists():
+        return False
+    try:
+        log = read_log(log_path)
+    except Exception:                               # mid-write: not yet readable
+        return False
+    return phase in set(np.asarray(log.labels.get("phase", [])).ravel().tolist())
