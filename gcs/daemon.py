@@ -135,6 +135,7 @@ class ControlLoop:
         unexpected until the mission lands them or the daemon commands a hold/land."""
         self._seen_mode = [(False, -1) for _ in range(n)]
         self._seen_texts = [0] * n
+        self._last_tick_t_s = 0.0
         self._landed = np.full(n, -1)
         """(N,) fresh landed_state per vehicle, -1 when none (as of the last snapshot)."""
         self.on_ground = np.ones(n, bool)
@@ -207,6 +208,7 @@ class ControlLoop:
         vel = snap.vel_ned_m_s
         self._watch_links(t_s)
         self._watch_autopilots(t_s)
+        self._watch_setpoint_gap(t_s)
         on_ground = self.on_ground = self.ground_now(pos, vel)
         self._check_airborne(pos)
         if self.state.started and not self.hold_all:
@@ -333,6 +335,23 @@ class ControlLoop:
                 self._autopilot_failed(t_s, i, "unexpected_mode",
                                        f"left {ap.offboard_mode_name} for "
                                        f"{ap.mode_name(tel.custom_mode)} on its own")
+
+    def _watch_setpoint_gap(self, t_s: float) -> None:
+        """The loop itself stalled (a frozen process, a starved core) for longer than a flying
+        vehicle's offboard-loss timeout: its autopilot's failsafe has taken over, possibly for
+        less than a heartbeat period (PX4 returns to OFFBOARD when setpoints come back), so the
+        daemon says so itself and fails that vehicle."""
+        gap_s, self._last_tick_t_s = t_s - self._last_tick_t_s, t_s
+        if gap_s <= self.params.tick_s * 1.5 or not self.flying or self.hold_all:
+            return
+        for i, link in enumerate(self.links):
+            loss_s = link.autopilot.setpoint_loss_s
+            if link.sys_id in self.flying and gap_s > loss_s:
+                self._autopilot_failed(
+                    t_s, i, "setpoint_gap",
+                    f"no setpoints for {gap_s:.2f} s (the daemon stalled), longer than its "
+                    f"{link.autopilot.name} offboard-loss timeout {loss_s:g} s: its own "
+                    f"failsafe took over")
 
     def _autopilot_failed(self, t_s: float, i: int, kind: str, what: str) -> None:
         sys_id = self.ids[i]

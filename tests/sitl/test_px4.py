@@ -108,11 +108,13 @@ def test_daemon_frozen_2_s_px4s_hold_not_rtl_and_are_landed_after(tmp_path):
         truths = [v.link.truth for v in vehicles]
     assert proc.returncode == 1, err[-2000:]
     summary = json.loads(out)
-    assert not summary["completed"] and "left OFFBOARD for AUTO.LOITER" in summary["failed"]
+    assert not summary["completed"] and "no setpoints for 2." in summary["failed"], summary
     events = read_log(tmp_path / "scenario1_head_on.mcap").events
     modes = [e["mode"] for e in events if e["kind"] == "mode_changed"]
-    assert "AUTO.LOITER" in modes and "AUTO.RTL" not in modes, modes
-    failed = {e["vehicle"] for e in events if e["kind"] == "unexpected_mode"}
+    assert "AUTO.RTL" not in modes, modes
+    # PX4 holds (COM_OBL_RC_ACT 5, set by the daemon) and returns to OFFBOARD when setpoints
+    # come back, often between two 1 Hz heartbeats: the daemon reports the gap itself
+    failed = {e["vehicle"] for e in events if e["kind"] in ("setpoint_gap", "unexpected_mode")}
     assert failed == {1, 2}, events
     assert "AUTO.LAND" in modes                      # the daemon landed them afterwards
     for k, truth in enumerate(truths):
@@ -120,7 +122,7 @@ def test_daemon_frozen_2_s_px4s_hold_not_rtl_and_are_landed_after(tmp_path):
         height = track[0, 2] - track[:, 2]
         assert height.max() < ALT_M + 1.0, f"vehicle {k + 1} climbed to {height.max():.2f} m"
         assert height[-1] < 0.3 and not truth.armed_now, (k + 1, height[-1], truth.armed_t_s)
-    assert "vehicle 1: left OFFBOARD for AUTO.LOITER on its own" in err
+    assert "vehicle 1: no setpoints for 2." in err, err[-2000:]
 
 
 def _mission_phase(log_path, phase: str) -> bool:

@@ -65,6 +65,9 @@ class Autopilot:
     }
     #: The vehicle climbs to the takeoff altitude on a command (no setpoints until airborne).
     takeoff_by_command: ClassVar[bool] = False
+    #: Without a setpoint for this long the autopilot's own offboard-loss failsafe takes over
+    #: (PX4 COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT) [s].
+    setpoint_loss_s: ClassVar[float] = 1.0
     #: The mission's landing is MAV_CMD_NAV_LAND (no setpoints from then on), not a velocity
     #: descent: ArduCopter's land detector never triggers under GUIDED velocity setpoints
     #: (measured: 350 s on the ground, landed_state never ON_GROUND, disarm refused).
@@ -245,6 +248,7 @@ class ArduPilot(Autopilot):
     offboard_mode_name = "GUIDED"
     takeoff_by_command = True
     land_by_command = True
+    setpoint_loss_s = 3.0
 
     failsafe_params: ClassVar[dict[str, tuple[tuple[float, ...], float, str]]] = {
         "FS_GCS_ENABLE": ((5.0, 7.0), 5.0, "GCS failsafe: 5 Land, 7 Brake or Land; 0 leaves it "
