@@ -295,6 +295,10 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
                                    for link in links))
         except LinkTimeout as exc:
             raise MissionStartError(f"mission cannot start: {exc}") from exc
+        if tracker is not None and settings.mocap.forward != "none":
+            from gcs.io.mocap_forward import forward_mocap
+            forwarding = asyncio.create_task(forward_mocap(settings, loop, tracker))
+            stack.callback(forwarding.cancel)
         await _request_streams(links)
         await _wait_ready(links, settings)
         await _check_failsafes(links, settings.failsafe)

@@ -19,6 +19,7 @@ from gcs.errors import ConfigError
 #: mocap frame (x east, y north, z up: VICON-style ENU) -> NED.
 ENU_TO_NED = ((0.0, 1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, -1.0))
 MOCAP_SOURCES = ("udp", "motioncapture", "none")
+MOCAP_FORWARDS = ("vision_position_estimate", "odometry", "none")
 SHUTDOWN_ACTIONS = ("land", "hold")
 FAILSAFE_MODES = ("off", "check", "set")
 
@@ -76,8 +77,18 @@ class MocapSettings:
     """NED position of the mocap origin [m]: pos_ned = rotation @ pos_mocap + offset_m."""
     timeout_s: float = 0.1
     """A body older than this is stale: the state falls back to telemetry."""
+    forward: str = "none"
+    """Send each vehicle its mocap pose, in its own local frame: "vision_position_estimate",
+    "odometry" or "none" (docs/autopilots.md)."""
+    forward_rate_hz: float = 30.0
 
     def __post_init__(self) -> None:
+        if self.forward not in MOCAP_FORWARDS:
+            raise ConfigError(f"mocap.forward: must be one of {MOCAP_FORWARDS}, "
+                              f"got {self.forward!r}")
+        if not (math.isfinite(self.forward_rate_hz) and 0 < self.forward_rate_hz <= 200):
+            raise ConfigError(f"mocap.forward_rate_hz: must be in (0, 200], "
+                              f"got {self.forward_rate_hz}")
         if self.source not in MOCAP_SOURCES:
             raise ConfigError(f"mocap.source: must be one of {MOCAP_SOURCES}, got {self.source!r}")
         rows = [tuple(float(x) for x in row) for row in self.rotation]

@@ -40,6 +40,8 @@ class MocapTracker:
         self.offset_m = np.array(settings.offset_m, dtype=float)
         self.filter = AlphaBetaFilter(len(body_ids))
         self.rx_t_s = np.full(len(body_ids), -np.inf)
+        self.quat_wxyz = np.full((len(body_ids), 4), np.nan)
+        """(N, 4) each body's newest attitude [w, x, y, z; body FLU -> mocap frame]."""
         self.stats = MocapStats()
         self._now_s = now_s
         self._last_frame: int | None = None
@@ -67,6 +69,7 @@ class MocapTracker:
         known = idx >= 0
         pos = self.to_ned(frame.pos_m[keep][known])
         self.filter.update(idx[known], pos, frame.timestamp_us * 1e-6)
+        self.quat_wxyz[idx[known]] = frame.quat_wxyz[keep][known]
         self.last_rx_s = self._now_s()
         self.rx_t_s[idx[known]] = self.last_rx_s
 

@@ -15,9 +15,10 @@ import socket
 import subprocess
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from pymavlink import mavutil
@@ -67,6 +68,8 @@ class TruthLink:
     def __init__(self, port: int, sys_id: int) -> None:
         self.sys_id = sys_id
         self.truth = Truth()
+        self.on_sim_state: Callable[[Any], None] | None = None
+        """Called on the link's thread with every SIM_STATE (e.g. to make mocap of it)."""
         self._conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}",
                                                 source_system=TRUTH_SYSID, dialect="ardupilotmega")
         self._stop = threading.Event()
@@ -88,6 +91,8 @@ class TruthLink:
             if kind == "SIM_STATE":
                 truth.t_s.append(now)
                 truth.geo.append((msg.lat_int * 1e-7, msg.lon_int * 1e-7, msg.alt))
+                if self.on_sim_state is not None:
+                    self.on_sim_state(msg)
             elif kind == "HEARTBEAT" and msg.get_srcComponent() == 1:
                 armed = bool(msg.base_mode & 128)
                 if not truth.armed_t_s or truth.armed_t_s[-1][1] != armed:
@@ -133,7 +138,8 @@ class ArduCopter:
 
 @contextlib.contextmanager
 def arducopters(homes: list[tuple[float, float, float]], run_dir: Path,
-                speedup: float = 10.0, first_sys_id: int = 1) -> Iterator[list[ArduCopter]]:
+                speedup: float = 10.0, first_sys_id: int = 1,
+                extra_defaults: tuple[str, ...] = ()) -> Iterator[list[ArduCopter]]:
     """Instance k (system id first_sys_id + k) booted at homes[k] (lat, lon, alt AMSL)."""
     if not ARDUPILOT_SITL.is_file():
         raise AssertionError(f"ARDUPILOT_SITL={ARDUPILOT_SITL}: no such binary")
@@ -150,7 +156,8 @@ def arducopters(homes: list[tuple[float, float, float]], run_dir: Path,
             with (cwd / "stdout.txt").open("wb") as out:   # the child keeps its own copy
                 proc = subprocess.Popen(
                     [str(ARDUPILOT_SITL), "--model", "+", "--speedup", f"{speedup:g}",
-                     "--defaults", f"{defaults},sysid.parm", f"-I{k}",
+                     "--defaults", ",".join([str(defaults), *extra_defaults, "sysid.parm"]),
+                     f"-I{k}",
                      "--home", f"{lat:.8f},{lon:.8f},{alt:.2f},0",
                      "--serial0", f"udpclient:127.0.0.1:{gcs_port}",
                      "--serial1", f"udpclient:127.0.0.1:{truth_port}", "-w"],

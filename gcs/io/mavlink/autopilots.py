@@ -36,8 +36,9 @@ ON_GROUND = mav.MAV_LANDED_STATE_ON_GROUND
 IN_AIR = mav.MAV_LANDED_STATE_IN_AIR
 #: A position older than this is not "streaming" [s].
 POSITION_FRESH_S = 1.0
-#: A sensor that SYS_STATUS reports unhealthy this long will not clear by waiting: arming is
-#: tried, so the autopilot's own refusal names the problem [s].
+#: A sensor that SYS_STATUS reports present, enabled and unhealthy this long will not clear by
+#: waiting: arming is tried, so the autopilot's own refusal names the problem [s]. (A pre-arm
+#: failure alone, e.g. ArduCopter's "Gyros inconsistent" just after boot, is waited out.)
 SENSOR_FAULT_S = 10.0
 #: Disarm after landing: the land detector needs 3-7 s (measured); retry this often, this long.
 DISARM_RETRY_S, DISARM_TIMEOUT_S = 0.5, 20.0
@@ -122,7 +123,8 @@ class Autopilot:
         reason = self.not_ready(link, need_origin, 0.0)
         while reason is not None:
             t = link.telemetry
-            unhealthy = (t.sensors_present & ~t.sensors_health & ~PREARM) != 0
+            unhealthy = (t.sensors_present & t.sensors_enabled & ~t.sensors_health
+                         & ~PREARM) != 0
             bad_since = (bad_since if bad_since is not None else now()) if unhealthy else None
             if need_origin and t.origin_geo is None and now() - last_ask > 2.0:
                 last_ask = now()

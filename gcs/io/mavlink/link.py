@@ -68,8 +68,10 @@ class Telemetry:
     global_geo: tuple[float, float, float] = (math.nan, math.nan, math.nan)
     """GLOBAL_POSITION_INT (lat_deg, lon_deg, alt_m AMSL)."""
     sensors_present: int = 0
+    sensors_enabled: int = 0
     sensors_health: int = 0
-    """SYS_STATUS onboard_control_sensors_present / _health (MAV_SYS_STATUS_SENSOR bits)."""
+    """SYS_STATUS onboard_control_sensors_present / _enabled / _health (MAV_SYS_STATUS_SENSOR
+    bits)."""
     sys_status_t_s: float = -math.inf
     params: dict[str, tuple[float, int]] = field(default_factory=dict)
     """PARAM_VALUEs received, by name: (param_value as sent, MAV_PARAM_TYPE). Integers are
@@ -199,6 +201,7 @@ class VehicleLink:
         t = self.telemetry
         t.sys_status_t_s = self._now_s()
         t.sensors_present = msg.onboard_control_sensors_present
+        t.sensors_enabled = msg.onboard_control_sensors_enabled
         t.sensors_health = msg.onboard_control_sensors_health
 
     def _on_param_value(self, msg: mav.MAVLink_param_value_message) -> None:
@@ -253,6 +256,10 @@ class VehicleLink:
         else:
             self._transport.sendto(data, self._remote)
         self.stats.sent += 1
+
+    def send(self, msg: mav.MAVLink_message) -> None:
+        """Any message to the vehicle (e.g. forwarded mocap)."""
+        self._send(msg)
 
     def send_heartbeat(self) -> None:
         self._send(mav.MAVLink_heartbeat_message(
