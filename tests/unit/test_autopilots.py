@@ -310,3 +310,35 @@ def test_a_loop_stall_longer_than_the_offboard_loss_timeout_fails_the_flying_veh
     assert loop.state.autopilot_failures == {1}      # vehicle 2 is not flying: not failed
     assert loop.state.failure.startswith("vehicle 1: no setpoints for 3.48 s")
     assert [f["vehicle"] for k, f in events if k == "setpoint_gap"] == [1]
+
+
+# ---- mocap forwarding ---------------------------------------------------------------------
+@settings(max_examples=60, deadline=None)
+@given(st.floats(-3.1, 3.1), st.floats(-1.4, 1.4), st.floats(-3.1, 3.1))
+def test_forwarded_attitude_is_the_vehicles_frd_in_ned(roll, pitch, yaw):
+    """A body whose FRD axes are rotated by (roll, pitch, yaw) from NED, seen by a z-up ENU
+    mocap (FLU body), is forwarded as exactly those Euler angles."""
+    from gcs.io.mocap_forward import euler_zyx, matrix_to_quat, ned_frd, quat_to_matrix
+    from gcs.settings import ENU_TO_NED
+
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                              math.cos(yaw), math.sin(yaw))
+    r_ned_frd = np.array([[cp * cy, sr * sp * cy - cr * sy, cr * sp * cy + sr * sy],
+                          [cp * sy, sr * sp * sy + cr * cy, cr * sp * sy - sr * cy],
+                          [-sp, sr * cp, cr * cp]])
+    a = np.array(ENU_TO_NED)
+    q = matrix_to_quat((a.T @ r_ned_frd @ np.diag([1.0, -1.0, -1.0]))[None])
+    # (the sqrt-based matrix -> quaternion is good to sqrt(eps): 1e-8, plenty for attitude)
+    assert np.allclose(quat_to_matrix(q)[0], a.T @ r_ned_frd @ np.diag([1.0, -1.0, -1.0]),
+                       atol=1e-6)
+    got = euler_zyx(ned_frd(q, a))[0]
+    assert np.allclose(np.angle(np.exp(1j * (got - [roll, pitch, yaw]))), 0, atol=1e-6)
+
+
+def test_mocap_forward_setting_is_checked():
+    from gcs.settings import MocapSettings
+    assert MocapSettings().forward == "none" and MocapSettings().forward_rate_hz == 30.0
+    with pytest.raises(ConfigError, match=r"mocap\.forward: must be one of"):
+        MocapSettings(forward="vicon")
+    with pytest.raises(ConfigError, match="forward_rate_hz"):
+        MocapSettings(forward_rate_hz=0.0)
