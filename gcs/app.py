@@ -308,6 +308,10 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
         except LinkTimeout as exc:
             raise MissionStartError(f"mission cannot start: {exc}") from exc
         log.info("heartbeat from every vehicle: %s", [link.sys_id for link in links])
+        if tracker is not None and settings.mocap.forward != "none":
+            from gcs.io.mocap_forward import forward_mocap
+            forwarding = asyncio.create_task(forward_mocap(settings, loop, tracker))
+            stack.callback(forwarding.cancel)
         await _request_streams(links)
         await _wait_ready(links, settings)
         await _check_failsafes(links, settings.failsafe)

@@ -67,6 +67,8 @@ class MocapTracker:
         self.offset_m = np.array(settings.offset_m, dtype=float)
         self.filter = AlphaBetaFilter(len(body_ids))
         self.rx_t_s = np.full(len(body_ids), -np.inf)
+        self.quat_wxyz = np.full((len(body_ids), 4), np.nan)
+        """(N, 4) each body's newest attitude [w, x, y, z; body FLU -> mocap frame]."""
         self.stats = MocapStats()
         self._now_s = now_s
         self._last_frame: int | None = None
@@ -128,15 +130,17 @@ class MocapTracker:
         idx = idx[known]
         with np.errstate(over="ignore", invalid="ignore"):
             pos = self.to_ned(frame.pos_m[keep][known].astype(float))
+        quat = frame.quat_wxyz[keep][known]
         gate = self.plausibility
         ok = gate.position_ok(pos) & gate.jump_ok(pos, np.where(
             self.filter.initialized[idx, None], self.filter.pos_m[idx], np.nan),
             frame_t_s - self.filter.t_s[idx])
         self.stats.implausible_bodies += int(np.count_nonzero(~ok))
-        idx, pos = idx[ok], pos[ok]
+        idx, pos, quat = idx[ok], pos[ok], quat[ok]
         if idx.size == 0:
             return
         self.filter.update(idx, pos, frame_t_s)
+        self.quat_wxyz[idx] = quat
         self.last_rx_s = rx_s
         self.rx_t_s[idx] = rx_s
 

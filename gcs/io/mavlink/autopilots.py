@@ -36,8 +36,9 @@ ON_GROUND = mav.MAV_LANDED_STATE_ON_GROUND
 IN_AIR = mav.MAV_LANDED_STATE_IN_AIR
 #: A position older than this is not "streaming" [s].
 POSITION_FRESH_S = 1.0
-#: A sensor that SYS_STATUS reports unhealthy this long will not clear by waiting: arming is
-#: tried, so the autopilot's own refusal names the problem [s].
+#: A sensor that SYS_STATUS reports present, enabled and unhealthy this long will not clear by
+#: waiting: arming is tried, so the autopilot's own refusal names the problem [s]. (A pre-arm
+#: failure alone, e.g. ArduCopter's "Gyros inconsistent" just after boot, is waited out.)
 SENSOR_FAULT_S = 10.0
 #: Disarm after landing: the land detector needs 3-7 s (measured); retry this often, this long.
 DISARM_RETRY_S, DISARM_TIMEOUT_S = 0.5, 20.0
@@ -65,6 +66,9 @@ class Autopilot:
     }
     #: The vehicle climbs to the takeoff altitude on a command (no setpoints until airborne).
     takeoff_by_command: ClassVar[bool] = False
+    #: Without a setpoint for this long the autopilot's own offboard-loss failsafe takes over
+    #: (PX4 COM_OF_LOSS_T, ArduPilot GUID_TIMEOUT) [s].
+    setpoint_loss_s: ClassVar[float] = 1.0
     #: The mission's landing is MAV_CMD_NAV_LAND (no setpoints from then on), not a velocity
     #: descent: ArduCopter's land detector never triggers under GUIDED velocity setpoints
     #: (measured: 350 s on the ground, landed_state never ON_GROUND, disarm refused).
@@ -119,7 +123,8 @@ class Autopilot:
         reason = self.not_ready(link, need_origin, 0.0)
         while reason is not None:
             t = link.telemetry
-            unhealthy = (t.sensors_present & ~t.sensors_health & ~PREARM) != 0
+            unhealthy = (t.sensors_present & t.sensors_enabled & ~t.sensors_health
+                         & ~PREARM) != 0
             bad_since = (bad_since if bad_since is not None else now()) if unhealthy else None
             if need_origin and t.origin_geo is None and now() - last_ask > 2.0:
                 last_ask = now()
@@ -245,6 +250,7 @@ class ArduPilot(Autopilot):
     offboard_mode_name = "GUIDED"
     takeoff_by_command = True
     land_by_command = True
+    setpoint_loss_s = 3.0
 
     failsafe_params: ClassVar[dict[str, tuple[tuple[float, ...], float, str]]] = {
         "FS_GCS_ENABLE": ((5.0, 7.0), 5.0, "GCS failsafe: 5 Land, 7 Brake or Land; 0 leaves it "
