@@ -137,9 +137,12 @@ async def keep_streams(links: list[VehicleLink], clock: Clock) -> None:
 
 
 def _need_origin(settings: Settings) -> bool:
-    """GPS vehicles in a geodetic fleet frame need their EKF origin; with mocap, the mocap frame
-    is the fleet frame (the vehicles are given it); with neither, local frames are taken as is."""
-    return settings.fleet.origin is not None and settings.mocap.source == "none"
+    """With a geodetic fleet frame, each vehicle's local frame is put into it from its EKF
+    origin, unless mocap is forwarded to the vehicles (then their local frame is the mocap
+    frame, which is the fleet frame). Without ``fleet.origin`` local frames are taken as is."""
+    if settings.fleet.origin is None:
+        return False
+    return settings.mocap.source == "none" or settings.mocap.forward == "none"
 
 
 async def _wait_ready(links: list[VehicleLink], settings: Settings) -> None:

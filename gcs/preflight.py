@@ -1,24 +1,28 @@
 """Preflight frame check: fly each vehicle a small known motion and check it from mocap.
 
-One vehicle at a time (the others stay on the ground, so no avoidance runs): arm in offboard,
-climb to ``alt_m``, fly a north leg and an east leg at ``speed_m_s`` for ``leg_s`` each, descend,
-disarm. For each leg, the mocap displacement must point the commanded way (within
-``max_angle_deg``) and cover at least half the commanded distance, and the vehicle's own reported
-velocity must agree with the mocap one (the seed's self-velocity bug). A wrong mocap rotation,
-a wrong vehicle frame or a swapped vehicle id all fail here, on the ground of the lab, before a
-mission trusts them.
+One vehicle at a time (the others stay on the ground, so no avoidance runs): take off to
+``alt_m``, fly a north leg and an east leg at ``speed_m_s`` for ``leg_s`` each, land, disarm,
+all through the autopilot's adapter as a mission does. For each leg, the mocap displacement must
+point the commanded way (within ``max_angle_deg``) and cover at least half the commanded
+distance, and the vehicle's own reported velocity must agree with the mocap one (the seed's
+self-velocity bug). A wrong mocap rotation, a wrong vehicle frame or a swapped vehicle id all
+fail here, on the ground of the lab, before a mission trusts them.
 """
 
 from __future__ import annotations
 
 import asyncio
+import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mocap import MocapTracker
+
+log = logging.getLogger(__name__)
 
 LEGS = (("north", np.array([1.0, 0.0])), ("east", np.array([0.0, 1.0])))
 
@@ -58,19 +62,32 @@ async def _stream(link: VehicleLink, vel_ned: np.ndarray, duration_s: float,
 
 
 async def check_vehicle(link: VehicleLink, tracker: MocapTracker, index: int,
-                        opts: PreflightOptions) -> list[LegResult]:
-    """Fly the pattern with one vehicle; returns one result per leg."""
+                        opts: PreflightOptions, ready_timeout_s: float = 120.0
+                        ) -> list[LegResult]:
+    """Fly the pattern with one vehicle; returns one result per leg.
+
+    Start, takeoff, landing and disarm go through the vehicle's autopilot adapter, as in a
+    mission (docs/autopilots.md): ArduPilot takes off on MAV_CMD_NAV_TAKEOFF and lands on
+    MAV_CMD_NAV_LAND, PX4 climbs and descends on the setpoints; both disarm once landed.
+    """
     def alt() -> float:
         return float(-tracker.filter.pos_m[index, 2])
 
+    ap = link.autopilot
+    for reason in await ap.request_streams(link):
+        log.warning("vehicle %d: stream request refused: %s", link.sys_id, reason)
+    await ap.wait_ready(link, need_origin=False, timeout_s=ready_timeout_s,
+                        progress=lambda line: log.warning("%s", line))
     zero = np.zeros(3)
     await _stream(link, zero, 0.5, opts.rate_hz)
-    await link.set_offboard()
-    await link.arm(True)
+    await ap.takeoff(link, opts.alt_m)
     results = []
     try:
-        await _stream(link, np.array([0, 0, -0.5]), 8.0, opts.rate_hz,
-                      until=lambda: alt() > opts.alt_m)
+        if ap.takeoff_by_command:           # climbing on its own: no setpoints until there
+            await _wait(lambda: alt() > 0.9 * opts.alt_m, 15.0)
+        else:
+            await _stream(link, np.array([0, 0, -0.5]), 10.0, opts.rate_hz,
+                          until=lambda: alt() > opts.alt_m)
         await _stream(link, zero, 1.0, opts.rate_hz)
         for name, direction in LEGS:
             start = tracker.filter.pos_m[index, :2].copy()
@@ -87,11 +104,22 @@ async def check_vehicle(link: VehicleLink, tracker: MocapTracker, index: int,
             results.append(_judge(link.sys_id, name, direction, moved,
                                   float(np.median(errors[len(errors) // 2:])), opts))
     finally:
-        await _stream(link, np.array([0, 0, 0.4]), 10.0, opts.rate_hz,
-                      until=lambda: alt() < 0.08)
-        await _stream(link, zero, 0.5, opts.rate_hz)
-        await link.arm(False)
+        if ap.land_by_command:
+            await ap.land(link)
+            await _wait(lambda: alt() < 0.08, 20.0)
+        else:
+            await _stream(link, np.array([0, 0, 0.4]), 20.0, opts.rate_hz,
+                          until=lambda: alt() < 0.08)
+        await ap.disarm_landed(link)
     return results
+
+
+async def _wait(done: Callable[[], bool], timeout_s: float) -> None:
+    """Until ``done()`` or ``timeout_s`` (no setpoints meanwhile)."""
+    loop = asyncio.get_running_loop()
+    end = loop.time() + timeout_s
+    while loop.time() < end and not done():
+        await asyncio.sleep(0.05)
 
 
 def _judge(sys_id: int, name: str, direction: np.ndarray, moved: np.ndarray,

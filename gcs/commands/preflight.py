@@ -75,7 +75,8 @@ async def _run(settings, vehicles):
             beat = group.create_task(heartbeats(links, tlog))
             try:
                 for index, link in enumerate(links):
-                    results += await check_vehicle(link, tracker, index, PreflightOptions())
+                    results += await check_vehicle(link, tracker, index, PreflightOptions(),
+                                                   settings.ready_timeout_s)
             finally:
                 beat.cancel()
     return results

@@ -21,10 +21,19 @@ from gcs.checks import params_for_mission
 from gcs.errors import GcsError
 from gcs.mission.model import Mission
 from gcs.procs import terminate
-from gcs.settings import MocapSettings, Settings, VehicleSettings, ZenohSettings
+from gcs.settings import FleetSettings, MocapSettings, Settings, VehicleSettings, ZenohSettings
 from gcs.sim.truth import belief_agrees, grade_truth
 
 SITL_START_TIMEOUT_S = 15.0
+#: Where every simulation's vehicles boot and its fleet frame's origin [lat_deg, lon_deg, alt_m
+#: AMSL] (sitl-mock's default home, PX4 SITL's): each realistic vehicle's own EKF origin is its
+#: boot point, and the daemon puts it into this frame as it would a GPS vehicle's.
+SIM_HOME = (47.397742, 8.545594, 488.0)
+
+
+def sim_fleet() -> FleetSettings:
+    """The fleet frame of a simulation: its origin is sitl-mock's --home."""
+    return FleetSettings(origin=SIM_HOME)
 
 
 def free_udp_port(host: str = "127.0.0.1") -> int:
@@ -60,7 +69,8 @@ async def sitl_mock(mission_path: Path, mocap_port: int,
     """Start sitl-mock for the mission's vehicles; yields {sys_id: port}; stops it on exit."""
     proc = await asyncio.create_subprocess_exec(
         sys.executable, "-m", "sitl_mock", "--mission", str(mission_path), "--base-port", "0",
-        "--gcs", "none", "--mocap", f"127.0.0.1:{mocap_port}", *extra_args,
+        "--gcs", "none", "--mocap", f"127.0.0.1:{mocap_port}",
+        "--home", ",".join(f"{x:g}" for x in SIM_HOME), *extra_args,
         stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
     ports: dict[int, int] = {}
     try:
@@ -103,7 +113,7 @@ async def run_networked(mission: Mission, *, log_path: Path,
             vehicles=tuple(VehicleSettings(sys_id, f"udpout:127.0.0.1:{port}")
                            for sys_id, port in sorted(ports.items())),
             mocap=MocapSettings(source="udp", listen=f"127.0.0.1:{mocap_port}"),
-            command_path=command_path, log_dir=log_path.parent,
+            command_path=command_path, log_dir=log_path.parent, fleet=sim_fleet(),
             zenoh=zenoh or ZenohSettings(), realtime_priority=realtime_priority)
         summary = await run_daemon(settings, mission, log_path=log_path, overrides=overrides,
                                    stop=stop, on_loop=on_loop)

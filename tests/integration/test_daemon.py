@@ -15,7 +15,7 @@ from gcs.log.flightlog import read_log
 from gcs.mission import load_mission
 from gcs.settings import MocapSettings, Settings, VehicleSettings
 from gcs.sim.lockstep import run_lockstep
-from gcs.sim.networked import free_udp_port, run_networked, sitl_mock
+from gcs.sim.networked import free_udp_port, run_networked, sim_fleet, sitl_mock
 from tests.integration.udp_proxy import UdpProxy
 
 pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(180)]
@@ -84,7 +84,8 @@ async def _fly_with_proxies(tmp_path: Path, text: str, sitl_args=(), on_flight=N
             settings = Settings(
                 vehicles=tuple(VehicleSettings(s, f"udpout:127.0.0.1:{proxies[s].port}")
                                for s in sorted(ports)),
-                mocap=MocapSettings(listen=f"127.0.0.1:{mocap_listen}"), log_dir=tmp_path)
+                mocap=MocapSettings(listen=f"127.0.0.1:{mocap_listen}"), log_dir=tmp_path,
+                fleet=sim_fleet())
             task = asyncio.create_task(run_daemon(settings, mission, log_path=tmp_path / "r.mcap"))
             if on_flight is not None:
                 await on_flight(proxies)

@@ -23,7 +23,7 @@ from gcs.core.plausibility import Plausibility
 from gcs.log.flightlog import read_log
 from gcs.mission import load_mission
 from gcs.settings import MocapSettings, Settings, VehicleSettings
-from gcs.sim.networked import free_udp_port, sitl_mock
+from gcs.sim.networked import free_udp_port, sim_fleet, sitl_mock
 from gcs.sim.truth import grade_truth
 from tests.integration.fuzz_proxy import MavlinkFuzzProxy, MocapFuzzProxy
 
@@ -44,7 +44,8 @@ async def test_fuzzed_links_and_mocap_cost_samples_never_the_mission(tmp_path):
             settings = Settings(
                 vehicles=tuple(VehicleSettings(s, f"udpout:127.0.0.1:{proxies[s].port}")
                                for s in sorted(ports)),
-                mocap=MocapSettings(listen=f"127.0.0.1:{mocap_listen}"), log_dir=tmp_path)
+                mocap=MocapSettings(listen=f"127.0.0.1:{mocap_listen}"), log_dir=tmp_path,
+                fleet=sim_fleet())
             summary = await asyncio.wait_for(
                 run_daemon(settings, mission, log_path=tmp_path / "run.mcap"), 150)
         finally:

@@ -24,7 +24,7 @@ from gcs.log.flightlog import read_log
 from gcs.mission import load_mission
 from gcs.procs import terminate
 from gcs.settings import MocapSettings, Settings, VehicleSettings
-from gcs.sim.networked import free_udp_port, sitl_mock
+from gcs.sim.networked import free_udp_port, sim_fleet, sitl_mock
 from gcs.sim.truth import grade_truth
 from tests.integration.stream_hub import Hub, pty_radio, tcp_client, tcp_server
 
@@ -57,7 +57,7 @@ def _mission(tmp_path: Path) -> Path:
 def _settings(tmp_path: Path, vehicles, mocap_port: int | None) -> Settings:
     mocap = (MocapSettings(source="none") if mocap_port is None
              else MocapSettings(listen=f"127.0.0.1:{mocap_port}"))
-    return Settings(vehicles=tuple(vehicles), mocap=mocap, log_dir=tmp_path)
+    return Settings(vehicles=tuple(vehicles), mocap=mocap, log_dir=tmp_path, fleet=sim_fleet())
 
 
 def _tlog_records(path: Path) -> list[tuple[float, bytes]]:
