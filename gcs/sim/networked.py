@@ -70,7 +70,7 @@ async def sitl_mock(mission_path: Path, mocap_port: int,
     proc = await asyncio.create_subprocess_exec(
         sys.executable, "-m", "sitl_mock", "--mission", str(mission_path), "--base-port", "0",
         "--gcs", "none", "--mocap", f"127.0.0.1:{mocap_port}",
-        "--home", ",".join(f"{x:g}" for x in SIM_HOME), *extra_args,
+        "--home", ",".join(repr(x) for x in SIM_HOME), *extra_args,
         stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
     ports: dict[int, int] = {}
     try:

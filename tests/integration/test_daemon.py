@@ -194,7 +194,7 @@ async def test_sigint_holds_then_lands_and_closes_the_log(tmp_path):
             sys.executable, "-m", "gcs", "run", "--config", str(config), "--mission",
             str(mission_path), "--json", stdout=asyncio.subprocess.PIPE,
             stderr=asyncio.subprocess.PIPE)
-        await asyncio.sleep(8.0)                 # airborne, flying toward each other
+        await asyncio.sleep(17.0)   # ready (PX4: 5.4-7.5 s), airborne, flying toward each other
         proc.send_signal(signal.SIGINT)
         out, err = await asyncio.wait_for(proc.communicate(), 60)
     assert proc.returncode == 130, err.decode()      # interrupted, after hold and land

@@ -8,6 +8,8 @@ How each one is run:
   daemon flies config/lab.toml's mission on that sitl-mock, ~35 s);
 * run fully with smaller documented arguments, to keep the test short: compare (one encounter
   instead of the thesis set), sweep (3 points instead of 8), preflight (``--vehicle 1``);
+* run fully on ports chosen at run time: the copy's config/lab.toml has its vehicle and mocap
+  ports replaced by free ones (committed in the copy), and sitl-mock gets the same ones;
 * run fully but on a port chosen at run time and without multicast scouting (tests never rely on
   multicast or fixed TCP ports): dashboard (until it prints its URL, then Ctrl-C: exit 0) and
   watch (2 s, then Ctrl-C: exit 0);
@@ -43,6 +45,7 @@ from mcap.records import Message
 from mcap.stream_reader import StreamReader
 
 from gcs.log.flightlog import read_log
+from gcs.sim.networked import free_udp_port, free_udp_ports
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
@@ -61,7 +64,8 @@ PLAN: dict[str, tuple[str, dict[str, str]]] = {
     "drca-gcs sweep missions/scenario3_static_obstacle.mission --param eps=0.2:1.6:0.2 "
     "--csv out/eps.csv": ("run", {"eps=0.2:1.6:0.2": "eps=0.2:1.0:0.4"}),
     "sitl-mock --mission missions/scenario4_four_vehicle.mission --gcs none "
-    "--mocap 127.0.0.1:25000 &": ("background", {}),
+    "--mocap 127.0.0.1:25000 &": ("background", {
+        "--mocap 127.0.0.1:25000": "--mocap 127.0.0.1:{mocap_port} --base-port {udp_base}"}),
     "drca-gcs preflight --config config/lab.toml": ("run", {"lab.toml": "lab.toml --vehicle 1"}),
     "drca-gcs run --config config/lab.toml": ("run", {}),
     "make bench": ("run", {"make bench": "make -n bench"}),
@@ -96,6 +100,20 @@ def _copy_repo(dest: Path) -> None:
     for script, module in (("drca-gcs", "gcs"), ("sitl-mock", "sitl_mock")):
         (bin_dir / script).write_text(f'#!/bin/sh\nexec "{sys.executable}" -m {module} "$@"\n')
         (bin_dir / script).chmod(0o755)
+
+
+def _free_ports_in_lab_config(repo: Path) -> dict[str, int]:
+    """Swap config/lab.toml's fixed ports (vehicles 18570-18573, mocap 25000) for free ones in
+    the copy, committed there; returns them for the sitl-mock command."""
+    ports = {"udp_base": free_udp_ports(4), "mocap_port": free_udp_port()}
+    lab = repo / "config" / "lab.toml"
+    text = lab.read_text()
+    for k in range(4):
+        text = text.replace(f"127.0.0.1:{18570 + k}\"", f"127.0.0.1:{ports['udp_base'] + k}\"")
+    lab.write_text(text.replace("127.0.0.1:25000", f"127.0.0.1:{ports['mocap_port']}"))
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run([*git, "commit", "-q", "-am", "free ports"], cwd=repo, check=True)
+    return ports
 
 
 def _free_tcp_port() -> int:
@@ -145,6 +163,7 @@ def _run_one(kind: str, cmd: str, repo: Path, env: dict[str, str],
 def readme_run(tmp_path_factory):
     repo = tmp_path_factory.mktemp("fresh_clone")
     _copy_repo(repo)
+    ports = _free_ports_in_lab_config(repo)
     env = {**os.environ, "PYTHONPATH": str(repo)}
     env.pop("CI", None)
     results: dict[str, tuple[int, str, str, float]] = {}
@@ -154,7 +173,7 @@ def readme_run(tmp_path_factory):
             kind, swaps = PLAN[line]
             cmd = ".venv/bin/" + line if line.startswith(("drca-gcs", "sitl-mock")) else line
             for old, new in swaps.items():
-                cmd = cmd.replace(old, new.format(tcp_port=_free_tcp_port()))
+                cmd = cmd.replace(old, new.format(tcp_port=_free_tcp_port(), **ports))
             t0 = time.monotonic()
             if kind == "not_run":
                 results[line] = (0, "", "", 0.0)
