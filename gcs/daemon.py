@@ -251,6 +251,10 @@ class ControlLoop:
         self._check_done()
         out = self.last_output = tick.command
         self._check_velocity(snap, out.setpoint_vel_ned_m_s[:, :2])
+        for i in np.flatnonzero(self.fusion.telemetry_refused):
+            self._event_limited(t_s, "telemetry_refused", vehicle=self.ids[i],
+                                reason="non-finite, outside the volume, too fast, or too far "
+                                       "from the fused position (another frame?)")
         self._send_setpoints(tick)
         self.sent_s = self.clock.now_s()
         if tick.phase != self.phase:

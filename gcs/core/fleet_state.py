@@ -64,6 +64,9 @@ class StateFusion:
         """(N,) fresh telemetry samples the gate refused, per vehicle (once per tick)."""
         self.telemetry_ok = np.zeros(n, bool)
         """(N,) the last fuse's telemetry sample passed the gate (the monitor uses no other)."""
+        self.telemetry_refused = np.zeros(n, bool)
+        """(N,) the last fuse had a fresh telemetry sample and the gate refused it, whichever
+        source the vehicle flew on (with mocap fresh: telemetry in another frame, or false)."""
 
     def _gate(self, now_s: float, pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
         gate = self.plausibility
@@ -81,6 +84,7 @@ class StateFusion:
         tel_fresh = ~use_mocap & (tel_age_s <= tel_timeout_s) & link_up
         tel_ok = self._gate(now_s, tel_pos, tel_vel)
         self.telemetry_ok = tel_ok
+        self.telemetry_refused = (tel_age_s <= tel_timeout_s) & link_up & ~tel_ok
         use_tel = tel_fresh & tel_ok
         self.rejected_mocap += mocap_fresh & ~mocap_ok
         self.rejected_telemetry += tel_fresh & ~tel_ok
