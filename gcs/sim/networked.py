@@ -32,7 +32,8 @@ SIM_HOME = (47.397742, 8.545594, 488.0)
 
 
 def sim_fleet() -> FleetSettings:
-    """The fleet frame of a simulation: its origin is sitl-mock's --home."""
+    """The fleet frame of a simulation: its origin is sitl-mock's --home. (sitl-mock --ideal
+    has one shared frame and no EKF origin: fly it with ``FleetSettings()``.)"""
     return FleetSettings(origin=SIM_HOME)
 
 
@@ -113,7 +114,8 @@ async def run_networked(mission: Mission, *, log_path: Path,
             vehicles=tuple(VehicleSettings(sys_id, f"udpout:127.0.0.1:{port}")
                            for sys_id, port in sorted(ports.items())),
             mocap=MocapSettings(source="udp", listen=f"127.0.0.1:{mocap_port}"),
-            command_path=command_path, log_dir=log_path.parent, fleet=sim_fleet(),
+            command_path=command_path, log_dir=log_path.parent,
+            fleet=FleetSettings() if "--ideal" in sitl_args else sim_fleet(),
             zenoh=zenoh or ZenohSettings(), realtime_priority=realtime_priority)
         summary = await run_daemon(settings, mission, log_path=log_path, overrides=overrides,
                                    stop=stop, on_loop=on_loop)

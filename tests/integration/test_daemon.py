@@ -20,8 +20,10 @@ from tests.integration.udp_proxy import UdpProxy
 
 pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(180)]
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
-#: Documented tolerance of a networked trajectory against the lockstep one (docs/daemon.md) [m].
-PATH_TOLERANCE_M = 0.5
+#: Documented tolerance of a networked trajectory against the lockstep one (docs/daemon.md) [m]:
+#: against sitl-mock's realistic PX4 (its measured velocity response, t63 ≈ 1 s, against the
+#: lockstep quadrotor's 0.3 s; measured 0.70-1.19 m), and against --ideal (measured 0.05 m).
+PATH_TOLERANCE_M = {"realistic": 1.5, "ideal": 0.5}
 
 
 def _hausdorff_m(a: np.ndarray, b: np.ndarray) -> float:
@@ -33,11 +35,14 @@ def _airborne_path(log, i: int) -> np.ndarray:
     return log.fields["pos_ned_m"][:, i, :2][log.fields["present"][:, i] > 0.5]
 
 
-@pytest.mark.parametrize("name", ["scenario1_head_on", "scenario2_hover_in_path",
-                                  "scenario3_static_obstacle", "scenario4_four_vehicle"])
-async def test_networked_scenario_matches_lockstep(name, tmp_path):
+@pytest.mark.parametrize(("name", "mock"), [
+    ("scenario1_head_on", "realistic"), ("scenario2_hover_in_path", "realistic"),
+    ("scenario3_static_obstacle", "realistic"), ("scenario4_four_vehicle", "realistic"),
+    ("scenario1_head_on", "ideal")])
+async def test_networked_scenario_matches_lockstep(name, mock, tmp_path):
     mission = load_mission(MISSIONS / f"{name}.mission")
-    summary = await run_networked(mission, log_path=tmp_path / "net.mcap")
+    summary = await run_networked(mission, log_path=tmp_path / "net.mcap",
+                                  sitl_args=["--ideal"] if mock == "ideal" else [])
     assert summary["completed"], summary
     assert summary["collisions"] == 0, summary
     # The loop keeps its deadline: a test shares 2 cores with whatever else runs (a fresh CI
@@ -49,7 +54,7 @@ async def test_networked_scenario_matches_lockstep(name, tmp_path):
     assert set(net_log.labels["source"][-1]) == {"mocap"}, net_log.labels["source"][-1]
     for i in range(len(mission.vehicles)):
         dev = _hausdorff_m(_airborne_path(net_log, i), _airborne_path(lock_log, i))
-        assert dev < PATH_TOLERANCE_M, f"vehicle {i + 1}: {dev:.3f} m from lockstep"
+        assert dev < PATH_TOLERANCE_M[mock], f"vehicle {i + 1}: {dev:.3f} m from lockstep"
     assert lock.completed, lock
 
 
