@@ -64,6 +64,15 @@ def apply_geofence(pos_ned_m: np.ndarray, vel_des_ned_m_s: np.ndarray,
     return v_d
 
 
+def velocity_gain_s(params: DrcaParams) -> float:
+    """Gain between acceleration and velocity setpoint on the velocity path [s].
+
+    all_turn_left: the thesis's dt. barrier: the vehicle's velocity-loop time constant, so that
+    the setpoint v + u tau makes the vehicle accelerate by the filtered u (docs/drca.md).
+    """
+    return params.vel_tau_s if params.maneuver == "barrier" else params.dt_gain_s
+
+
 def run_path(path: str, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
              vel_des_ned_m_s: np.ndarray, params: DrcaParams, *,
              active: np.ndarray | None = None, present: np.ndarray | None = None,
@@ -76,10 +85,11 @@ def run_path(path: str, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
         raise ValueError(f"command path must be one of {PATHS}, got {path!r}")
     v_d = apply_geofence(pos_ned_m, vel_des_ned_m_s, params.geofence)
     vel_ne = vel_ned_m_s[:, :2]
-    gain_s = params.dt_gain_s if path == "velocity" else params.accel_tau_s
+    gain_s = velocity_gain_s(params) if path == "velocity" else params.accel_tau_s
     u_d = (v_d[:, :2] - vel_ne) / gain_s
     result = drca.step(pos_ned_m[:, :2], vel_ne, u_d, params,
-                       active=active, present=present, d_sep_m=d_sep_m)
+                       active=active, present=present, d_sep_m=d_sep_m,
+                       vel_des_ne_m_s=v_d[:, :2])
     nan3 = np.full_like(v_d, np.nan)
     if path == "velocity":
         vel_cmd = v_d.copy()

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.core import barrier
 from gcs.core.neighbors import pairs_within
 from gcs.core.params import DrcaParams
 
@@ -51,6 +52,8 @@ class DrcaResult:
     """(N,) distance to the nearest present vehicle within gamma, inf if none [m]."""
     n_pairs: int
     """Number of directed in-bound pairs evaluated."""
+    infeasible: np.ndarray | None = None
+    """(N,) bool, barrier maneuver only: no control met every constraint, the vehicle braked."""
 
 
 def turn_matrix(turn: str) -> np.ndarray:
@@ -130,14 +133,16 @@ def _min_per_vehicle(n_veh: int, idx: np.ndarray, values: np.ndarray,
 
 def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
          params: DrcaParams, *, active: np.ndarray | None = None,
-         present: np.ndarray | None = None, d_sep_m: np.ndarray | None = None) -> DrcaResult:
+         present: np.ndarray | None = None, d_sep_m: np.ndarray | None = None,
+         vel_des_ne_m_s: np.ndarray | None = None) -> DrcaResult:
     """DRCA control for every vehicle against every other, from one snapshot.
 
     pos_ne_m, vel_ne_m_s: (N, 2) [m], [m/s; NE]. u_d_ne_m_s2: (N, 2) desired control [m/s^2; NE].
     active: (N,) bool, vehicles that run DRCA (the others pass u_d through but remain obstacles).
     present: (N,) bool, vehicles that take part at all (e.g. airborne); absent ones are no
     obstacle and get u_d. d_sep_m: (N,) per-vehicle separation; a pair uses the mean of its two
-    (default: params.d_sep_m for all). Inputs are not modified.
+    (default: params.d_sep_m for all). vel_des_ne_m_s: (N, 2) desired velocity, used by the
+    barrier maneuver's liveness bias only (default: the velocity). Inputs are not modified.
     """
     pos = np.asarray(pos_ne_m, dtype=float)
     vel = np.asarray(vel_ne_m_s, dtype=float)
@@ -159,6 +164,11 @@ def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
     conflict = np.bincount(i_idx, weights=pair["maneuver"], minlength=n_veh) > 0
     nearest_m = _min_per_vehicle(n_veh, i_idx, pair["dist"], np.inf)
 
+    if params.maneuver == "barrier":
+        return _barrier_step(pos, vel, u_d_tn[:, :1] * t_ax + u_d_tn[:, 1:] * n_ax,
+                             vel if vel_des_ne_m_s is None else np.asarray(vel_des_ne_m_s, float),
+                             params, i_idx, j_idx, active & present, in_bound, conflict,
+                             collision, nearest_m)
     p_plus, p_minus = _p_extremes(pair, t_ax, n_ax, i_idx, n_veh, eps)
     u_maintain = control_function(p_plus, p_minus, u_d_tn, u_max, eps)
     u_maneuver = _maneuver_tn(vel, pair, i_idx, n_veh, conflict, params, t_ax, n_ax)
@@ -173,6 +183,21 @@ def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
     return DrcaResult(u_ne_m_s2=u_ne, mode=mode, in_bound=in_bound, conflict=conflict & ~collision,
                       collision=collision, p_plus=p_plus, p_minus=p_minus,
                       u_d_box_ne_m_s2=u_d_box, nearest_m=nearest_m, n_pairs=len(i_idx))
+
+
+def _barrier_step(pos: np.ndarray, vel: np.ndarray, u_d_box: np.ndarray, intent: np.ndarray,
+                  params: DrcaParams, i_idx: np.ndarray, j_idx: np.ndarray, running: np.ndarray,
+                  in_bound: np.ndarray, conflict: np.ndarray, collision: np.ndarray,
+                  nearest_m: np.ndarray) -> DrcaResult:
+    """The barrier maneuver (gcs/core/barrier.py): mode maneuver where the filter acted."""
+    res = barrier.filter_accel(pos, vel, u_d_box, intent, i_idx, j_idx, running, params)
+    mode = np.where(res.active, MODE_MANEUVER, np.where(in_bound, MODE_MAINTAIN, MODE_FREE))
+    mode = np.where(running, mode, MODE_FREE).astype(np.int8)
+    full = np.full((len(pos), 2), params.eps_m_s)
+    return DrcaResult(u_ne_m_s2=res.u_ne_m_s2, mode=mode, in_bound=in_bound,
+                      conflict=conflict & ~collision, collision=collision, p_plus=full,
+                      p_minus=full.copy(), u_d_box_ne_m_s2=u_d_box, nearest_m=nearest_m,
+                      n_pairs=len(i_idx), infeasible=res.infeasible)
 
 
 def _check_inputs(pos: np.ndarray, vel: np.ndarray, u_d: np.ndarray) -> int:

@@ -19,6 +19,9 @@ GRAVITY_M_S2 = 9.81
 BANK_30_ACCEL_M_S2 = GRAVITY_M_S2 * math.tan(math.radians(30.0))
 
 TURNS = ("left", "right")
+#: Deconfliction maneuvers: the thesis's all-turn-left (with maintenance), or the safety-barrier
+#: filter of gcs/core/barrier.py (docs/drca.md, "The barrier maneuver").
+MANEUVERS = ("all_turn_left", "barrier")
 DECOMPOSITIONS = ("world", "body")
 
 
@@ -113,9 +116,35 @@ class DrcaParams:
     geofence: Geofence | None = None
     """Optional keep-in box; None disables boundary keeping."""
 
+    maneuver: str = "all_turn_left"
+    """"all_turn_left": the thesis's maneuver and maintenance (``turn`` picks the side).
+    "barrier": u_d plus a liveness bias to the ``turn`` side, filtered by pairwise safety-barrier
+    half-planes (gcs/core/barrier.py): no maintenance push, so vehicles can hover close."""
+
+    barrier_margin_m: float = 0.15
+    """Barrier only: look-ahead segments are kept d_sep + this apart [m]; absorbs what a real
+    vehicle does differently from the double integrator (lag, overshoot). Must be >= 0."""
+
+    barrier_brake_m_s2: float | None = None
+    """Barrier only: braking deceleration the certificate assumes [m/s^2]. Default u_max/2.
+    Smaller: longer look-ahead T = s_max/brake + lag, earlier and gentler reactions."""
+
+    barrier_lag_s: float = 0.1
+    """Barrier only: reaction lag of the vehicle (attitude loop, link, command delay) added to
+    the look-ahead [s]. Must be >= 0."""
+
+    vel_tau_s: float = 0.25
+    """Barrier on the velocity path only: the vehicle's velocity-loop time constant [s]. The
+    filtered acceleration u is sent as v + u vel_tau_s so that the vehicle flies u (the thesis's
+    gain dt would fly u dt/tau, a third of it). Must be > 0."""
+
+    barrier_bias: float = 0.35
+    """Barrier only: liveness bias toward the ``turn`` side around neighbours one is closing
+    on, as a fraction of u_max. 0 disables it. Must be in [0, 1]."""
+
     def __post_init__(self) -> None:
         for name in ("d_sep_m", "s_max_m_s", "u_max_m_s2", "eps_m_s", "gamma_m", "rate_hz",
-                     "accel_tau_s", "hover_speed_m_s"):
+                     "accel_tau_s", "hover_speed_m_s", "vel_tau_s"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ParamError(name, f"must be a finite number > 0, got {value!r}")
@@ -134,11 +163,45 @@ class DrcaParams:
                 "gamma_m",
                 f"gamma {self.gamma_m:g} m must exceed the Theorem 1 loiter spacing "
                 f"4 s_max^2/u_max + d_sep = {spacing:.3f} m")
+        self._check_barrier()
         if self.turn not in TURNS:
             raise ParamError("turn", f"must be one of {TURNS}, got {self.turn!r}")
         if self.decomposition not in DECOMPOSITIONS:
             raise ParamError("decomposition",
                              f"must be one of {DECOMPOSITIONS}, got {self.decomposition!r}")
+
+    def _check_barrier(self) -> None:
+        if self.maneuver not in MANEUVERS:
+            raise ParamError("maneuver", f"must be one of {MANEUVERS}, got {self.maneuver!r}")
+        for name in ("barrier_margin_m", "barrier_lag_s", "barrier_bias"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
+                raise ParamError(name, f"must be a finite number >= 0, got {value!r}")
+        if self.barrier_bias > 1:
+            raise ParamError("barrier_bias", f"must be <= 1 (a fraction of u_max), got "
+                                             f"{self.barrier_bias!r}")
+        limit = self.u_max_m_s2 * math.cos(math.pi / 8)
+        if self.barrier_brake_m_s2 is None:
+            object.__setattr__(self, "barrier_brake_m_s2", 0.5 * self.u_max_m_s2)
+        elif not (math.isfinite(self.barrier_brake_m_s2)
+                  and 0 < self.barrier_brake_m_s2 <= limit):
+            raise ParamError("barrier_brake_m_s2",
+                             f"must be in (0, u_max cos(pi/8) = {limit:.3f}], got "
+                             f"{self.barrier_brake_m_s2!r}")
+        if self.maneuver == "barrier":
+            reach = self.d_sep_m + self.barrier_margin_m + 2.0 * self.s_max_m_s * (
+                self.s_max_m_s / self.brake_m_s2 + self.barrier_lag_s + self.tick_s)
+            if self.gamma_m <= reach:
+                raise ParamError(
+                    "gamma_m",
+                    f"gamma {self.gamma_m:g} m must exceed the barrier's sensing need "
+                    f"d_sep + margin + 2 s_max (T + tick) = {reach:.3f} m")
+
+    @property
+    def brake_m_s2(self) -> float:
+        """barrier_brake_m_s2 after defaulting [m/s^2] (never None)."""
+        assert self.barrier_brake_m_s2 is not None
+        return self.barrier_brake_m_s2
 
     @property
     def dt_gain_s(self) -> float:
@@ -172,4 +235,6 @@ def params_from_mapping(values: dict[str, object], base: DrcaParams | None = Non
     if "dt_s" not in changes and base.dt_s is not None and (
             "s_max_m_s" in changes or "u_max_m_s2" in changes):
         changes["dt_s"] = None  # keep dt derived from s_max/u_max unless set explicitly
+    if "barrier_brake_m_s2" not in changes and "u_max_m_s2" in changes:
+        changes["barrier_brake_m_s2"] = None  # keep the brake derived from u_max
     return dataclasses.replace(base, **changes)  # type: ignore[arg-type]

@@ -29,9 +29,16 @@ from gcs.studies.metrics import METRIC_NAMES, StudyRecorder, goals_of
 METHODS: dict[str, tuple[str, str]] = {
     "drca": ("drca", "velocity"),       # as the thesis flew it: Boeing additive velocity, gain dt
     "drca_acc": ("drca", "acceleration"),  # the thesis's proposed fix: acceleration setpoints
+    "drca_barrier": ("drca", "velocity"),      # the safety-barrier maneuver (docs/drca.md)
+    "drca_barrier_acc": ("drca", "acceleration"),
+    "drca_atl": ("drca", "velocity"),          # the thesis's all-turn-left, whatever the default
+    "drca_atl_acc": ("drca", "acceleration"),
     "orca": ("orca", "velocity"),
     "none": ("none", "velocity"),
 }
+#: DRCA methods that fly a given maneuver (the others fly the params' own).
+MANEUVER_OF = {"drca_barrier": "barrier", "drca_barrier_acc": "barrier",
+               "drca_atl": "all_turn_left", "drca_atl_acc": "all_turn_left"}
 DEFAULT_METHODS = ("drca", "orca", "none")
 SUMMARY_NAMES = ("completed", "duration_s", "collisions", "min_separation_m", "min_margin_m",
                  "conflict_reentries", "max_speed_m_s", "compute_ms_mean", "compute_ms_median",
@@ -68,6 +75,8 @@ def fly_mission(mission: Mission, method: str, *, params: DrcaParams | None = No
     if method not in METHODS:
         raise GcsError(f"unknown method {method!r} (known: {', '.join(METHODS)})")
     params = params or params_for_mission(mission)
+    if method in MANEUVER_OF:
+        params = dataclasses.replace(params, maneuver=MANEUVER_OF[method])
     goals = goals_of(mission)
     recorder = StudyRecorder(goals, params.tick_s, radius_m=params.gamma_m)
     sim_method, path = METHODS[method]

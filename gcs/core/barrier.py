@@ -1,0 +1,274 @@
+"""Safety-barrier maneuver: a decentralized filter on every vehicle's acceleration, per tick.
+
+The certificate (docs/drca.md, "The barrier maneuver"): each vehicle i carries its *look-ahead
+segment* S_i = [p_i, p_i + T v_i], T = s_max/a_brake + lag. Invariant: every pair's segments are
+at least D = d_sep + margin apart. From one snapshot, every unordered pair (i, j) computes the
+closest points c_i in S_i, c_j in S_j once (so both sides use the same plane); vehicle i keeps its
+next segment on its side of the plane through their midpoint, D/2 from it (D from c_j when j does
+not cooperate). That is one half-plane n.u >= beta per pair on i's acceleration u, because both
+ends of the next segment are affine in u on the double integrator. Braking (decelerate by a_brake
+along -v, or stop within the tick) keeps S_i' inside S_i, so it satisfies every constraint: the
+filter is always feasible while the invariant holds. A speed half-plane keeps |v'| <= s_max and an
+inscribed octagon keeps |u| <= u_max.
+
+The filter: u = argmin |u - u_nom|^2 over those half-planes, solved exactly in 2-D for every
+vehicle whose nominal breaks one (candidates: u_nom, its projection on each line, every corner;
+the nearest feasible one), vectorized over vehicles and constraints. No feasible candidate (only
+when the invariant was already broken, e.g. by a real vehicle's lag): brake, and say so.
+
+Liveness: the nominal is u_d plus a bias that steers a vehicle around each neighbour it is
+closing on, always to the same side (``turn``): symmetric traffic forms a roundabout instead of
+a wall. Vehicles that do not move toward anyone get no bias, so hovering ones stay put.
+Arrays: rows are vehicles, (N, 2) arrays are (north, east).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.core.params import DrcaParams
+
+EPS = 1e-9
+#: Feasibility tolerance of a candidate against a half-plane [m/s^2].
+TOL_M_S2 = 1e-7
+#: Neighbour distance (beyond D) over which the liveness bias fades out [m].
+BIAS_RANGE_M = 2.0
+_OCT = np.stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)], axis=1)
+
+
+@dataclass(frozen=True, slots=True)
+class BarrierResult:
+    """Output of :func:`filter_accel` for N vehicles."""
+
+    u_ne_m_s2: np.ndarray
+    """(N, 2) filtered acceleration [m/s^2; NE]."""
+    active: np.ndarray
+    """(N,) bool: the filter changed the nominal (some constraint was binding)."""
+    infeasible: np.ndarray
+    """(N,) bool: no control satisfied every constraint; the vehicle brakes."""
+    u_nom_ne_m_s2: np.ndarray
+    """(N, 2) nominal (u_d plus the liveness bias, in the disc) [m/s^2; NE]."""
+
+
+def horizon_s(params: DrcaParams) -> float:
+    """Look-ahead T = s_max/a_brake + lag [s]."""
+    return params.s_max_m_s / params.brake_m_s2 + params.barrier_lag_s
+
+
+def separation_m(params: DrcaParams) -> float:
+    """D: the segment separation the filter keeps, d_sep + barrier_margin_m [m]."""
+    return params.d_sep_m + params.barrier_margin_m
+
+
+def segment_closest(p1: np.ndarray, d1: np.ndarray, p2: np.ndarray,
+                    d2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Closest points of segments p1 + s d1 and p2 + t d2 (s, t in [0, 1]), each (M, 2).
+
+    Ericson, Real-Time Collision Detection 5.1.9, vectorized. Deterministic for a given order of
+    the two segments (callers evaluate each unordered pair once).
+    """
+    r = p1 - p2
+    a = (d1 * d1).sum(1)
+    e = (d2 * d2).sum(1)
+    f = (d2 * r).sum(1)
+    c = (d1 * r).sum(1)
+    b = (d1 * d2).sum(1)
+    a_ok, e_ok = a > EPS, e > EPS
+    safe_a = np.where(a_ok, a, 1.0)
+    safe_e = np.where(e_ok, e, 1.0)
+    denom = a * e - b * b
+    with np.errstate(all="ignore"):
+        s = np.where(denom > EPS * EPS, np.clip((b * f - c * e) / np.where(
+            denom > EPS * EPS, denom, 1.0), 0.0, 1.0), 0.0)
+        t = (b * s + f) / safe_e
+        s = np.where(t < 0, np.clip(-c / safe_a, 0.0, 1.0),
+                     np.where(t > 1, np.clip((b - c) / safe_a, 0.0, 1.0), s))
+        t = np.clip(t, 0.0, 1.0)
+    # One or both segments are points.
+    s = np.where(~a_ok, 0.0, np.where(~e_ok, np.clip(-c / safe_a, 0.0, 1.0), s))
+    t = np.where(~e_ok, 0.0, np.where(~a_ok, np.clip(f / safe_e, 0.0, 1.0), t))
+    return p1 + s[:, None] * d1, p2 + t[:, None] * d2
+
+
+def segment_gaps_m(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, i_idx: np.ndarray,
+                   j_idx: np.ndarray, t_s: float) -> np.ndarray:
+    """Distance between the look-ahead segments of pairs (i, j), (M,) [m] (the invariant)."""
+    seg = vel_ne_m_s * t_s
+    c_i, c_j = segment_closest(pos_ne_m[i_idx], seg[i_idx], pos_ne_m[j_idx], seg[j_idx])
+    return np.asarray(np.linalg.norm(c_i - c_j, axis=1))
+
+
+def brake_accel(vel_ne_m_s: np.ndarray, brake_m_s2: float, tick_s: float) -> np.ndarray:
+    """Braking control: -a_brake v/|v|, or exactly stop within the tick if slower, (N, 2)."""
+    speed = np.linalg.norm(vel_ne_m_s, axis=1, keepdims=True)
+    with np.errstate(all="ignore"):
+        full = -brake_m_s2 * vel_ne_m_s / np.where(speed > EPS, speed, 1.0)
+    return np.where(speed > brake_m_s2 * tick_s, full, -vel_ne_m_s / tick_s)
+
+
+def filter_accel(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
+                 intent_ne_m_s: np.ndarray, i_idx: np.ndarray, j_idx: np.ndarray,
+                 active: np.ndarray, params: DrcaParams) -> BarrierResult:
+    """Filtered acceleration of every vehicle (inactive ones get u_d).
+
+    i_idx, j_idx: directed in-bound pairs (every unordered pair in both directions, as
+    neighbors.pairs_within returns them). intent_ne_m_s: (N, 2) desired velocity v_d, used only
+    by the liveness bias.
+    """
+    n = pos_ne_m.shape[0]
+    u_a, tick = params.u_max_m_s2, params.tick_s
+    t_look = horizon_s(params)
+    d_keep = separation_m(params)
+    # Constraints of every directed pair whose i runs the filter.
+    nrm, beta, own, gap = _pair_constraints(pos_ne_m, vel_ne_m_s, i_idx, j_idx, active,
+                                            tick, t_look, d_keep)
+    u_nom = _nominal(vel_ne_m_s, u_d_ne_m_s2, intent_ne_m_s, nrm, gap, own, active, params,
+                     d_keep)
+    s_nrm, s_beta = _speed_constraint(vel_ne_m_s, params)
+    slack = (nrm * u_nom[own]).sum(1) - beta
+    bad = np.zeros(n, bool)
+    bad[own[slack < -TOL_M_S2]] = True
+    bad |= (s_nrm * u_nom).sum(1) - s_beta < -TOL_M_S2
+    bad &= active
+    u = u_nom.copy()
+    infeasible = np.zeros(n, bool)
+    if bad.any():
+        rows = np.flatnonzero(bad)
+        keep = bad[own] & (beta > -u_a)   # a half-plane with beta <= -u_a never binds in the disc
+        u_rows, ok = _solve(rows, u_nom, own[keep], nrm[keep], beta[keep], s_nrm, s_beta, u_a)
+        brake = brake_accel(vel_ne_m_s[rows], params.brake_m_s2, tick)
+        u[rows] = np.where(ok[:, None], u_rows, brake)
+        infeasible[rows] = ~ok
+    return BarrierResult(u, bad, infeasible, u_nom)
+
+
+def _pair_constraints(pos: np.ndarray, vel: np.ndarray, i_idx: np.ndarray, j_idx: np.ndarray,
+                      active: np.ndarray, tick: float, t_look: float,
+                      d_keep: float) -> tuple[np.ndarray, ...]:
+    """Half-planes n.u >= beta, one per directed pair (i, j) with i active.
+
+    Returns (nrm (K, 2), beta (K,), own (K,) = i, gap (K,) segment distance).
+    """
+    upper = i_idx < j_idx
+    a_idx, b_idx = i_idx[upper], j_idx[upper]
+    seg = vel * t_look
+    c_a, c_b = segment_closest(pos[a_idx], seg[a_idx], pos[b_idx], seg[b_idx])
+    diff = c_a - c_b
+    gap = np.linalg.norm(diff, axis=1)
+    # Touching segments (invariant already broken) have no separating direction: use centres.
+    centre = pos[a_idx] - pos[b_idx]
+    fallback = np.where(np.linalg.norm(centre, axis=1, keepdims=True) > EPS, centre,
+                        np.array([1.0, 0.0]))
+    dirn = np.where(gap[:, None] > EPS, diff, fallback)
+    dirn = dirn / np.linalg.norm(dirn, axis=1, keepdims=True)
+    mid_proj = (dirn * 0.5 * (c_a + c_b)).sum(1)
+    keep_d = np.minimum(gap, d_keep)          # never ask for more than braking gives
+    coop = active[a_idx] & active[b_idx]
+    # Side a (normal +dirn) and side b (normal -dirn); a non-cooperative partner's side is all
+    # the other's: its bound is then measured from the partner's closest point.
+    bound_a = np.where(coop, mid_proj + 0.5 * keep_d, (dirn * c_b).sum(1) + keep_d)
+    bound_b = np.where(coop, -mid_proj + 0.5 * keep_d, -(dirn * c_a).sum(1) + keep_d)
+    own = np.concatenate([a_idx, b_idx])
+    nrm = np.concatenate([dirn, -dirn])
+    bound = np.concatenate([bound_a, bound_b])
+    gap2 = np.concatenate([gap, gap])
+    mask = active[own]
+    own, nrm, bound, gap2 = own[mask], nrm[mask], bound[mask], gap2[mask]
+    # Ends of the next segment: p' = p + v dt + dt^2/2 u, q' = p' + T (v + u dt).
+    p0, v0 = pos[own], vel[own]
+    k_p, k_q = 0.5 * tick * tick, 0.5 * tick * tick + t_look * tick
+    beta_p = (bound - (nrm * (p0 + v0 * tick)).sum(1)) / k_p
+    beta_q = (bound - (nrm * (p0 + v0 * (tick + t_look))).sum(1)) / k_q
+    return nrm, np.maximum(beta_p, beta_q), own, gap2
+
+
+def _speed_constraint(vel: np.ndarray, params: DrcaParams) -> tuple[np.ndarray, np.ndarray]:
+    """Half-plane n.u >= beta per vehicle keeping |v + u dt| <= s_max for |u| <= u_max.
+
+    |v'|^2 = |v|^2 + 2 dt v.u + dt^2 |u|^2; requiring v.u <= (s_max^2 - |v|^2 - dt^2 u_max^2)
+    / (2 (dt + lag)) is sufficient (the lag makes it start earlier on a real vehicle) and braking
+    satisfies it for every |v| <= s_max. Vehicles at rest get an empty constraint.
+    """
+    tick, u_a, s_max = params.tick_s, params.u_max_m_s2, params.s_max_m_s
+    speed = np.linalg.norm(vel, axis=1)
+    rhs = (s_max**2 - speed**2 - (tick * u_a) ** 2) / (2.0 * (tick + params.barrier_lag_s))
+    moving = speed > EPS
+    with np.errstate(all="ignore"):
+        unit = np.where(moving[:, None], vel / np.where(moving, speed, 1.0)[:, None], 0.0)
+        beta = np.where(moving, -rhs / np.where(moving, speed, 1.0), -1.0)
+    return -unit, beta
+
+
+def _nominal(vel: np.ndarray, u_d: np.ndarray, intent: np.ndarray, nrm: np.ndarray,
+             gap: np.ndarray, own: np.ndarray, active: np.ndarray, params: DrcaParams,
+             d_keep: float) -> np.ndarray:
+    """u_d in the disc, plus the liveness bias (turn around each neighbour one is closing on)."""
+    n = vel.shape[0]
+    u_a = params.u_max_m_s2
+    bias = np.zeros((n, 2))
+    if params.barrier_bias > 0 and own.size:
+        near = np.clip(1.0 - (gap - d_keep) / BIAS_RANGE_M, 0.0, 1.0)
+        closing = np.clip(-(nrm * intent[own]).sum(1) / (0.5 * params.s_max_m_s), 0.0, 1.0)
+        weight = near * closing
+        # Around the neighbour toward the turn side: rotate the direction to it (-n).
+        side = 1.0 if params.turn == "left" else -1.0
+        tangent = side * np.stack([-nrm[:, 1], nrm[:, 0]], axis=1)   # L (-n), L = [[0,1],[-1,0]]
+        np.add.at(bias, own, weight[:, None] * tangent)
+        size = np.linalg.norm(bias, axis=1, keepdims=True)
+        bias = np.where(size > 1.0, bias / np.where(size > 0, size, 1.0), bias)
+        bias *= params.barrier_bias * u_a
+    u_nom = np.where(active[:, None], u_d + bias, u_d)
+    norm = np.linalg.norm(u_nom, axis=1, keepdims=True)
+    return np.where(norm > u_a, u_nom * (u_a / np.where(norm > 0, norm, 1.0)), u_nom)
+
+
+def _solve(rows: np.ndarray, u_nom: np.ndarray, own: np.ndarray, nrm: np.ndarray,
+           beta: np.ndarray, s_nrm: np.ndarray, s_beta: np.ndarray,
+           u_a: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact 2-D QP per row vehicle: nearest point to u_nom in the intersection of half-planes.
+
+    Returns (u (V, 2), ok (V,)); ok False where no candidate is feasible.
+    """
+    v = len(rows)
+    slot = np.full(u_nom.shape[0], -1)
+    slot[rows] = np.arange(v)
+    loc = slot[own]
+    counts = np.bincount(loc, minlength=v)
+    k_pair = int(counts.max(initial=0))
+    k_tot = k_pair + 1 + len(_OCT)
+    cn = np.zeros((v, k_tot, 2))
+    cb = np.full((v, k_tot), -1.0)       # padding: 0.u >= -1, always true
+    if k_pair:
+        order = np.argsort(loc, kind="stable")
+        loc_s = loc[order]
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        col = np.arange(len(loc_s)) - starts[loc_s]
+        cn[loc_s, col] = nrm[order]
+        cb[loc_s, col] = beta[order]
+    cn[:, k_pair] = s_nrm[rows]
+    cb[:, k_pair] = s_beta[rows]
+    cn[:, k_pair + 1:] = -_OCT
+    cb[:, k_pair + 1:] = -u_a * np.cos(np.pi / 8)
+    u0 = u_nom[rows]
+    # Candidates: u0, its projection on every line, every pairwise intersection.
+    viol = np.maximum(cb - (cn * u0[:, None, :]).sum(2), 0.0)
+    proj = u0[:, None, :] + viol[:, :, None] * cn
+    ia, ib = np.triu_indices(k_tot, 1)
+    na, nb = cn[:, ia], cn[:, ib]
+    det = na[..., 0] * nb[..., 1] - na[..., 1] * nb[..., 0]
+    ok_det = np.abs(det) > 1e-9
+    sdet = np.where(ok_det, det, 1.0)
+    ba, bb = cb[:, ia], cb[:, ib]
+    cx = (ba * nb[..., 1] - bb * na[..., 1]) / sdet
+    cy = (na[..., 0] * bb - nb[..., 0] * ba) / sdet
+    corner = np.stack([cx, cy], axis=2)
+    cand = np.concatenate([u0[:, None, :], proj, corner], axis=1)          # (V, C, 2)
+    valid = np.concatenate([np.ones((v, 1 + k_tot), bool), ok_det], axis=1)
+    lhs = np.einsum("vck,vjk->vcj", cand, cn)
+    feasible = valid & np.all(lhs >= cb[:, None, :] - TOL_M_S2, axis=2)
+    cost = np.where(feasible, ((cand - u0[:, None, :]) ** 2).sum(2), np.inf)
+    best = np.argmin(cost, axis=1)
+    ok = np.isfinite(cost[np.arange(v), best])
+    return cand[np.arange(v), best], ok
