@@ -16,9 +16,9 @@ vehicle whose nominal breaks one (candidates: u_nom, its projection on each line
 the nearest feasible one), vectorized over vehicles and constraints. No feasible candidate (only
 when the invariant was already broken, e.g. by a real vehicle's lag): brake, and say so.
 
-Liveness: the nominal is u_d plus a bias that steers a vehicle around each neighbour it is
-closing on, always to the same side (``turn``): symmetric traffic forms a roundabout instead of
-a wall. Vehicles that do not move toward anyone get no bias, so hovering ones stay put.
+Liveness: the nominal steers a vehicle in conflict (DRCA's cone test) toward its desired
+velocity turned by barrier_turn_deg to the ``turn`` side: symmetric traffic forms a roundabout
+instead of a wall. Vehicles that do not want to move get no bias, so hovering ones stay put.
 Arrays: rows are vehicles, (N, 2) arrays are (north, east).
 """
 
@@ -33,8 +33,6 @@ from gcs.core.params import DrcaParams
 EPS = 1e-9
 #: Feasibility tolerance of a candidate against a half-plane [m/s^2].
 TOL_M_S2 = 1e-7
-#: Neighbour distance (beyond D) over which the liveness bias fades out [m].
-BIAS_RANGE_M = 2.0
 _OCT = np.stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)], axis=1)
 
 
@@ -110,7 +108,8 @@ def brake_accel(vel_ne_m_s: np.ndarray, brake_m_s2: float, tick_s: float) -> np.
 
 def filter_accel(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
                  intent_ne_m_s: np.ndarray, i_idx: np.ndarray, j_idx: np.ndarray,
-                 active: np.ndarray, params: DrcaParams) -> BarrierResult:
+                 active: np.ndarray, turning: np.ndarray, params: DrcaParams,
+                 gain_s: float) -> BarrierResult:
     """Filtered acceleration of every vehicle (inactive ones get u_d).
 
     i_idx, j_idx: directed in-bound pairs (every unordered pair in both directions, as
@@ -122,10 +121,9 @@ def filter_accel(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.n
     t_look = horizon_s(params)
     d_keep = separation_m(params)
     # Constraints of every directed pair whose i runs the filter.
-    nrm, beta, own, gap = _pair_constraints(pos_ne_m, vel_ne_m_s, i_idx, j_idx, active,
-                                            tick, t_look, d_keep)
-    u_nom = _nominal(vel_ne_m_s, u_d_ne_m_s2, intent_ne_m_s, nrm, gap, own, active, params,
-                     d_keep)
+    nrm, beta, own = _pair_constraints(pos_ne_m, vel_ne_m_s, i_idx, j_idx, active,
+                                       tick, t_look, d_keep)
+    u_nom = _nominal(u_d_ne_m_s2, intent_ne_m_s, turning, active, params, gain_s)
     s_nrm, s_beta = _speed_constraint(vel_ne_m_s, params)
     slack = (nrm * u_nom[own]).sum(1) - beta
     bad = np.zeros(n, bool)
@@ -149,7 +147,7 @@ def _pair_constraints(pos: np.ndarray, vel: np.ndarray, i_idx: np.ndarray, j_idx
                       d_keep: float) -> tuple[np.ndarray, ...]:
     """Half-planes n.u >= beta, one per directed pair (i, j) with i active.
 
-    Returns (nrm (K, 2), beta (K,), own (K,) = i, gap (K,) segment distance).
+    Returns (nrm (K, 2), beta (K,), own (K,) = i).
     """
     upper = i_idx < j_idx
     a_idx, b_idx = i_idx[upper], j_idx[upper]
@@ -173,15 +171,14 @@ def _pair_constraints(pos: np.ndarray, vel: np.ndarray, i_idx: np.ndarray, j_idx
     own = np.concatenate([a_idx, b_idx])
     nrm = np.concatenate([dirn, -dirn])
     bound = np.concatenate([bound_a, bound_b])
-    gap2 = np.concatenate([gap, gap])
     mask = active[own]
-    own, nrm, bound, gap2 = own[mask], nrm[mask], bound[mask], gap2[mask]
+    own, nrm, bound = own[mask], nrm[mask], bound[mask]
     # Ends of the next segment: p' = p + v dt + dt^2/2 u, q' = p' + T (v + u dt).
     p0, v0 = pos[own], vel[own]
     k_p, k_q = 0.5 * tick * tick, 0.5 * tick * tick + t_look * tick
     beta_p = (bound - (nrm * (p0 + v0 * tick)).sum(1)) / k_p
     beta_q = (bound - (nrm * (p0 + v0 * (tick + t_look))).sum(1)) / k_q
-    return nrm, np.maximum(beta_p, beta_q), own, gap2
+    return nrm, np.maximum(beta_p, beta_q), own
 
 
 def _speed_constraint(vel: np.ndarray, params: DrcaParams) -> tuple[np.ndarray, np.ndarray]:
@@ -201,25 +198,23 @@ def _speed_constraint(vel: np.ndarray, params: DrcaParams) -> tuple[np.ndarray, 
     return -unit, beta
 
 
-def _nominal(vel: np.ndarray, u_d: np.ndarray, intent: np.ndarray, nrm: np.ndarray,
-             gap: np.ndarray, own: np.ndarray, active: np.ndarray, params: DrcaParams,
-             d_keep: float) -> np.ndarray:
-    """u_d in the disc, plus the liveness bias (turn around each neighbour one is closing on)."""
-    n = vel.shape[0]
+def _nominal(u_d: np.ndarray, intent: np.ndarray, turning: np.ndarray, active: np.ndarray,
+             params: DrcaParams, gain_s: float) -> np.ndarray:
+    """u_d toward the desired velocity turned to the ``turn`` side, in the disc |u| <= u_max.
+
+    While a vehicle is in conflict (DRCA's cone test) its desired velocity v_d is rotated by
+    barrier_turn_deg to the ``turn`` side: u = u_d + (R v_d - v_d)/gain. All vehicles turn the
+    same way, so symmetric traffic circulates (a roundabout) instead of meeting head-on; a
+    vehicle that does not want to move (v_d = 0) gets no bias, so hovering ones stay put.
+    """
     u_a = params.u_max_m_s2
-    bias = np.zeros((n, 2))
-    if params.barrier_bias > 0 and own.size:
-        near = np.clip(1.0 - (gap - d_keep) / BIAS_RANGE_M, 0.0, 1.0)
-        closing = np.clip(-(nrm * intent[own]).sum(1) / (0.5 * params.s_max_m_s), 0.0, 1.0)
-        weight = near * closing
-        # Around the neighbour toward the turn side: rotate the direction to it (-n).
-        side = 1.0 if params.turn == "left" else -1.0
-        tangent = side * np.stack([-nrm[:, 1], nrm[:, 0]], axis=1)   # L (-n), L = [[0,1],[-1,0]]
-        np.add.at(bias, own, weight[:, None] * tangent)
-        size = np.linalg.norm(bias, axis=1, keepdims=True)
-        bias = np.where(size > 1.0, bias / np.where(size > 0, size, 1.0), bias)
-        bias *= params.barrier_bias * u_a
-    u_nom = np.where(active[:, None], u_d + bias, u_d)
+    ang = np.radians(params.barrier_turn_deg) * (1.0 if params.turn == "left" else -1.0)
+    c, s = np.cos(ang), np.sin(ang)
+    # R(ang) counter-clockwise seen from above in (north, east): north -> west for +90 deg.
+    rot = np.stack([c * intent[:, 0] + s * intent[:, 1], -s * intent[:, 0] + c * intent[:, 1]],
+                   axis=1)
+    on = active & turning
+    u_nom = np.where(on[:, None], u_d + (rot - intent) / gain_s, u_d)
     norm = np.linalg.norm(u_nom, axis=1, keepdims=True)
     return np.where(norm > u_a, u_nom * (u_a / np.where(norm > 0, norm, 1.0)), u_nom)
 

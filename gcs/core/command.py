@@ -89,7 +89,7 @@ def run_path(path: str, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
     u_d = (v_d[:, :2] - vel_ne) / gain_s
     result = drca.step(pos_ned_m[:, :2], vel_ne, u_d, params,
                        active=active, present=present, d_sep_m=d_sep_m,
-                       vel_des_ne_m_s=v_d[:, :2])
+                       vel_des_ne_m_s=v_d[:, :2], gain_s=gain_s)
     nan3 = np.full_like(v_d, np.nan)
     if path == "velocity":
         vel_cmd = v_d.copy()

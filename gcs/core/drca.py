@@ -134,15 +134,16 @@ def _min_per_vehicle(n_veh: int, idx: np.ndarray, values: np.ndarray,
 def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
          params: DrcaParams, *, active: np.ndarray | None = None,
          present: np.ndarray | None = None, d_sep_m: np.ndarray | None = None,
-         vel_des_ne_m_s: np.ndarray | None = None) -> DrcaResult:
+         vel_des_ne_m_s: np.ndarray | None = None, gain_s: float | None = None) -> DrcaResult:
     """DRCA control for every vehicle against every other, from one snapshot.
 
     pos_ne_m, vel_ne_m_s: (N, 2) [m], [m/s; NE]. u_d_ne_m_s2: (N, 2) desired control [m/s^2; NE].
     active: (N,) bool, vehicles that run DRCA (the others pass u_d through but remain obstacles).
     present: (N,) bool, vehicles that take part at all (e.g. airborne); absent ones are no
     obstacle and get u_d. d_sep_m: (N,) per-vehicle separation; a pair uses the mean of its two
-    (default: params.d_sep_m for all). vel_des_ne_m_s: (N, 2) desired velocity, used by the
-    barrier maneuver's liveness bias only (default: the velocity). Inputs are not modified.
+    (default: params.d_sep_m for all). vel_des_ne_m_s: (N, 2) desired velocity v_d and gain_s
+    the command path's u_d = (v_d - v)/gain_s, used by the barrier maneuver's liveness bias only
+    (default: the velocity and params.vel_tau_s). Inputs are not modified.
     """
     pos = np.asarray(pos_ne_m, dtype=float)
     vel = np.asarray(vel_ne_m_s, dtype=float)
@@ -165,9 +166,14 @@ def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
     nearest_m = _min_per_vehicle(n_veh, i_idx, pair["dist"], np.inf)
 
     if params.maneuver == "barrier":
+        # Liveness bias: conflicts with moving vehicles only (a hovering one is gone around
+        # by the filter alone, so vehicles enter their slots among hovering ones head-on).
+        moving_j = np.linalg.norm(vel[j_idx], axis=1) >= params.hover_speed_m_s
+        turning = np.bincount(i_idx, weights=pair["maneuver"] & moving_j, minlength=n_veh) > 0
         return _barrier_step(pos, vel, u_d_tn[:, :1] * t_ax + u_d_tn[:, 1:] * n_ax,
                              vel if vel_des_ne_m_s is None else np.asarray(vel_des_ne_m_s, float),
-                             params, i_idx, j_idx, active & present, in_bound, conflict,
+                             params, params.vel_tau_s if gain_s is None else gain_s,
+                             i_idx, j_idx, active & present, in_bound, conflict, turning,
                              collision, nearest_m)
     p_plus, p_minus = _p_extremes(pair, t_ax, n_ax, i_idx, n_veh, eps)
     u_maintain = control_function(p_plus, p_minus, u_d_tn, u_max, eps)
@@ -186,11 +192,13 @@ def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
 
 
 def _barrier_step(pos: np.ndarray, vel: np.ndarray, u_d_box: np.ndarray, intent: np.ndarray,
-                  params: DrcaParams, i_idx: np.ndarray, j_idx: np.ndarray, running: np.ndarray,
-                  in_bound: np.ndarray, conflict: np.ndarray, collision: np.ndarray,
+                  params: DrcaParams, gain_s: float, i_idx: np.ndarray, j_idx: np.ndarray,
+                  running: np.ndarray, in_bound: np.ndarray, conflict: np.ndarray,
+                  turning: np.ndarray, collision: np.ndarray,
                   nearest_m: np.ndarray) -> DrcaResult:
     """The barrier maneuver (gcs/core/barrier.py): mode maneuver where the filter acted."""
-    res = barrier.filter_accel(pos, vel, u_d_box, intent, i_idx, j_idx, running, params)
+    res = barrier.filter_accel(pos, vel, u_d_box, intent, i_idx, j_idx, running, turning,
+                               params, gain_s)
     mode = np.where(res.active, MODE_MANEUVER, np.where(in_bound, MODE_MAINTAIN, MODE_FREE))
     mode = np.where(running, mode, MODE_FREE).astype(np.int8)
     full = np.full((len(pos), 2), params.eps_m_s)

@@ -138,9 +138,9 @@ class DrcaParams:
     filtered acceleration u is sent as v + u vel_tau_s so that the vehicle flies u (the thesis's
     gain dt would fly u dt/tau, a third of it). Must be > 0."""
 
-    barrier_bias: float = 0.35
-    """Barrier only: liveness bias toward the ``turn`` side around neighbours one is closing
-    on, as a fraction of u_max. 0 disables it. Must be in [0, 1]."""
+    barrier_turn_deg: float = 60.0
+    """Barrier only: liveness bias. A vehicle in conflict steers toward its desired velocity
+    rotated this much to the ``turn`` side [deg]. 0 disables it. Must be in [0, 90]."""
 
     def __post_init__(self) -> None:
         for name in ("d_sep_m", "s_max_m_s", "u_max_m_s2", "eps_m_s", "gamma_m", "rate_hz",
@@ -173,13 +173,12 @@ class DrcaParams:
     def _check_barrier(self) -> None:
         if self.maneuver not in MANEUVERS:
             raise ParamError("maneuver", f"must be one of {MANEUVERS}, got {self.maneuver!r}")
-        for name in ("barrier_margin_m", "barrier_lag_s", "barrier_bias"):
+        for name in ("barrier_margin_m", "barrier_lag_s", "barrier_turn_deg"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ParamError(name, f"must be a finite number >= 0, got {value!r}")
-        if self.barrier_bias > 1:
-            raise ParamError("barrier_bias", f"must be <= 1 (a fraction of u_max), got "
-                                             f"{self.barrier_bias!r}")
+        if self.barrier_turn_deg > 90:
+            raise ParamError("barrier_turn_deg", f"must be <= 90, got {self.barrier_turn_deg!r}")
         limit = self.u_max_m_s2 * math.cos(math.pi / 8)
         if self.barrier_brake_m_s2 is None:
             object.__setattr__(self, "barrier_brake_m_s2", 0.5 * self.u_max_m_s2)
