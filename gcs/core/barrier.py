@@ -31,6 +31,8 @@ import numpy as np
 from gcs.core.params import DrcaParams
 
 EPS = 1e-9
+#: Squared lengths below this are points (segment geometry) [m^2].
+EPS_SQ = 1e-20
 #: Feasibility tolerance of a candidate against a half-plane [m/s^2].
 TOL_M_S2 = 1e-7
 _OCT = np.stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)], axis=1)
@@ -73,13 +75,13 @@ def segment_closest(p1: np.ndarray, d1: np.ndarray, p2: np.ndarray,
     f = (d2 * r).sum(1)
     c = (d1 * r).sum(1)
     b = (d1 * d2).sum(1)
-    a_ok, e_ok = a > EPS, e > EPS
+    a_ok, e_ok = a > EPS_SQ, e > EPS_SQ
     safe_a = np.where(a_ok, a, 1.0)
     safe_e = np.where(e_ok, e, 1.0)
     denom = a * e - b * b
     with np.errstate(all="ignore"):
-        s = np.where(denom > EPS * EPS, np.clip((b * f - c * e) / np.where(
-            denom > EPS * EPS, denom, 1.0), 0.0, 1.0), 0.0)
+        s = np.where(denom > EPS_SQ * (a + e), np.clip((b * f - c * e) / np.where(
+            denom > 0, denom, 1.0), 0.0, 1.0), 0.0)
         t = (b * s + f) / safe_e
         s = np.where(t < 0, np.clip(-c / safe_a, 0.0, 1.0),
                      np.where(t > 1, np.clip((b - c) / safe_a, 0.0, 1.0), s))

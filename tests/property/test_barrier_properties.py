@@ -1,0 +1,129 @@
+"""The barrier maneuver's certificate (docs/drca.md), tested as invariants with Hypothesis.
+
+On the ideal double integrator at the 50 Hz tick: if every pair's look-ahead segments are at
+least D = d_sep + margin apart, then after every filtered tick they still are (cooperative pairs
+and static non-cooperative vehicles alike), speeds stay <= s_max, |u| <= u_max, and no tick is
+infeasible. The lemma behind it: braking satisfies every constraint the filter builds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from drca_common.dynamics import PointState, step_double_integrator
+from gcs.core import barrier, drca
+from gcs.core.neighbors import pairs_within
+from gcs.core.params import DrcaParams
+
+PARAMS = DrcaParams(maneuver="barrier")
+T_S = barrier.horizon_s(PARAMS)
+D_M = barrier.separation_m(PARAMS)
+TOL_M = 1e-7
+
+
+def _all_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    i, j = np.triu_indices(n, 1)
+    return i, j
+
+
+def _min_gap(pos: np.ndarray, vel: np.ndarray) -> float:
+    i, j = _all_pairs(len(pos))
+    return float(barrier.segment_gaps_m(pos, vel, i, j, T_S).min())
+
+
+@st.composite
+def safe_fleets(draw, max_n=10):
+    """Positions in a small square, velocities <= s_max, every pair's segments >= D apart."""
+    n = draw(st.integers(2, max_n))
+    side = 2.0 + 1.6 * np.sqrt(n)
+    pos = draw(arrays(float, (n, 2), elements=st.floats(-side / 2, side / 2, width=64)))
+    heading = draw(arrays(float, (n,), elements=st.floats(0.0, 2 * np.pi, width=64)))
+    speed = draw(arrays(float, (n,), elements=st.floats(0.0, PARAMS.s_max_m_s, width=64)))
+    vel = speed[:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=1)
+    n_obst = draw(st.integers(0, min(2, n - 1)))
+    vel[:n_obst] = 0.0                             # the first n_obst are static obstacles
+    keep = _greedy_safe(pos, vel)
+    assume(len(keep) >= 2)
+    goal = draw(arrays(float, (n, 2), elements=st.floats(-side, side, width=64)))
+    return pos[keep], vel[keep], goal[keep], int((keep < n_obst).sum())
+
+
+def _greedy_safe(pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
+    """Indices of vehicles kept in order while their segments stay >= D from those kept."""
+    kept: list[int] = []
+    for k in range(len(pos)):
+        if kept:
+            idx = np.array(kept)
+            gaps = barrier.segment_gaps_m(pos, vel, np.full(len(idx), k), idx, T_S)
+            if gaps.min() < D_M:
+                continue
+        kept.append(k)
+    return np.array(kept)
+
+
+def _u_desired(pos: np.ndarray, vel: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, ...]:
+    to_goal = goal - pos
+    dist = np.linalg.norm(to_goal, axis=1, keepdims=True)
+    v_d = to_goal / np.maximum(dist, 1e-9) * np.minimum(1.0, dist)
+    return v_d, (v_d - vel) / PARAMS.accel_tau_s
+
+
+@settings(max_examples=100, deadline=None)
+@given(safe_fleets())
+def test_braking_satisfies_every_constraint(fleet):
+    """The lemma: from any state meeting the invariant, braking is feasible for the filter."""
+    pos, vel, _, _ = fleet
+    n = len(pos)
+    i_idx, j_idx = pairs_within(pos, PARAMS.gamma_m)
+    active = np.ones(n, bool)
+    nrm, beta, own = barrier._pair_constraints(pos, vel, i_idx, j_idx, active, PARAMS.tick_s,
+                                               T_S, D_M)
+    brake = barrier.brake_accel(vel, PARAMS.brake_m_s2, PARAMS.tick_s)
+    assert np.all((nrm * brake[own]).sum(1) >= beta - 1e-6)
+    s_nrm, s_beta = barrier._speed_constraint(vel, PARAMS)
+    assert np.all((s_nrm * brake).sum(1) >= s_beta - 1e-6)
+
+
+@settings(max_examples=25, deadline=None)
+@given(safe_fleets())
+def test_invariant_holds_after_every_filtered_tick(fleet):
+    """Segments >= D apart, |v| <= s_max, |u| <= u_max, never infeasible, for 100 ticks."""
+    pos, vel, goal, n_obst = fleet
+    n = len(pos)
+    active = np.ones(n, bool)
+    active[:n_obst] = False                      # non-cooperative, hovering: static
+    state = PointState(pos.copy(), vel.copy())
+    for _ in range(100):
+        v_d, u_d = _u_desired(state.pos_m, state.vel_m_s, goal)
+        v_d[~active] = 0.0
+        u_d[~active] = 0.0
+        res = drca.step(state.pos_m, state.vel_m_s, u_d, PARAMS, active=active,
+                        vel_des_ne_m_s=v_d, gain_s=PARAMS.accel_tau_s)
+        assert res.infeasible is not None and not res.infeasible.any()
+        u = res.u_ne_m_s2
+        assert np.all(np.linalg.norm(u, axis=1) <= PARAMS.u_max_m_s2 + 1e-9)
+        state = step_double_integrator(state, u, PARAMS.tick_s)
+        assert _min_gap(state.pos_m, state.vel_m_s) >= D_M - TOL_M
+        assert np.all(np.linalg.norm(state.vel_m_s, axis=1) <= PARAMS.s_max_m_s + 1e-9)
+        assert np.all(state.vel_m_s[~active] == 0.0)
+
+
+@settings(max_examples=100, deadline=None)
+@given(arrays(float, (6, 2), elements=st.floats(-3, 3, width=64)),
+       arrays(float, (6, 2), elements=st.floats(-3, 3, width=64)))
+def test_segment_closest_points_match_a_dense_search(ends_a, ends_b):
+    """Closest points of two segments: no pair of sampled points is closer (to rounding)."""
+    p1, d1 = ends_a[:3], ends_a[3:] - ends_a[:3]
+    p2, d2 = ends_b[:3], ends_b[3:] - ends_b[:3]
+    c1, c2 = barrier.segment_closest(p1, d1, p2, d2)
+    got = np.linalg.norm(c1 - c2, axis=1)
+    s = np.linspace(0.0, 1.0, 101)
+    a = p1[:, None, :] + s[None, :, None] * d1[:, None, :]
+    b = p2[:, None, :] + s[None, :, None] * d2[:, None, :]
+    brute = np.linalg.norm(a[:, :, None] - b[:, None, :], axis=3).min(axis=(1, 2))
+    assert np.all(got <= brute + 1e-9)
+    assert np.all(got >= brute - 0.006 * (np.linalg.norm(d1, axis=1) + np.linalg.norm(d2, axis=1))
+                  - 1e-9)
