@@ -35,6 +35,10 @@ EPS = 1e-9
 EPS_SQ = 1e-20
 #: Feasibility tolerance of a candidate against a half-plane [m/s^2].
 TOL_M_S2 = 1e-7
+#: A vehicle slower than this share of its desired speed may be blocked (deadlock breaking).
+BLOCKED_SPEED_SHARE = 0.25
+#: Neighbours whose segments are within this of D count for deadlock breaking [m].
+YIELD_RANGE_M = 0.3
 _OCT = np.stack([np.cos(np.arange(8) * np.pi / 4), np.sin(np.arange(8) * np.pi / 4)], axis=1)
 
 
@@ -100,6 +104,28 @@ def segment_gaps_m(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, i_idx: np.ndarr
     return np.asarray(np.linalg.norm(c_i - c_j, axis=1))
 
 
+def intent_conflict(pos: np.ndarray, vel: np.ndarray, intent: np.ndarray, d_veh: np.ndarray,
+                    i_idx: np.ndarray, j_idx: np.ndarray, hover_speed_m_s: float) -> np.ndarray:
+    """(N,) bool: i's desired velocity puts it in the collision cone of an in-bound j that
+    itself wants to move (|v_d,j| >= hover_speed): the liveness bias's trigger.
+
+    The cone test of DRCA, on v_d,i - v_j instead of v_i - v_j, so that vehicles jammed at rest
+    still see their conflict; vehicles that want to stay (hovering, arrived, non-cooperative
+    obstacles) trigger nobody: one enters a slot among hovering vehicles straight.
+    """
+    rel_r = pos[j_idx] - pos[i_idx]
+    rel_w = intent[i_idx] - vel[j_idx]
+    dist_sq = (rel_r * rel_r).sum(1)
+    d_pair = 0.5 * (d_veh[i_idx] + d_veh[j_idx])
+    dot = (rel_r * rel_w).sum(1)
+    w_sq = (rel_w * rel_w).sum(1)
+    # |angle(r, w)| < alpha  <=>  r.w > 0 and (r.w)^2 > |w|^2 (|r|^2 - d^2); inside d: r.w > 0.
+    inside = (dot > 0) & (dot * dot > w_sq * np.maximum(dist_sq - d_pair * d_pair, 0.0))
+    wants = np.linalg.norm(intent[j_idx], axis=1) >= hover_speed_m_s
+    hit = inside & wants
+    return np.bincount(i_idx[hit], minlength=pos.shape[0]) > 0
+
+
 def brake_accel(vel_ne_m_s: np.ndarray, brake_m_s2: float, tick_s: float) -> np.ndarray:
     """Braking control: -a_brake v/|v|, or exactly stop within the tick if slower, (N, 2)."""
     speed = np.linalg.norm(vel_ne_m_s, axis=1, keepdims=True)
@@ -123,9 +149,11 @@ def filter_accel(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.n
     t_look = horizon_s(params)
     d_keep = separation_m(params)
     # Constraints of every directed pair whose i runs the filter.
-    nrm, beta, own = _pair_constraints(pos_ne_m, vel_ne_m_s, i_idx, j_idx, active,
-                                       tick, t_look, d_keep)
+    nrm, beta, own, other, gap = _pair_constraints(pos_ne_m, vel_ne_m_s, i_idx, j_idx, active,
+                                                   tick, t_look, d_keep)
     u_nom = _nominal(u_d_ne_m_s2, intent_ne_m_s, turning, active, params, gain_s)
+    u_nom = _yield(u_nom, pos_ne_m, vel_ne_m_s, intent_ne_m_s, nrm, own, other, gap, active,
+                   params, d_keep)
     s_nrm, s_beta = _speed_constraint(vel_ne_m_s, params)
     slack = (nrm * u_nom[own]).sum(1) - beta
     bad = np.zeros(n, bool)
@@ -149,7 +177,7 @@ def _pair_constraints(pos: np.ndarray, vel: np.ndarray, i_idx: np.ndarray, j_idx
                       d_keep: float) -> tuple[np.ndarray, ...]:
     """Half-planes n.u >= beta, one per directed pair (i, j) with i active.
 
-    Returns (nrm (K, 2), beta (K,), own (K,) = i).
+    Returns (nrm (K, 2), beta (K,), own (K,) = i, other (K,) = j, gap (K,) segment distance).
     """
     upper = i_idx < j_idx
     a_idx, b_idx = i_idx[upper], j_idx[upper]
@@ -171,16 +199,18 @@ def _pair_constraints(pos: np.ndarray, vel: np.ndarray, i_idx: np.ndarray, j_idx
     bound_a = np.where(coop, mid_proj + 0.5 * keep_d, (dirn * c_b).sum(1) + keep_d)
     bound_b = np.where(coop, -mid_proj + 0.5 * keep_d, -(dirn * c_a).sum(1) + keep_d)
     own = np.concatenate([a_idx, b_idx])
+    other = np.concatenate([b_idx, a_idx])
     nrm = np.concatenate([dirn, -dirn])
     bound = np.concatenate([bound_a, bound_b])
+    gap2 = np.concatenate([gap, gap])
     mask = active[own]
-    own, nrm, bound = own[mask], nrm[mask], bound[mask]
+    own, other, nrm, bound, gap2 = own[mask], other[mask], nrm[mask], bound[mask], gap2[mask]
     # Ends of the next segment: p' = p + v dt + dt^2/2 u, q' = p' + T (v + u dt).
     p0, v0 = pos[own], vel[own]
     k_p, k_q = 0.5 * tick * tick, 0.5 * tick * tick + t_look * tick
     beta_p = (bound - (nrm * (p0 + v0 * tick)).sum(1)) / k_p
     beta_q = (bound - (nrm * (p0 + v0 * (tick + t_look))).sum(1)) / k_q
-    return nrm, np.maximum(beta_p, beta_q), own
+    return nrm, np.maximum(beta_p, beta_q), own, other, gap2
 
 
 def _speed_constraint(vel: np.ndarray, params: DrcaParams) -> tuple[np.ndarray, np.ndarray]:
@@ -219,6 +249,36 @@ def _nominal(u_d: np.ndarray, intent: np.ndarray, turning: np.ndarray, active: n
     u_nom = np.where(on[:, None], u_d + (rot - intent) / gain_s, u_d)
     norm = np.linalg.norm(u_nom, axis=1, keepdims=True)
     return np.where(norm > u_a, u_nom * (u_a / np.where(norm > 0, norm, 1.0)), u_nom)
+
+
+def _yield(u_nom: np.ndarray, pos: np.ndarray, vel: np.ndarray, intent: np.ndarray,
+           nrm: np.ndarray, own: np.ndarray, other: np.ndarray, gap: np.ndarray,
+           active: np.ndarray, params: DrcaParams, d_keep: float) -> np.ndarray:
+    """Deadlock breaking by a fixed priority (the vehicle's index: higher goes first).
+
+    A vehicle is *blocked* when it wants to move (|v_d| >= hover speed), is slower than
+    BLOCKED_SPEED_SHARE |v_d|, and has a neighbour within YIELD_RANGE_M of D ahead of it (toward
+    v_d). A blocked vehicle with a blocked close neighbour of higher index yields: its nominal
+    becomes u_max/2 straight away from those neighbours, so the jam opens in a fixed order.
+    """
+    n = pos.shape[0]
+    want = np.linalg.norm(intent, axis=1)
+    slow = active & (want >= params.hover_speed_m_s) & (
+        np.linalg.norm(vel, axis=1) < BLOCKED_SPEED_SHARE * want)
+    close = gap < d_keep + YIELD_RANGE_M
+    ahead = ((pos[other] - pos[own]) * intent[own]).sum(1) > 0
+    blocked = np.zeros(n, bool)
+    blocked[own[close & ahead & slow[own]]] = True
+    give = close & blocked[own] & blocked[other] & (other > own)
+    if not give.any():
+        return u_nom
+    away = np.zeros((n, 2))
+    np.add.at(away, own[give], nrm[give])
+    size = np.linalg.norm(away, axis=1, keepdims=True)
+    yielding = size[:, 0] > EPS
+    with np.errstate(all="ignore"):
+        back = 0.5 * params.u_max_m_s2 * away / np.where(size > EPS, size, 1.0)
+    return np.where(yielding[:, None], back, u_nom)
 
 
 def _solve(rows: np.ndarray, u_nom: np.ndarray, own: np.ndarray, nrm: np.ndarray,

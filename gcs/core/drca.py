@@ -166,13 +166,11 @@ def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
     nearest_m = _min_per_vehicle(n_veh, i_idx, pair["dist"], np.inf)
 
     if params.maneuver == "barrier":
-        # Liveness bias: conflicts with moving vehicles only (a hovering one is gone around
-        # by the filter alone, so vehicles enter their slots among hovering ones head-on).
-        moving_j = np.linalg.norm(vel[j_idx], axis=1) >= params.hover_speed_m_s
-        turning = np.bincount(i_idx, weights=pair["maneuver"] & moving_j, minlength=n_veh) > 0
+        intent = vel if vel_des_ne_m_s is None else np.asarray(vel_des_ne_m_s, float)
+        turning = barrier.intent_conflict(pos, vel, intent, d_veh, i_idx, j_idx,
+                                          params.hover_speed_m_s)
         return _barrier_step(pos, vel, u_d_tn[:, :1] * t_ax + u_d_tn[:, 1:] * n_ax,
-                             vel if vel_des_ne_m_s is None else np.asarray(vel_des_ne_m_s, float),
-                             params, params.vel_tau_s if gain_s is None else gain_s,
+                             intent, params, params.vel_tau_s if gain_s is None else gain_s,
                              i_idx, j_idx, active & present, in_bound, conflict, turning,
                              collision, nearest_m)
     p_plus, p_minus = _p_extremes(pair, t_ax, n_ax, i_idx, n_veh, eps)
