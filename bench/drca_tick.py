@@ -8,6 +8,11 @@ after the positions, velocities and preferred velocities of the same states were
 Both single-threaded, interleaved in one run; medians over repeats.
 
     .venv/bin/python bench/drca_tick.py [--write BENCHMARKS.md] [--sizes 10,100,1000,10000]
+    .venv/bin/python bench/drca_tick.py --maneuvers [--write BENCHMARKS.md] [--sizes 100,1000]
+
+``--maneuvers`` times the two DRCA maneuvers instead (all_turn_left and barrier, interleaved on
+the same states, section ``drca_tick_maneuvers``): the barrier's budget is 1.5x all_turn_left at
+N = 1000 (issue 12).
 """
 
 from __future__ import annotations
@@ -48,6 +53,40 @@ def time_drca(pos, vel, u_d, params, repeats: int) -> list[float]:
     return out
 
 
+def compare_maneuvers(sizes: list[int], write: Path | None) -> None:
+    """all_turn_left vs barrier on the same states, interleaved; medians and their ratio."""
+    atl, bar = DrcaParams(), DrcaParams(maneuver="barrier")
+    rng = np.random.default_rng(1)
+    lines = [
+        "## DRCA tick: all_turn_left vs barrier maneuver (`bench/drca_tick.py --maneuvers`)",
+        "",
+        f"Python {platform.python_version()}, numpy {np.__version__}; the states of the section "
+        "above; the two maneuvers interleaved in one run, medians. Budget: barrier <= 1.5x "
+        "all_turn_left at N = 1000.",
+        "",
+        "| N | all_turn_left median [ms] | barrier median [ms] | barrier / all_turn_left |",
+        "|---:|---:|---:|---:|",
+    ]
+    for n in sizes:
+        repeats = max(15, min(300, 30000 // n))
+        pos, vel, u_d = circle_states(n, rng)
+        drca.step(pos, vel, u_d, atl)
+        drca.step(pos, vel, u_d, bar)
+        a_times: list[float] = []
+        b_times: list[float] = []
+        for _ in range(5):
+            a_times += time_drca(pos, vel, u_d, atl, repeats // 5 + 1)
+            b_times += time_drca(pos, vel, u_d, bar, repeats // 5 + 1)
+        a_med, b_med = statistics.median(a_times), statistics.median(b_times)
+        print(f"N={n:6d} all_turn_left {a_med * 1e3:8.3f} ms  barrier {b_med * 1e3:8.3f} ms  "
+              f"ratio {b_med / a_med:.2f}")
+        lines.append(f"| {n} | {a_med * 1e3:.3f} | {b_med * 1e3:.3f} | {b_med / a_med:.2f} |")
+    report = "\n".join(lines)
+    print(report)
+    if write:
+        write_section(write, "drca_tick_maneuvers", report)
+
+
 def make_orca(pos, vel, params):
     import pyrvo
 
@@ -75,7 +114,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="10,100,1000,10000")
     ap.add_argument("--write", type=Path, help="update this markdown file's drca_tick section")
+    ap.add_argument("--maneuvers", action="store_true",
+                    help="time all_turn_left against barrier instead of DRCA against ORCA")
     args = ap.parse_args()
+    if args.maneuvers:
+        compare_maneuvers([int(s) for s in args.sizes.split(",")], args.write)
+        return
     params = DrcaParams()
     rng = np.random.default_rng(1)
     rows = []

@@ -35,6 +35,8 @@ EPS = 1e-9
 EPS_SQ = 1e-20
 #: Feasibility tolerance of a candidate against a half-plane [m/s^2].
 TOL_M_S2 = 1e-7
+#: Where a pair's segments are closer than D, the filter asks for this much more per tick [m].
+RESTORE_M = 0.0
 #: A vehicle slower than this share of its desired speed may be blocked (deadlock breaking).
 BLOCKED_SPEED_SHARE = 0.25
 #: Neighbours whose segments are within this of D count for deadlock breaking [m].
@@ -113,17 +115,20 @@ def intent_conflict(pos: np.ndarray, vel: np.ndarray, intent: np.ndarray, d_veh:
     still see their conflict; vehicles that want to stay (hovering, arrived, non-cooperative
     obstacles) trigger nobody: one enters a slot among hovering vehicles straight.
     """
-    rel_r = pos[j_idx] - pos[i_idx]
-    rel_w = intent[i_idx] - vel[j_idx]
-    dist_sq = (rel_r * rel_r).sum(1)
-    d_pair = 0.5 * (d_veh[i_idx] + d_veh[j_idx])
-    dot = (rel_r * rel_w).sum(1)
-    w_sq = (rel_w * rel_w).sum(1)
+    n = pos.shape[0]
+    speed_sq = (intent * intent).sum(1)
+    wants = speed_sq >= hover_speed_m_s**2
+    # Only pairs whose i wants to move and whose j wants to move can trigger.
+    keep = np.flatnonzero(wants[i_idx] & wants[j_idx])
+    i_k, j_k = i_idx[keep], j_idx[keep]
+    rx, ry = pos[j_k, 0] - pos[i_k, 0], pos[j_k, 1] - pos[i_k, 1]
+    wx, wy = intent[i_k, 0] - vel[j_k, 0], intent[i_k, 1] - vel[j_k, 1]
+    d_pair = 0.5 * (d_veh[i_k] + d_veh[j_k])
+    dot = rx * wx + ry * wy
     # |angle(r, w)| < alpha  <=>  r.w > 0 and (r.w)^2 > |w|^2 (|r|^2 - d^2); inside d: r.w > 0.
-    inside = (dot > 0) & (dot * dot > w_sq * np.maximum(dist_sq - d_pair * d_pair, 0.0))
-    wants = np.linalg.norm(intent[j_idx], axis=1) >= hover_speed_m_s
-    hit = inside & wants
-    return np.bincount(i_idx[hit], minlength=pos.shape[0]) > 0
+    hit = (dot > 0) & (dot * dot > (wx * wx + wy * wy) * np.maximum(
+        rx * rx + ry * ry - d_pair * d_pair, 0.0))
+    return np.bincount(i_k[hit], minlength=n) > 0
 
 
 def brake_accel(vel_ne_m_s: np.ndarray, brake_m_s2: float, tick_s: float) -> np.ndarray:
@@ -149,8 +154,9 @@ def filter_accel(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.n
     t_look = horizon_s(params)
     d_keep = separation_m(params)
     # Constraints of every directed pair whose i runs the filter.
-    nrm, beta, own, other, gap = _pair_constraints(pos_ne_m, vel_ne_m_s, i_idx, j_idx, active,
-                                                   tick, t_look, d_keep)
+    nrm, beta, own, other, gap = _pair_constraints(
+        pos_ne_m, vel_ne_m_s, i_idx, j_idx, active, tick, t_look, d_keep,
+        prune_margin_m(vel_ne_m_s, params))
     u_nom = _nominal(u_d_ne_m_s2, intent_ne_m_s, turning, active, params, gain_s)
     u_nom = _yield(u_nom, pos_ne_m, vel_ne_m_s, intent_ne_m_s, nrm, own, other, gap, active,
                    params, d_keep)
@@ -172,16 +178,38 @@ def filter_accel(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.n
     return BarrierResult(u, bad, infeasible, u_nom)
 
 
+def prune_margin_m(vel: np.ndarray, params: DrcaParams) -> float:
+    """Segments farther apart than D + this never constrain anyone [m].
+
+    A cooperative pair with segment gap g leaves each side (g - D)/2 of slack; the next tick
+    uses at most |v| dt of it by drifting and u_max (dt^2/2 + T dt) by accelerating, so for
+    g >= D + 2 (|v|_max dt + u_max (dt^2/2 + T dt)) the half-plane holds for every |u| <= u_max.
+    Deadlock breaking looks at gaps within YIELD_RANGE_M of D: the margin covers that too.
+    """
+    tick = params.tick_s
+    speed = float(np.sqrt((vel * vel).sum(1)).max(initial=0.0))
+    k_q = 0.5 * tick * tick + horizon_s(params) * tick
+    return max(YIELD_RANGE_M, 2.0 * (speed * tick + params.u_max_m_s2 * k_q)) + 0.05
+
+
 def _pair_constraints(pos: np.ndarray, vel: np.ndarray, i_idx: np.ndarray, j_idx: np.ndarray,
-                      active: np.ndarray, tick: float, t_look: float,
-                      d_keep: float) -> tuple[np.ndarray, ...]:
+                      active: np.ndarray, tick: float, t_look: float, d_keep: float,
+                      prune_m: float | None = None) -> tuple[np.ndarray, ...]:
     """Half-planes n.u >= beta, one per directed pair (i, j) with i active.
 
+    Pairs whose segments are certainly farther than D + prune_margin_m apart are left out
+    (their half-planes cannot bind within |u| <= u_max: see :func:`prune_margin_m`).
     Returns (nrm (K, 2), beta (K,), own (K,) = i, other (K,) = j, gap (K,) segment distance).
     """
     upper = i_idx < j_idx
     a_idx, b_idx = i_idx[upper], j_idx[upper]
     seg = vel * t_look
+    if prune_m is not None and a_idx.size:
+        reach = np.sqrt(seg[:, 0] ** 2 + seg[:, 1] ** 2)
+        rx, ry = pos[b_idx, 0] - pos[a_idx, 0], pos[b_idx, 1] - pos[a_idx, 1]
+        lim = d_keep + prune_m + reach[a_idx] + reach[b_idx]
+        near = rx * rx + ry * ry < lim * lim
+        a_idx, b_idx = a_idx[near], b_idx[near]
     c_a, c_b = segment_closest(pos[a_idx], seg[a_idx], pos[b_idx], seg[b_idx])
     diff = c_a - c_b
     gap = np.linalg.norm(diff, axis=1)
@@ -192,7 +220,9 @@ def _pair_constraints(pos: np.ndarray, vel: np.ndarray, i_idx: np.ndarray, j_idx
     dirn = np.where(gap[:, None] > EPS, diff, fallback)
     dirn = dirn / np.linalg.norm(dirn, axis=1, keepdims=True)
     mid_proj = (dirn * 0.5 * (c_a + c_b)).sum(1)
-    keep_d = np.minimum(gap, d_keep)          # never ask for more than braking gives
+    # Never ask for much more than braking gives: a pair already closer than D (a real vehicle
+    # lagged) is pushed back toward D by RESTORE_M per tick, not all at once.
+    keep_d = np.minimum(gap + RESTORE_M, d_keep)
     coop = active[a_idx] & active[b_idx]
     # Side a (normal +dirn) and side b (normal -dirn); a non-cooperative partner's side is all
     # the other's: its bound is then measured from the partner's closest point.
@@ -259,7 +289,9 @@ def _yield(u_nom: np.ndarray, pos: np.ndarray, vel: np.ndarray, intent: np.ndarr
     A vehicle is *blocked* when it wants to move (|v_d| >= hover speed), is slower than
     BLOCKED_SPEED_SHARE |v_d|, and has a neighbour within YIELD_RANGE_M of D ahead of it (toward
     v_d). A blocked vehicle with a blocked close neighbour of higher index yields: its nominal
-    becomes u_max/2 straight away from those neighbours, so the jam opens in a fixed order.
+    becomes u_max/2 straight away from those neighbours, so the jam opens in a fixed order. A
+    close vehicle right ahead of a blocked one that is not blocked itself (hovering, say) steps
+    sideways out of its path at u_max/2, and returns to its own goal once the other has passed.
     """
     n = pos.shape[0]
     want = np.linalg.norm(intent, axis=1)
@@ -270,10 +302,23 @@ def _yield(u_nom: np.ndarray, pos: np.ndarray, vel: np.ndarray, intent: np.ndarr
     blocked = np.zeros(n, bool)
     blocked[own[close & ahead & slow[own]]] = True
     give = close & blocked[own] & blocked[other] & (other > own)
-    if not give.any():
+    # A vehicle that is not blocked itself and stands right ahead of a blocked one steps out of
+    # its way: sideways from the blocked vehicle's desired path (to the turn side if dead ahead).
+    way = close & ahead & blocked[own] & ~blocked[other] & active[other]
+    if not (give.any() or way.any()):
         return u_nom
     away = np.zeros((n, 2))
     np.add.at(away, own[give], nrm[give])
+    if way.any():
+        i_w, j_w = own[way], other[way]
+        head = intent[i_w] / np.linalg.norm(intent[i_w], axis=1, keepdims=True)
+        rel = pos[j_w] - pos[i_w]
+        side = rel - (rel * head).sum(1, keepdims=True) * head
+        turn = (1.0 if params.turn == "left" else -1.0) * np.stack(
+            [head[:, 1], -head[:, 0]], axis=1)
+        size = np.linalg.norm(side, axis=1, keepdims=True)
+        side = np.where(size > 0.05, side / np.where(size > 0, size, 1.0), turn)
+        np.add.at(away, j_w, side)
     size = np.linalg.norm(away, axis=1, keepdims=True)
     yielding = size[:, 0] > EPS
     with np.errstate(all="ignore"):

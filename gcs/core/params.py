@@ -121,7 +121,7 @@ class DrcaParams:
     "barrier": u_d plus a liveness bias to the ``turn`` side, filtered by pairwise safety-barrier
     half-planes (gcs/core/barrier.py): no maintenance push, so vehicles can hover close."""
 
-    barrier_margin_m: float = 0.15
+    barrier_margin_m: float = 0.2
     """Barrier only: look-ahead segments are kept d_sep + this apart [m]; absorbs what a real
     vehicle does differently from the double integrator (lag, overshoot). Must be >= 0."""
 
