@@ -107,19 +107,21 @@ def segment_gaps_m(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, i_idx: np.ndarr
 
 
 def intent_conflict(pos: np.ndarray, vel: np.ndarray, intent: np.ndarray, d_veh: np.ndarray,
-                    i_idx: np.ndarray, j_idx: np.ndarray, hover_speed_m_s: float) -> np.ndarray:
+                    i_idx: np.ndarray, j_idx: np.ndarray, hover_speed_m_s: float,
+                    running: np.ndarray) -> np.ndarray:
     """(N,) bool: i's desired velocity puts it in the collision cone of an in-bound j that
-    itself wants to move (|v_d,j| >= hover_speed): the liveness bias's trigger.
+    itself wants to move (|v_d,j| >= hover_speed) or does not run DRCA (an obstacle, which
+    will not make room): the liveness bias's trigger.
 
     The cone test of DRCA, on v_d,i - v_j instead of v_i - v_j, so that vehicles jammed at rest
-    still see their conflict; vehicles that want to stay (hovering, arrived, non-cooperative
-    obstacles) trigger nobody: one enters a slot among hovering vehicles straight.
+    still see their conflict; cooperative vehicles that want to stay (hovering, arrived)
+    trigger nobody: one enters a slot among hovering vehicles straight.
     """
     n = pos.shape[0]
     speed_sq = (intent * intent).sum(1)
     wants = speed_sq >= hover_speed_m_s**2
-    # Only pairs whose i wants to move and whose j wants to move can trigger.
-    keep = np.flatnonzero(wants[i_idx] & wants[j_idx])
+    # Only pairs whose i wants to move and whose j wants to move (or is an obstacle) trigger.
+    keep = np.flatnonzero(wants[i_idx] & (wants[j_idx] | ~running[j_idx]))
     i_k, j_k = i_idx[keep], j_idx[keep]
     rx, ry = pos[j_k, 0] - pos[i_k, 0], pos[j_k, 1] - pos[i_k, 1]
     wx, wy = intent[i_k, 0] - vel[j_k, 0], intent[i_k, 1] - vel[j_k, 1]
@@ -157,8 +159,12 @@ def filter_accel(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.n
     nrm, beta, own, other, gap = _pair_constraints(
         pos_ne_m, vel_ne_m_s, i_idx, j_idx, active, tick, t_look, d_keep,
         prune_margin_m(vel_ne_m_s, params))
-    u_nom = _nominal(u_d_ne_m_s2, intent_ne_m_s, turning, active, params, gain_s)
-    u_nom = _yield(u_nom, pos_ne_m, vel_ne_m_s, intent_ne_m_s, nrm, own, other, gap, active,
+    blocked = _blocked(pos_ne_m, vel_ne_m_s, intent_ne_m_s, own, other, gap, active, params,
+                       d_keep)
+    # A blocked vehicle turns too (dead ahead of a non-cooperative obstacle, nothing else would
+    # ever move it sideways).
+    u_nom = _nominal(u_d_ne_m_s2, intent_ne_m_s, turning | blocked, active, params, gain_s)
+    u_nom = _yield(u_nom, pos_ne_m, intent_ne_m_s, nrm, own, other, gap, active, blocked,
                    params, d_keep)
     s_nrm, s_beta = _speed_constraint(vel_ne_m_s, params)
     slack = (nrm * u_nom[own]).sum(1) - beta
@@ -281,12 +287,27 @@ def _nominal(u_d: np.ndarray, intent: np.ndarray, turning: np.ndarray, active: n
     return np.where(norm > u_a, u_nom * (u_a / np.where(norm > 0, norm, 1.0)), u_nom)
 
 
-def _yield(u_nom: np.ndarray, pos: np.ndarray, vel: np.ndarray, intent: np.ndarray,
-           nrm: np.ndarray, own: np.ndarray, other: np.ndarray, gap: np.ndarray,
-           active: np.ndarray, params: DrcaParams, d_keep: float) -> np.ndarray:
+def _blocked(pos: np.ndarray, vel: np.ndarray, intent: np.ndarray, own: np.ndarray,
+             other: np.ndarray, gap: np.ndarray, active: np.ndarray, params: DrcaParams,
+             d_keep: float) -> np.ndarray:
+    """(N,) bool: wants to move, slower than BLOCKED_SPEED_SHARE |v_d|, a close one ahead."""
+    want = np.linalg.norm(intent, axis=1)
+    slow = active & (want >= params.hover_speed_m_s) & (
+        np.linalg.norm(vel, axis=1) < BLOCKED_SPEED_SHARE * want)
+    close = gap < d_keep + YIELD_RANGE_M
+    ahead = ((pos[other] - pos[own]) * intent[own]).sum(1) > 0
+    blocked = np.zeros(pos.shape[0], bool)
+    blocked[own[close & ahead & slow[own]]] = True
+    return blocked
+
+
+def _yield(u_nom: np.ndarray, pos: np.ndarray, intent: np.ndarray, nrm: np.ndarray,
+           own: np.ndarray, other: np.ndarray, gap: np.ndarray, active: np.ndarray,
+           blocked: np.ndarray, params: DrcaParams, d_keep: float) -> np.ndarray:
     """Deadlock breaking by a fixed priority (the vehicle's index: higher goes first).
 
-    A vehicle is *blocked* when it wants to move (|v_d| >= hover speed), is slower than
+    A vehicle is *blocked* (:func:`_blocked`) when it wants to move (|v_d| >= hover speed), is
+    slower than
     BLOCKED_SPEED_SHARE |v_d|, and has a neighbour within YIELD_RANGE_M of D ahead of it (toward
     v_d). A blocked vehicle with a blocked close neighbour of higher index yields: its nominal
     becomes u_max/2 straight away from those neighbours, so the jam opens in a fixed order. A
@@ -294,13 +315,8 @@ def _yield(u_nom: np.ndarray, pos: np.ndarray, vel: np.ndarray, intent: np.ndarr
     sideways out of its path at u_max/2, and returns to its own goal once the other has passed.
     """
     n = pos.shape[0]
-    want = np.linalg.norm(intent, axis=1)
-    slow = active & (want >= params.hover_speed_m_s) & (
-        np.linalg.norm(vel, axis=1) < BLOCKED_SPEED_SHARE * want)
     close = gap < d_keep + YIELD_RANGE_M
     ahead = ((pos[other] - pos[own]) * intent[own]).sum(1) > 0
-    blocked = np.zeros(n, bool)
-    blocked[own[close & ahead & slow[own]]] = True
     give = close & blocked[own] & blocked[other] & (other > own)
     # A vehicle that is not blocked itself and stands right ahead of a blocked one steps out of
     # its way: sideways from the blocked vehicle's desired path (to the turn side if dead ahead).

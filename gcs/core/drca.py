@@ -168,7 +168,7 @@ def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
     if params.maneuver == "barrier":
         intent = vel if vel_des_ne_m_s is None else np.asarray(vel_des_ne_m_s, float)
         turning = barrier.intent_conflict(pos, vel, intent, d_veh, i_idx, j_idx,
-                                          params.hover_speed_m_s)
+                                          params.hover_speed_m_s, active & present)
         return _barrier_step(pos, vel, u_d_tn[:, :1] * t_ax + u_d_tn[:, 1:] * n_ax,
                              intent, params, params.vel_tau_s if gain_s is None else gain_s,
                              i_idx, j_idx, active & present, in_bound, conflict, turning,

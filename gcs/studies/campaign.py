@@ -6,13 +6,14 @@ square's side (4 m sqrt(N), as encounters.random_pairs), and with probability 1/
 hovering non-cooperative vehicles (DRCA off) placed >= 2 d_sep from every start and goal. A batch
 packs many encounters on a grid ENCOUNTER_SPACING_M apart (far beyond gamma: they never
 interact) and flies them together on the quadrotor model (drca_common.dynamics, 4 physics
-substeps per 50 Hz tick) through the command path, airborne from the start. Guidance: v_d points
+substeps per 50 Hz tick) through the command path, airborne from the start; an encounter
+leaves the batch once it is done. Guidance: v_d points
 at the goal at the encounter's speed, slowing linearly inside 1 m.
 
 Per encounter: collisions (a pair of its vehicles ever closer than d_sep), arrival of every
 mover within 6 T_i (T_i its straight-line time), and for those that do not arrive the cause:
 ``infeasible`` (some tick of it had no feasible filter) or ``deadlock`` (stuck: slower than
-0.05 m/s at the end). A batch ends when every mover arrived or at 6 T_max.
+0.05 m/s at the end). An encounter ends when every mover arrived or at 6 T_max (its own).
 """
 
 from __future__ import annotations
@@ -103,64 +104,85 @@ def make_batch(rng: np.random.Generator, count: int, d_sep_m: float, max_n: int 
 
 def fly_batch(batch: Batch, params: DrcaParams, path: str = "velocity",
               quad: QuadParams | None = None) -> list[dict[str, Any]]:
-    """Fly one batch; one result dict per encounter (see the module doc)."""
+    """Fly one batch; one result dict per encounter (see the module doc).
+
+    An encounter leaves the batch (its vehicles are dropped from the arrays) when all its movers
+    arrived or at 6 T_max of its own, so a straggler does not hold up the others.
+    """
     quad = quad or QuadParams()
-    n = len(batch.mover)
-    pos = np.c_[batch.start_ne_m, np.full(n, -ALT_M)]
-    state = set_armed(dataclasses.replace(QuadState.at_rest(pos), on_ground=np.zeros(n, bool)),
-                      np.ones(n, bool))
+    n_all, n_enc = len(batch.mover), len(batch.sizes)
     t_line = np.where(batch.mover, np.linalg.norm(batch.goal_ne_m - batch.start_ne_m, axis=1)
                       / SPEED_M_S, 0.0)
-    t_end = 6.0 * float(t_line.max())
-    arrived_s = np.full(n, np.nan)
-    collided = np.zeros(len(batch.sizes), bool)
-    infeasible = np.zeros(n, bool)
-    min_sep = np.full(len(batch.sizes), np.inf)
+    t_end_enc = np.zeros(n_enc)
+    np.maximum.at(t_end_enc, batch.encounter, 6.0 * t_line)
+    arrived_s = np.full(n_all, np.nan)
+    infeasible = np.zeros(n_all, bool)
+    speed_end = np.zeros(n_all)
+    collided = np.zeros(n_enc, bool)
+    min_sep = np.full(n_enc, np.inf)
+    live = np.arange(n_all)                       # batch indices of the vehicles still flying
+    pos = np.c_[batch.start_ne_m, np.full(n_all, -ALT_M)]
+    state = set_armed(dataclasses.replace(QuadState.at_rest(pos), on_ground=np.zeros(n_all, bool)),
+                      np.ones(n_all, bool))
     tick = params.tick_s
-    hold = np.zeros((n, 3))
-    for k in range(int(t_end / tick) + 1):
+    k = 0
+    while live.size:
         t_s = k * tick
+        enc, goal, mover = batch.encounter[live], batch.goal_ne_m[live], batch.mover[live]
         p_ne = state.pos_ned_m[:, :2]
-        to_goal = batch.goal_ne_m - p_ne
+        to_goal = goal - p_ne
         dist = np.linalg.norm(to_goal, axis=1)
-        newly = batch.mover & np.isnan(arrived_s) & (dist <= ARRIVE_RADIUS_M)
-        arrived_s[newly] = t_s
-        if not np.isnan(arrived_s[batch.mover]).any():
-            break
+        newly = mover & np.isnan(arrived_s[live]) & (dist <= ARRIVE_RADIUS_M)
+        arrived_s[live[newly]] = t_s
+        waiting = np.zeros(n_enc, bool)
+        waiting[enc[mover & np.isnan(arrived_s[live])]] = True
+        stay = waiting[enc] & (t_s <= t_end_enc[enc])
+        if not stay.all():
+            speed_end[live[~stay]] = np.linalg.norm(state.vel_ned_m_s[~stay, :2], axis=1)
+            live = live[stay]
+            state = _subset(state, stay)
+            if not live.size:
+                break
+            enc, goal, mover, p_ne = enc[stay], goal[stay], mover[stay], p_ne[stay]
+            to_goal, dist = to_goal[stay], dist[stay]
         i_idx, j_idx = pairs_within(p_ne, 2.0 * params.d_sep_m)
         if i_idx.size:
             sep = np.linalg.norm(p_ne[i_idx] - p_ne[j_idx], axis=1)
-            collided[batch.encounter[i_idx[sep < params.d_sep_m]]] = True
-            np.minimum.at(min_sep, batch.encounter[i_idx], sep)
-        v_d = hold.copy()
+            collided[enc[i_idx[sep < params.d_sep_m]]] = True
+            np.minimum.at(min_sep, enc[i_idx], sep)
+        v_d = np.zeros((live.size, 3))
         scale = SPEED_M_S * np.minimum(1.0, dist / SLOW_RADIUS_M) / np.maximum(dist, 1e-9)
         v_d[:, :2] = to_goal * scale[:, None]
         v_d[:, 2] = 0.5 * (-ALT_M - state.pos_ned_m[:, 2])
-        out = run_path(path, state.pos_ned_m, state.vel_ned_m_s, v_d, params,
-                       active=batch.mover)
+        out = run_path(path, state.pos_ned_m, state.vel_ned_m_s, v_d, params, active=mover)
         if out.drca.infeasible is not None:
-            infeasible |= out.drca.infeasible
+            infeasible[live] |= out.drca.infeasible
         command = Command(np.nan_to_num(out.setpoint_vel_ned_m_s, nan=0.0),
                           out.setpoint_acc_ned_m_s2)
         for _ in range(4):
             state = step_quad(state, command, tick / 4, quad)
-    speed = np.linalg.norm(state.vel_ned_m_s[:, :2], axis=1)
+        k += 1
     late = batch.mover & ~(arrived_s <= 6.0 * t_line)
     rows = []
-    for e in range(len(batch.sizes)):
+    for e in range(n_enc):
         mine = batch.encounter == e
         lost = late & mine
+        done = mine & batch.mover & ~late
         rows.append({
             "vehicles": int(batch.sizes[e]), "obstacles": int((mine & ~batch.mover).sum()),
             "collision": bool(collided[e]),
             "min_sep_m": float(min_sep[e]) if np.isfinite(min_sep[e]) else None,
             "not_arrived": int(lost.sum()),
             "infeasible": int((lost & infeasible).sum()),
-            "deadlock": int((lost & ~infeasible & (speed < STUCK_SPEED_M_S)).sum()),
-            "time_ratio": float(np.nanmean(np.where(mine & batch.mover, arrived_s / np.where(
-                t_line > 0, t_line, 1.0), np.nan))) if (mine & ~late).any() else None,
+            "deadlock": int((lost & ~infeasible & (speed_end < STUCK_SPEED_M_S)).sum()),
+            "time_ratio": float(np.mean(arrived_s[done] / t_line[done])) if done.any() else None,
         })
     return rows
+
+
+def _subset(state: QuadState, keep: np.ndarray) -> QuadState:
+    return QuadState(state.pos_ned_m[keep], state.vel_ned_m_s[keep], state.acc_ned_m_s2[keep],
+                     state.armed[keep], state.on_ground[keep])
 
 
 def run_campaign(seed: int, encounters: int, batch_size: int, params: DrcaParams, *,
