@@ -53,6 +53,8 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=100)
     ap.add_argument("--seed", type=int, default=20100601)
     ap.add_argument("--path", default="velocity", choices=("velocity", "acceleration"))
+    ap.add_argument("--first-batch", type=int, default=0,
+                    help="start at this batch index (resume, or split over processes)")
     ap.add_argument("--jsonl", type=Path, help="append every result row to this file")
     ap.add_argument("--summarize", type=Path, help="only summarize this JSON-lines file")
     ap.add_argument("--write", type=Path, help="update this markdown file's section")
@@ -76,7 +78,7 @@ def main() -> None:
                   f"{bad} collisions, {lost} not arrived", flush=True)
 
         rows = run_campaign(args.seed, args.encounters, args.batch, params, path=args.path,
-                            progress=progress)
+                            first_batch=args.first_batch, progress=progress)
         text = report(rows, args.seed, args.path, command, time.perf_counter() - t0)
     print(text)
     if args.write:

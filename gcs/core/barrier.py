@@ -35,8 +35,10 @@ EPS = 1e-9
 EPS_SQ = 1e-20
 #: Feasibility tolerance of a candidate against a half-plane [m/s^2].
 TOL_M_S2 = 1e-7
-#: Where a pair's segments are closer than D, the filter asks for this much more per tick [m].
-RESTORE_M = 0.0
+#: Where a pair's segments are closer than d_sep + RESTORE_BELOW_M, the filter asks for
+#: RESTORE_M more per tick (back toward D) [m].
+RESTORE_M = 0.004
+RESTORE_BELOW_M = 0.1
 #: A vehicle slower than this share of its desired speed may be blocked (deadlock breaking).
 BLOCKED_SPEED_SHARE = 0.25
 #: Neighbours whose segments are within this of D count for deadlock breaking [m].
@@ -158,7 +160,7 @@ def filter_accel(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.n
     # Constraints of every directed pair whose i runs the filter.
     nrm, beta, own, other, gap = _pair_constraints(
         pos_ne_m, vel_ne_m_s, i_idx, j_idx, active, tick, t_look, d_keep,
-        prune_margin_m(vel_ne_m_s, params))
+        prune_margin_m(vel_ne_m_s, params), params.barrier_margin_m)
     blocked = _blocked(pos_ne_m, vel_ne_m_s, intent_ne_m_s, own, other, gap, active, params,
                        d_keep)
     # A blocked vehicle turns too (dead ahead of a non-cooperative obstacle, nothing else would
@@ -200,7 +202,8 @@ def prune_margin_m(vel: np.ndarray, params: DrcaParams) -> float:
 
 def _pair_constraints(pos: np.ndarray, vel: np.ndarray, i_idx: np.ndarray, j_idx: np.ndarray,
                       active: np.ndarray, tick: float, t_look: float, d_keep: float,
-                      prune_m: float | None = None) -> tuple[np.ndarray, ...]:
+                      prune_m: float | None = None,
+                      margin_m: float = 0.0) -> tuple[np.ndarray, ...]:
     """Half-planes n.u >= beta, one per directed pair (i, j) with i active.
 
     Pairs whose segments are certainly farther than D + prune_margin_m apart are left out
@@ -226,9 +229,11 @@ def _pair_constraints(pos: np.ndarray, vel: np.ndarray, i_idx: np.ndarray, j_idx
     dirn = np.where(gap[:, None] > EPS, diff, fallback)
     dirn = dirn / np.linalg.norm(dirn, axis=1, keepdims=True)
     mid_proj = (dirn * 0.5 * (c_a + c_b)).sum(1)
-    # Never ask for much more than braking gives: a pair already closer than D (a real vehicle
-    # lagged) is pushed back toward D by RESTORE_M per tick, not all at once.
-    keep_d = np.minimum(gap + RESTORE_M, d_keep)
+    # Never ask for more than braking gives (gap), except in real danger: a pair whose segments
+    # a lagging vehicle let come within RESTORE_BELOW_M of d_sep is pushed back by RESTORE_M per
+    # tick (the ideal double integrator never gets there: the certificate keeps gap >= D).
+    danger = gap < d_keep - margin_m + RESTORE_BELOW_M
+    keep_d = np.minimum(np.where(danger, gap + RESTORE_M, gap), d_keep)
     coop = active[a_idx] & active[b_idx]
     # Side a (normal +dirn) and side b (normal -dirn); a non-cooperative partner's side is all
     # the other's: its bound is then measured from the partner's closest point.
@@ -252,13 +257,17 @@ def _pair_constraints(pos: np.ndarray, vel: np.ndarray, i_idx: np.ndarray, j_idx
 def _speed_constraint(vel: np.ndarray, params: DrcaParams) -> tuple[np.ndarray, np.ndarray]:
     """Half-plane n.u >= beta per vehicle keeping |v + u dt| <= s_max for |u| <= u_max.
 
-    |v'|^2 = |v|^2 + 2 dt v.u + dt^2 |u|^2; requiring v.u <= (s_max^2 - |v|^2 - dt^2 u_max^2)
-    / (2 (dt + lag)) is sufficient (the lag makes it start earlier on a real vehicle) and braking
-    satisfies it for every |v| <= s_max. Vehicles at rest get an empty constraint.
+    |v'|^2 = |v|^2 + 2 dt v.u + dt^2 |u|^2; with c = s_max^2 - |v|^2 - dt^2 u_max^2, requiring
+    v.u <= c / (2 (dt + lag)) when c > 0 (starts early on a lagging vehicle) and c / (2 dt)
+    otherwise is sufficient, and braking satisfies it for every |v| <= s_max (a_brake s_max >=
+    dt u_max^2 / 2). Vehicles at rest get an empty constraint.
     """
     tick, u_a, s_max = params.tick_s, params.u_max_m_s2, params.s_max_m_s
     speed = np.linalg.norm(vel, axis=1)
-    rhs = (s_max**2 - speed**2 - (tick * u_a) ** 2) / (2.0 * (tick + params.barrier_lag_s))
+    num = s_max**2 - speed**2 - (tick * u_a) ** 2
+    # Room left: spread over tick + lag (start early on a lagging vehicle); none left: within
+    # this tick (the stricter of the two either way).
+    rhs = np.where(num > 0, num / (2.0 * (tick + params.barrier_lag_s)), num / (2.0 * tick))
     moving = speed > EPS
     with np.errstate(all="ignore"):
         unit = np.where(moving[:, None], vel / np.where(moving, speed, 1.0)[:, None], 0.0)

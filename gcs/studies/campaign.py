@@ -186,19 +186,23 @@ def _subset(state: QuadState, keep: np.ndarray) -> QuadState:
 
 
 def run_campaign(seed: int, encounters: int, batch_size: int, params: DrcaParams, *,
-                 path: str = "velocity", max_n: int = 30,
+                 path: str = "velocity", max_n: int = 30, first_batch: int = 0,
                  progress: Callable[[int, list[dict[str, Any]]], None] | None = None
                  ) -> list[dict[str, Any]]:
-    """``encounters`` encounters in batches of ``batch_size``, seeded; every result row."""
-    rng = np.random.default_rng(seed)
+    """``encounters`` encounters in batches of ``batch_size``; every result row.
+
+    Batch b draws from its own generator (seed, b), so batches can be flown in any order, in
+    parallel, or resumed at ``first_batch``.
+    """
     rows: list[dict[str, Any]] = []
-    done = 0
+    done, b = 0, first_batch
     while done < encounters:
         count = min(batch_size, encounters - done)
-        batch = make_batch(rng, count, params.d_sep_m, max_n)
+        batch = make_batch(np.random.default_rng([seed, b]), count, params.d_sep_m, max_n)
         got = fly_batch(batch, params, path)
         rows += got
         done += count
+        b += 1
         if progress is not None:
             progress(done, got)
     return rows

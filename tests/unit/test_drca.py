@@ -167,3 +167,96 @@ def test_vehicles_at_rest_within_gamma_do_not_deadlock():
         min_sep = min(min_sep, float(np.linalg.norm(state.pos_m[0] - state.pos_m[1])))
     assert state.pos_m[0, 0] > 3.5 and state.pos_m[1, 0] < 0.5      # north positions traded
     assert min_sep >= P.d_sep_m
+
+
+# ---- the barrier maneuver (gcs/core/barrier.py, docs/drca.md "The barrier maneuver") ----
+
+BAR = DrcaParams(maneuver="barrier")
+
+
+def test_barrier_leaves_vehicles_hovering_1_5_d_sep_apart_alone():
+    """No maintenance push: at rest inside each other's gamma, u = u_d (here 0)."""
+    pos = np.array([[0.0, 0.0], [1.5, 0.0]])
+    res = drca.step(pos, Z2, Z2, BAR)
+    assert res.in_bound.all()
+    np.testing.assert_array_equal(res.u_ne_m_s2, Z2)
+    assert list(res.mode) == [MODE_MAINTAIN, MODE_MAINTAIN]
+    # all_turn_left pushes them apart (the thesis's limit)
+    assert np.abs(drca.step(pos, Z2, Z2, P).u_ne_m_s2).max() > 1.0
+
+
+def test_barrier_brakes_a_closing_pair_and_shares_the_work():
+    """Head-on at 1.25 m/s, look-ahead segments 0.02 m beyond D apart: both decelerate by the
+    same amount, feasibly."""
+    from gcs.core import barrier
+
+    gap0 = barrier.separation_m(BAR) + 0.02
+    pos = np.array([[0.0, 0.0], [gap0 + 2 * 1.25 * barrier.horizon_s(BAR), 0.0]])
+    vel = np.array([[1.25, 0.0], [-1.25, 0.0]])
+    res = drca.step(pos, vel, Z2, BAR, vel_des_ne_m_s=Z2)   # no liveness bias: the filter alone
+    assert res.infeasible is not None and not res.infeasible.any()
+    assert list(res.mode) == [MODE_MANEUVER, MODE_MANEUVER]
+    u = res.u_ne_m_s2
+    assert u[0, 0] < -1.0 and u[1, 0] > 1.0
+    assert u[0, 0] == pytest.approx(-u[1, 0], rel=1e-6)
+    assert np.linalg.norm(u, axis=1).max() <= BAR.u_max_m_s2 + 1e-9
+
+
+def test_barrier_non_cooperative_obstacle_leaves_all_the_work_to_the_other():
+    """The obstacle gets u_d (0); the other alone keeps the segments D apart."""
+    from gcs.core import barrier
+
+    t_look, d_keep = barrier.horizon_s(BAR), barrier.separation_m(BAR)
+    pos = np.array([[0.0, 0.0], [d_keep + 0.01 + t_look, 0.0]])
+    vel = np.array([[1.0, 0.0], [0.0, 0.0]])
+    u = drca.step(pos, vel, Z2, BAR, active=np.array([True, False]),
+                  vel_des_ne_m_s=Z2).u_ne_m_s2
+    assert u[1, 0] == 0.0 and u[0, 0] < -0.5
+    pos1 = pos + vel * BAR.tick_s + 0.5 * u * BAR.tick_s**2
+    vel1 = vel + u * BAR.tick_s
+    gap = barrier.segment_gaps_m(pos1, vel1, np.array([0]), np.array([1]), t_look)
+    assert gap[0] >= d_keep - 1e-9
+
+
+def test_barrier_speed_never_exceeds_s_max_on_the_double_integrator():
+    """At s_max with u_d pushing forward and sideways, |v + u tick| <= s_max."""
+    vel = np.array([[BAR.s_max_m_s, 0.0]])
+    for u_d in ([8.0, 0.0], [0.0, 8.0], [5.0, 5.0]):
+        u = drca.step(np.zeros((1, 2)), vel, np.array([u_d]), BAR).u_ne_m_s2
+        assert np.linalg.norm(vel + u * BAR.tick_s) <= BAR.s_max_m_s + 1e-12
+
+
+def test_barrier_velocity_path_sends_v_plus_u_tau():
+    from gcs.core.command import run_path, velocity_gain_s
+
+    assert velocity_gain_s(BAR) == BAR.vel_tau_s and velocity_gain_s(P) == P.dt_gain_s
+    pos = np.array([[0.0, 0.0, -1.0], [2.0, 0.0, -1.0]])
+    vel = np.array([[1.25, 0.0, 0.0], [-1.25, 0.0, 0.0]])
+    out = run_path("velocity", pos, vel, vel.copy(), BAR)
+    np.testing.assert_allclose(out.setpoint_vel_ned_m_s[:, :2],
+                               vel[:, :2] + out.drca.u_ne_m_s2 * BAR.vel_tau_s)
+
+
+def test_barrier_turns_to_the_turn_side_in_a_head_on_conflict():
+    """Far apart (the filter idle) the liveness bias turns each vehicle to its left."""
+    pos = np.array([[-2.5, 0.0], [2.5, 0.0]])
+    vel = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    u = drca.step(pos, vel, Z2, BAR, vel_des_ne_m_s=vel).u_ne_m_s2
+    assert u[0, 1] < -0.5 and u[1, 1] > 0.5          # north-flyer west, south-flyer east
+    u_r = drca.step(pos, vel, Z2, DrcaParams(maneuver="barrier", turn="right"),
+                    vel_des_ne_m_s=vel).u_ne_m_s2
+    assert u_r[0, 1] > 0.5 and u_r[1, 1] < -0.5
+
+
+def test_barrier_parameter_rules_name_the_parameter():
+    from gcs.core.params import ParamError
+
+    with pytest.raises(ParamError, match=r"maneuver: must be one of"):
+        DrcaParams(maneuver="zigzag")
+    with pytest.raises(ParamError, match=r"gamma_m: .* barrier's sensing need"):
+        DrcaParams(maneuver="barrier", gamma_m=2.2)
+    with pytest.raises(ParamError, match=r"barrier_turn_deg: must be <= 90"):
+        DrcaParams(barrier_turn_deg=120.0)
+    with pytest.raises(ParamError, match=r"barrier_brake_m_s2: must be in"):
+        DrcaParams(barrier_brake_m_s2=6.0)
+    assert DrcaParams(maneuver="barrier").brake_m_s2 == pytest.approx(0.5 * P.u_max_m_s2)
