@@ -25,7 +25,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         help="comma list of sets or encounters (default: all; see docs/studies.md)")
     parser.add_argument("--methods", default="drca,orca,none",
                         help="comma list of drca, drca_acc (DRCA on the acceleration path), "
-                             "orca, none (default drca,orca,none)")
+                             "drca_barrier, drca_barrier_acc (the barrier maneuver), drca_atl, "
+                             "drca_atl_acc (all-turn-left whatever the default), orca, none "
+                             "(default drca,orca,none)")
     parser.add_argument("--seed", type=int, default=None, help="seed of the generated encounters")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
                         help=f"directory of the table and figures (default {DEFAULT_OUT})")
