@@ -127,12 +127,19 @@ def intent_conflict(pos: np.ndarray, vel: np.ndarray, intent: np.ndarray, d_veh:
     i_k, j_k = i_idx[keep], j_idx[keep]
     rx, ry = pos[j_k, 0] - pos[i_k, 0], pos[j_k, 1] - pos[i_k, 1]
     wx, wy = intent[i_k, 0] - vel[j_k, 0], intent[i_k, 1] - vel[j_k, 1]
-    d_pair = 0.5 * (d_veh[i_k] + d_veh[j_k])
-    dot = rx * wx + ry * wy
-    # |angle(r, w)| < alpha  <=>  r.w > 0 and (r.w)^2 > |w|^2 (|r|^2 - d^2); inside d: r.w > 0.
-    hit = (dot > 0) & (dot * dot > (wx * wx + wy * wy) * np.maximum(
-        rx * rx + ry * ry - d_pair * d_pair, 0.0))
+    hit = in_cone(rx, ry, wx, wy, 0.5 * (d_veh[i_k] + d_veh[j_k]))
     return np.bincount(i_k[hit], minlength=n) > 0
+
+
+def in_cone(rx: np.ndarray, ry: np.ndarray, wx: np.ndarray, wy: np.ndarray,
+            d_pair: np.ndarray) -> np.ndarray:
+    """DRCA's conflict test |angle(r, w)| < alpha = asin(min(1, d/|r|)) without angles.
+
+    <=> r.w > 0 and (r.w)^2 > |w|^2 (|r|^2 - d^2) (inside d, alpha = pi/2: r.w > 0).
+    """
+    dot = rx * wx + ry * wy
+    return np.asarray((dot > 0) & (dot * dot > (wx * wx + wy * wy) * np.maximum(
+        rx * rx + ry * ry - d_pair * d_pair, 0.0)))
 
 
 def brake_accel(vel_ne_m_s: np.ndarray, brake_m_s2: float, tick_s: float) -> np.ndarray:

@@ -159,20 +159,17 @@ def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
     v_tn = np.stack([(vel * t_ax).sum(1), (vel * n_ax).sum(1)], axis=1)
 
     i_idx, j_idx = pairs_within(pos, params.gamma_m, present)
+    if params.maneuver == "barrier":
+        intent = vel if vel_des_ne_m_s is None else np.asarray(vel_des_ne_m_s, float)
+        return _barrier_step(pos, vel, u_d_tn[:, :1] * t_ax + u_d_tn[:, 1:] * n_ax, intent,
+                             d_veh, params, params.vel_tau_s if gain_s is None else gain_s,
+                             i_idx, j_idx, active & present)
     pair = _pair_geometry(pos, vel, d_veh, i_idx, j_idx)
     in_bound = np.bincount(i_idx, minlength=n_veh) > 0
     collision = np.bincount(i_idx, weights=pair["collision"], minlength=n_veh) > 0
     conflict = np.bincount(i_idx, weights=pair["maneuver"], minlength=n_veh) > 0
     nearest_m = _min_per_vehicle(n_veh, i_idx, pair["dist"], np.inf)
 
-    if params.maneuver == "barrier":
-        intent = vel if vel_des_ne_m_s is None else np.asarray(vel_des_ne_m_s, float)
-        turning = barrier.intent_conflict(pos, vel, intent, d_veh, i_idx, j_idx,
-                                          params.hover_speed_m_s, active & present)
-        return _barrier_step(pos, vel, u_d_tn[:, :1] * t_ax + u_d_tn[:, 1:] * n_ax,
-                             intent, params, params.vel_tau_s if gain_s is None else gain_s,
-                             i_idx, j_idx, active & present, in_bound, conflict, turning,
-                             collision, nearest_m)
     p_plus, p_minus = _p_extremes(pair, t_ax, n_ax, i_idx, n_veh, eps)
     u_maintain = control_function(p_plus, p_minus, u_d_tn, u_max, eps)
     u_maneuver = _maneuver_tn(vel, pair, i_idx, n_veh, conflict, params, t_ax, n_ax)
@@ -190,16 +187,29 @@ def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
 
 
 def _barrier_step(pos: np.ndarray, vel: np.ndarray, u_d_box: np.ndarray, intent: np.ndarray,
-                  params: DrcaParams, gain_s: float, i_idx: np.ndarray, j_idx: np.ndarray,
-                  running: np.ndarray, in_bound: np.ndarray, conflict: np.ndarray,
-                  turning: np.ndarray, collision: np.ndarray,
-                  nearest_m: np.ndarray) -> DrcaResult:
-    """The barrier maneuver (gcs/core/barrier.py): mode maneuver where the filter acted."""
+                  d_veh: np.ndarray, params: DrcaParams, gain_s: float, i_idx: np.ndarray,
+                  j_idx: np.ndarray, running: np.ndarray) -> DrcaResult:
+    """The barrier maneuver (gcs/core/barrier.py): mode maneuver where the filter acted.
+
+    The flags are DRCA's (in bound, conflict, collision), from the cone test without angles.
+    """
+    n_veh = len(pos)
+    rx, ry = pos[j_idx, 0] - pos[i_idx, 0], pos[j_idx, 1] - pos[i_idx, 1]
+    vx, vy = vel[i_idx, 0] - vel[j_idx, 0], vel[i_idx, 1] - vel[j_idx, 1]
+    d_pair = 0.5 * (d_veh[i_idx] + d_veh[j_idx])
+    dist = np.sqrt(rx * rx + ry * ry)
+    hit = barrier.in_cone(rx, ry, vx, vy, d_pair)
+    in_bound = np.bincount(i_idx, minlength=n_veh) > 0
+    collision = np.bincount(i_idx[dist < d_pair], minlength=n_veh) > 0
+    conflict = np.bincount(i_idx[hit], minlength=n_veh) > 0
+    nearest_m = _min_per_vehicle(n_veh, i_idx, dist, np.inf)
+    turning = barrier.intent_conflict(pos, vel, intent, d_veh, i_idx, j_idx,
+                                      params.hover_speed_m_s, running)
     res = barrier.filter_accel(pos, vel, u_d_box, intent, i_idx, j_idx, running, turning,
                                params, gain_s)
     mode = np.where(res.active, MODE_MANEUVER, np.where(in_bound, MODE_MAINTAIN, MODE_FREE))
     mode = np.where(running, mode, MODE_FREE).astype(np.int8)
-    full = np.full((len(pos), 2), params.eps_m_s)
+    full = np.full((n_veh, 2), params.eps_m_s)
     return DrcaResult(u_ne_m_s2=res.u_ne_m_s2, mode=mode, in_bound=in_bound,
                       conflict=conflict & ~collision, collision=collision, p_plus=full,
                       p_minus=full.copy(), u_d_box_ne_m_s2=u_d_box, nearest_m=nearest_m,
