@@ -79,8 +79,9 @@ def test_braking_satisfies_every_constraint(fleet):
     n = len(pos)
     i_idx, j_idx = pairs_within(pos, PARAMS.gamma_m)
     active = np.ones(n, bool)
-    nrm, beta, own = barrier._pair_constraints(pos, vel, i_idx, j_idx, active, PARAMS.tick_s,
-                                               T_S, D_M)
+    nrm, beta, own, _, _ = barrier._pair_constraints(
+        pos, vel, i_idx, j_idx, active, PARAMS.tick_s, T_S, D_M,
+        barrier.prune_margin_m(vel, PARAMS), PARAMS.barrier_margin_m)
     brake = barrier.brake_accel(vel, PARAMS.brake_m_s2, PARAMS.tick_s)
     assert np.all((nrm * brake[own]).sum(1) >= beta - 1e-6)
     s_nrm, s_beta = barrier._speed_constraint(vel, PARAMS)
