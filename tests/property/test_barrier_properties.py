@@ -128,3 +128,21 @@ def test_segment_closest_points_match_a_dense_search(ends_a, ends_b):
     assert np.all(got <= brute + 1e-9)
     assert np.all(got >= brute - 0.006 * (np.linalg.norm(d1, axis=1) + np.linalg.norm(d2, axis=1))
                   - 1e-9)
+
+
+@settings(max_examples=100, deadline=None)
+@given(safe_fleets())
+def test_pruned_pairs_could_never_bind(fleet):
+    """Every half-plane the pruning leaves out has beta <= -u_max: no |u| <= u_max breaks it."""
+    pos, vel, _, _ = fleet
+    i_idx, j_idx = pairs_within(pos, PARAMS.gamma_m)
+    active = np.ones(len(pos), bool)
+    full = barrier._pair_constraints(pos, vel, i_idx, j_idx, active, PARAMS.tick_s, T_S, D_M,
+                                     None, PARAMS.barrier_margin_m)
+    kept = barrier._pair_constraints(pos, vel, i_idx, j_idx, active, PARAMS.tick_s, T_S, D_M,
+                                     barrier.prune_margin_m(vel, PARAMS),
+                                     PARAMS.barrier_margin_m)
+    kept_pairs = set(zip(kept[2].tolist(), kept[3].tolist(), strict=True))
+    dropped = np.array([(o, t) not in kept_pairs for o, t in
+                        zip(full[2].tolist(), full[3].tolist(), strict=True)], bool)
+    assert np.all(full[1][dropped] <= -PARAMS.u_max_m_s2)
