@@ -36,14 +36,18 @@ def report(rows: list[dict], seed: int, path: str, command: str, wall_s: float |
         "thesis Table 6.1 parameters, maneuver barrier. Encounters: 2-30 vehicles, starts at "
         "rest >= 2 d_sep apart, random goals, 1-3 hovering non-cooperative obstacles in about "
         "half (gcs/studies/campaign.py). Not arrived = not within 6 T_i of the straight-line "
-        "time; cause: deadlock (stuck) or infeasible (a tick without a feasible filter).",
+        "time; cause: deadlock (stuck at the end), infeasible (some tick of the vehicle had no "
+        "feasible filter: it braked), or still moving (neither: too slow or circling).",
         "",
         "| encounters | with obstacles | vehicles | collisions | min sep [m] | not arrived "
-        "| deadlock | infeasible | encounters with a vehicle not arrived | vehicle rate |",
-        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| deadlock | infeasible | still moving | encounters with a vehicle not arrived "
+        "| vehicle rate |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
         f"| {s['encounters']} | {s['with_obstacles']} | {s['vehicles']} | {s['collisions']} | "
         f"{s['min_sep_m']:.2f} | {s['not_arrived']} | {s['deadlocks']} | {s['infeasible']} | "
-        f"{s['encounters_with_deadlock']} | {100 * s['vehicle_not_arrived_rate']:.3f} % |",
+        f"{s['still_moving']} | {s['encounters_with_deadlock']} "
+        f"({100 * s['encounters_with_deadlock'] / max(1, s['encounters']):.2f} %) | "
+        f"{100 * s['vehicle_not_arrived_rate']:.3f} % |",
     ])
 
 

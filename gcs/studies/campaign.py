@@ -221,6 +221,7 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, float]:
         "not_arrived": lost,
         "deadlocks": sum(int(r["deadlock"]) for r in rows),
         "infeasible": sum(int(r["infeasible"]) for r in rows),
+        "still_moving": lost - sum(int(r["deadlock"]) + int(r["infeasible"]) for r in rows),
         "encounters_with_deadlock": sum(1 for r in rows if int(r["not_arrived"]) > 0),
         "vehicle_not_arrived_rate": lost / movers if movers else float("nan"),
     }
