@@ -38,7 +38,7 @@ def main() -> None:
         "",
         "Lockstep, 50 Hz, thesis Table 6.1 parameters, seed 20100601. quadrotor: the default "
         "model; ideal: attitude lag 1 ms (the double integrator on the acceleration path). "
-        "Not arrived within 6 T: cause in the last column (deadlocks = stuck at the end).",
+        "Command: `.venv/bin/python bench/barrier_acceptance.py`.",
         "",
         "| encounter | model | method | N | collisions | min sep [m] | arrived 2x | arrived 6x "
         "| deadlocks | time / T | max speed [m/s] |",
