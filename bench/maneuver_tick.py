@@ -1,0 +1,79 @@
+"""DRCA tick cost: the thesis's all_turn_left against the barrier maneuver, side by side.
+
+Same states as bench/drca_tick.py (vehicles on a circle flying inward), the two maneuvers
+interleaved in one run on the numpy reference, medians and their ratio (issue budget: barrier
+<= 1.5x all_turn_left at N = 1000).
+
+    .venv/bin/python bench/maneuver_tick.py [--sizes 100,1000] [--write BENCHMARKS.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from bench.drca_tick import circle_states
+from bench.report import write_section
+from gcs.core import drca
+from gcs.core.params import DrcaParams
+
+
+def time_drca(pos, vel, u_d, params, repeats: int) -> list[float]:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        drca.step(pos, vel, u_d, params)
+        times.append(time.perf_counter() - t0)
+    return times
+
+
+def compare_maneuvers(sizes: list[int], write: Path | None) -> None:
+    """all_turn_left vs barrier on the same states, interleaved; medians and their ratio."""
+    atl, bar = DrcaParams(), DrcaParams(maneuver="barrier")
+    rng = np.random.default_rng(1)
+    lines = [
+        "## DRCA tick: all_turn_left vs barrier maneuver (`bench/maneuver_tick.py`)",
+        "",
+        f"Python {platform.python_version()}, numpy {np.__version__}; the states of "
+        "bench/drca_tick.py; the two maneuvers interleaved in one run, medians. Budget: barrier "
+        "<= 1.5x all_turn_left at N = 1000.",
+        "",
+        "| N | all_turn_left median [ms] | barrier median [ms] | barrier / all_turn_left |",
+        "|---:|---:|---:|---:|",
+    ]
+    for n in sizes:
+        repeats = max(15, min(300, 30000 // n))
+        pos, vel, u_d = circle_states(n, rng)
+        drca.step(pos, vel, u_d, atl)
+        drca.step(pos, vel, u_d, bar)
+        a_times: list[float] = []
+        b_times: list[float] = []
+        for _ in range(5):
+            a_times += time_drca(pos, vel, u_d, atl, repeats // 5 + 1)
+            b_times += time_drca(pos, vel, u_d, bar, repeats // 5 + 1)
+        a_med, b_med = statistics.median(a_times), statistics.median(b_times)
+        lines.append(f"| {n} | {a_med * 1e3:.3f} | {b_med * 1e3:.3f} | {b_med / a_med:.2f} |")
+    report = "\n".join(lines)
+    print(report)
+    if write:
+        write_section(write, "drca_tick_maneuvers", report)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="10,100,1000,10000")
+    ap.add_argument("--write", type=Path, help="update this markdown file's section")
+    args = ap.parse_args()
+    compare_maneuvers([int(s) for s in args.sizes.split(",")], args.write)
+
+
+if __name__ == "__main__":
+    main()
