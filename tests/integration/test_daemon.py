@@ -211,7 +211,8 @@ async def test_sigint_holds_then_lands_and_closes_the_log(tmp_path):
     pos = log.fields["pos_ned_m"]
     speed = np.linalg.norm(log.fields["vel_ned_m_s"][..., :2], axis=2)
     at_stop = speed[log.t_s <= stop_t][-1]
-    end_of_hold = speed[(log.t_s > stop_t + 0.8) & (log.t_s < stop_t + 1.0)].max(axis=0)
+    # the realistic PX4 brakes at ≈1.4 m/s² after 0.25 s dead time (t63 ≈ 1 s)
+    end_of_hold = speed[(log.t_s > stop_t + 1.8) & (log.t_s < stop_t + 2.0)].max(axis=0)
     assert np.all(end_of_hold < 0.5 * at_stop), (at_stop, end_of_hold)   # braking to a hold
     assert np.all(-pos[-1, :, 2] < 0.1)          # both on the ground at the end
     assert -pos[log.t_s <= stop_t][-1, :, 2].min() > 0.5   # they were flying when stopped
