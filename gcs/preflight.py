@@ -99,8 +99,10 @@ async def check_vehicle(link: VehicleLink, tracker: MocapTracker, index: int,
 
             vel = np.array([*(opts.speed_m_s * direction), 0.0])
             await _stream(link, vel, opts.leg_s, opts.rate_hz, each=sample)
-            moved = tracker.filter.pos_m[index, :2] - start
             await _stream(link, zero, 1.0, opts.rate_hz)
+            # measured after the stop: a real velocity loop (t63 0.7-1.4 s) is still moving
+            # when the leg's setpoints end
+            moved = tracker.filter.pos_m[index, :2] - start
             results.append(_judge(link.sys_id, name, direction, moved,
                                   float(np.median(errors[len(errors) // 2:])), opts))
     finally:
