@@ -6,7 +6,8 @@ The file classes here mutate the shipped missions (``missions/*.mission``, throu
 ``load_settings``, what ``run``/``preflight`` run first). Outcomes: ``accepted``; ``rejected``
 (a GcsError, one line starting with the file's path); ``bad_message`` (a GcsError of another
 shape); ``traceback`` (any other exception); ``slow`` (over LIMIT_S of CPU); ``memory`` (the
-process's peak RSS rose past LIMIT_MB during the case). Every class writes its own section.
+process's peak RSS rose more than LIMIT_MB above its resident size before the case). Every
+class writes its own section.
 
     .venv/bin/python bench/fuzz.py [--write BENCHMARKS.md] [--classes mission,config]
                                    [--cases N] [--seed S]
@@ -64,6 +65,20 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def rss_mb() -> float:
+    """This process's resident set size now [MB] (/proc/self/statm)."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * resource.getpagesize() / 2**20
+
+
+def over_memory(rss_before_mb: float, peak_before_mb: float) -> bool:
+    """Whether a case took more than LIMIT_MB above what the process held before it: the peak
+    rose during the case and now stands that far above the resident size at its start (a test
+    process that is already large for other reasons is not held against the case)."""
+    peak = peak_rss_mb()
+    return peak > peak_before_mb and peak - rss_before_mb > LIMIT_MB
+
+
 class CaseClass(ABC):
     """A class of fuzz cases. Subclasses: a name, seeded cases, and how to run one.
 
@@ -106,7 +121,7 @@ class FileCaseClass(CaseClass):
 
     def run(self, case: Case) -> Result:
         self.path.write_bytes(case.data)
-        rss0 = peak_rss_mb()
+        rss0, peak0 = rss_mb(), peak_rss_mb()
         wall0, cpu0 = time.perf_counter(), time.process_time()
         try:
             self.check(self.path)
@@ -118,8 +133,7 @@ class FileCaseClass(CaseClass):
         except Exception as exc:  # the point is to count them
             outcome, message = "traceback", f"{type(exc).__name__}: {exc}"[:300]
         cpu_s, wall_s = time.process_time() - cpu0, time.perf_counter() - wall0
-        rss1 = peak_rss_mb()
-        if rss1 > LIMIT_MB and rss1 > rss0:
+        if over_memory(rss0, peak0):
             outcome = "memory"
         elif cpu_s > LIMIT_S:
             outcome = "slow"

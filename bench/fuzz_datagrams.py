@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
-from bench.fuzz import LIMIT_MB, LIMIT_S, Case, CaseClass, Result, peak_rss_mb
+from bench.fuzz import LIMIT_S, Case, CaseClass, Result, over_memory, peak_rss_mb, rss_mb
 from drca_common.mavlink_codec import Codec
 from drca_common.mocap_wire import encode_frame
 from gcs.core.fleet_state import StateFusion
@@ -37,12 +37,11 @@ GATE = Plausibility()
 
 
 def _timed(run) -> Result:
-    rss0 = peak_rss_mb()
+    rss0, peak0 = rss_mb(), peak_rss_mb()
     wall0, cpu0 = time.perf_counter(), time.process_time()
     case, outcome, message = run()
     cpu_s, wall_s = time.process_time() - cpu0, time.perf_counter() - wall0
-    rss1 = peak_rss_mb()
-    if rss1 > LIMIT_MB and rss1 > rss0:
+    if over_memory(rss0, peak0):
         outcome = "memory"
     elif cpu_s > LIMIT_S:
         outcome = "slow"

@@ -94,16 +94,31 @@ def test_relative_paths_resolve_against_the_config_directory(tmp_path, monkeypat
     assert not (conf / "out").exists()      # checked writable, not created
 
 
+#: ``python -m gcs`` that writes its own peak RSS (VmHWM, this process's memory after exec, not
+#: the forking test process's, which ru_maxrss of a child would include) to the file in argv[1].
+_MEASURED_GCS = """
+import atexit, runpy, sys
+path = sys.argv.pop(1)
+def hwm():
+    with open("/proc/self/status") as f:
+        kb = next(line.split()[1] for line in f if line.startswith("VmHWM:"))
+    with open(path, "w") as out:
+        out.write(kb)
+atexit.register(hwm)
+sys.argv[0] = "gcs"
+runpy.run_module("gcs", run_name="__main__", alter_sys=True)
+"""
+
+
 def _cli(tmp_path: Path, args: list[str]) -> tuple[int, str, list[str], float]:
     """``python -m gcs ARGS`` -> (exit code, stdout, stderr lines, peak RSS [MB])."""
-    err_path, out_path = tmp_path / "stderr", tmp_path / "stdout"
+    err_path, out_path, hwm_path = tmp_path / "stderr", tmp_path / "stdout", tmp_path / "hwm"
     with err_path.open("wb") as err, out_path.open("wb") as out:
-        proc = subprocess.Popen([sys.executable, "-m", "gcs", *args], stdout=out, stderr=err,
-                                cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
-        _, status, usage = os.wait4(proc.pid, 0)
-        proc.returncode = os.waitstatus_to_exitcode(status)
+        proc = subprocess.run([sys.executable, "-c", _MEASURED_GCS, str(hwm_path), *args],
+                              stdout=out, stderr=err, cwd=ROOT, check=False,
+                              env={**os.environ, "PYTHONPATH": str(ROOT)})
     return (proc.returncode, out_path.read_text(), err_path.read_text().splitlines(),
-            usage.ru_maxrss / 1024.0)
+            int(hwm_path.read_text()) / 1024.0)
 
 
 def _subprocess_cases() -> list[tuple[str, type[FileCaseClass], Case]]:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import sys
 
@@ -33,20 +32,14 @@ def test_without_numba_the_numpy_kernel_runs_with_one_warning(monkeypatch, caplo
     assert "running the numpy kernel" in record.getMessage()
 
 
-@dataclasses.dataclass(frozen=True)
-class FutureParams(DrcaParams):
-    """DrcaParams with a field the compiled kernel does not know (e.g. a new maneuver)."""
-
-    maneuver: str = "all_turn_left"
-
-
 def test_parameters_the_kernel_lacks_fall_back_to_numpy(caplog):
-    assert drca_step_for(FutureParams(kernel="numba")) is drca_numba.step   # default: fine
-    params = FutureParams(kernel="numba", maneuver="roundabout")
+    """The barrier maneuver is numpy only: asking numba for it runs the reference, warned."""
+    assert drca_step_for(DrcaParams(kernel="numba")) is drca_numba.step   # default: compiled
+    params = DrcaParams(kernel="numba", maneuver="barrier")
     with caplog.at_level(logging.WARNING, logger="gcs.kernels"):
         assert drca_step_for(params) is drca.step
-    assert "does not implement maneuver='roundabout'" in caplog.text
-    with pytest.raises(ValueError, match="does not implement maneuver='roundabout'"):
+    assert "does not implement maneuver='barrier'" in caplog.text
+    with pytest.raises(ValueError, match="does not implement maneuver='barrier'"):
         drca_numba.step(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), params)
 
 
