@@ -57,6 +57,11 @@ def vehicles_for(settings: Settings, mission: Mission) -> list[VehicleSettings]:
     if missing:
         raise ConfigError(f"mission {mission.name}: vehicle(s) {missing} have no [[vehicle]] "
                           f"in the config (configured: {sorted(by_id)})")
+    idle = sorted(set(by_id) - {v.sys_id for v in mission.vehicles})
+    if idle:
+        log.warning("configured vehicle(s) %s are not in mission %s: not connected, neither "
+                    "avoided nor avoiding; keep them on the ground (drca-gcs check --config)",
+                    idle, mission.name)
     return [by_id[v.sys_id] for v in mission.vehicles]
 
 

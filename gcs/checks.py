@@ -11,6 +11,7 @@ import math
 from gcs.core.params import DrcaParams, ParamError, params_from_mapping
 from gcs.errors import MissionParseError
 from gcs.mission.model import Goto, Issue, Land, Mission, Takeoff
+from gcs.settings import Settings
 
 
 def params_for_mission(mission: Mission, overrides: dict[str, object] | None = None,
@@ -92,3 +93,34 @@ def check_pads(mission: Mission, d_sep_m: float) -> None:
 
 def _ne(ne_m: tuple[float, float]) -> str:
     return f"({ne_m[0]:g}, {ne_m[1]:g})"
+
+
+def check_against_lab(mission: Mission, settings: Settings, *, allow_idle: bool) -> None:
+    """The mission against the lab's config: every mission vehicle configured, every configured
+    vehicle in the mission (an idle one would be neither avoided nor avoiding: unless
+    ``allow_idle``), every goto inside the config's geofence (less its margin)."""
+    configured = {v.system_id for v in settings.vehicles}
+    flown = {v.sys_id for v in mission.vehicles}
+    if missing := sorted(flown - configured):
+        raise MissionParseError(str(mission.path), 1, 1,
+                                f"vehicle(s) {missing} have no [[vehicle]] in the config "
+                                f"(configured: {sorted(configured)})")
+    if (idle := sorted(configured - flown)) and not allow_idle:
+        raise MissionParseError(str(mission.path), 1, 1,
+                                f"configured vehicle(s) {idle} are not in the mission: they "
+                                "would be neither avoided nor avoiding (--allow-idle if they "
+                                "stay on the ground)")
+    fence = settings.drca.geofence
+    if fence is None:
+        return
+    m = fence.margin_m
+    for step in mission.plan:
+        cmd = step.command if isinstance(step, Issue) else None
+        if isinstance(cmd, Goto) and not (
+                fence.north_min_m + m <= cmd.north_m <= fence.north_max_m - m
+                and fence.east_min_m + m <= cmd.east_m <= fence.east_max_m - m):
+            raise MissionParseError(
+                str(mission.path), cmd.line, cmd.col,
+                f"goto ({cmd.north_m:g}, {cmd.east_m:g}) of vehicle {step.sys_id} is outside "
+                f"the config's geofence (north {fence.north_min_m:g}..{fence.north_max_m:g}, "
+                f"east {fence.east_min_m:g}..{fence.east_max_m:g}, less its {m:g} m margin)")
