@@ -121,23 +121,32 @@ class FileCaseClass(CaseClass):
 
     def run(self, case: Case) -> Result:
         self.path.write_bytes(case.data)
-        rss0, peak0 = rss_mb(), peak_rss_mb()
-        wall0, cpu0 = time.perf_counter(), time.process_time()
+        return timed(case, self._classify)
+
+    def _classify(self) -> tuple[str, str]:
         try:
             self.check(self.path)
-            outcome, message = "accepted", ""
+            return "accepted", ""
         except GcsError as exc:
             message = str(exc)
             one_line = "\n" not in message and message.startswith(f"{self.path}:")
-            outcome = "rejected" if one_line else "bad_message"
+            return ("rejected" if one_line else "bad_message"), message
         except Exception as exc:  # the point is to count them
-            outcome, message = "traceback", f"{type(exc).__name__}: {exc}"[:300]
-        cpu_s, wall_s = time.process_time() - cpu0, time.perf_counter() - wall0
-        if over_memory(rss0, peak0):
-            outcome = "memory"
-        elif cpu_s > LIMIT_S:
-            outcome = "slow"
-        return Result(case, outcome, message, cpu_s, wall_s)
+            return "traceback", f"{type(exc).__name__}: {exc}"[:300]
+
+
+def timed(case: Case, classify: Callable[[], tuple[str, str]]) -> Result:
+    """Run ``classify() -> (outcome, message)`` for one case under the CPU and memory limits
+    (``slow`` and ``memory`` win over its outcome)."""
+    rss0, peak0 = rss_mb(), peak_rss_mb()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    outcome, message = classify()
+    cpu_s, wall_s = time.process_time() - cpu0, time.perf_counter() - wall0
+    if over_memory(rss0, peak0):
+        outcome = "memory"
+    elif cpu_s > LIMIT_S:
+        outcome = "slow"
+    return Result(case, outcome, message, cpu_s, wall_s)
 
 
 # -- byte-level mutations, shared by the file classes -------------------------------------------

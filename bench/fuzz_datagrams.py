@@ -14,14 +14,13 @@ from __future__ import annotations
 
 import math
 import random
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
-from bench.fuzz import LIMIT_S, Case, CaseClass, Result, over_memory, peak_rss_mb, rss_mb
+from bench.fuzz import Case, CaseClass, Result, timed
 from drca_common.mavlink_codec import Codec
 from drca_common.mocap_wire import encode_frame
 from gcs.core.fleet_state import StateFusion
@@ -36,16 +35,18 @@ PEER = ("127.0.0.1", 14551)
 GATE = Plausibility()
 
 
-def _timed(run) -> Result:
-    rss0, peak0 = rss_mb(), peak_rss_mb()
-    wall0, cpu0 = time.perf_counter(), time.process_time()
-    case, outcome, message = run()
-    cpu_s, wall_s = time.process_time() - cpu0, time.perf_counter() - wall0
-    if over_memory(rss0, peak0):
-        outcome = "memory"
-    elif cpu_s > LIMIT_S:
-        outcome = "slow"
-    return Result(case, outcome, message, cpu_s, wall_s)
+def _damaged(rng: random.Random, kind: str, real: bytes) -> bytes | None:
+    """The "random", "truncated" and "bitflip" cases of a genuine datagram; None otherwise."""
+    if kind == "random":
+        return rng.randbytes(rng.randint(1, 280))
+    if kind == "truncated":
+        return real[: rng.randint(1, len(real) - 1)]
+    if kind == "bitflip":
+        buf = bytearray(real)
+        for _ in range(rng.randint(1, 4)):
+            buf[rng.randrange(len(buf))] ^= 1 << rng.randrange(8)
+        return bytes(buf)
+    return None
 
 
 class MavlinkFuzz(CaseClass):
@@ -101,15 +102,8 @@ class MavlinkFuzz(CaseClass):
             real = self._genuine(heartbeat=rng.random() < 0.05)
             kind = rng.choice(("random", "truncated", "bitflip", "absurd_position",
                                "absurd_velocity", "other_system", "foreign_ack"))
-            if kind == "random":
-                data = rng.randbytes(rng.randint(1, 280))
-            elif kind == "truncated":
-                data = real[: rng.randint(1, len(real) - 1)]
-            elif kind == "bitflip":
-                buf = bytearray(real)
-                for _ in range(rng.randint(1, 4)):
-                    buf[rng.randrange(len(buf))] ^= 1 << rng.randrange(8)
-                data = bytes(buf)
+            if (damaged := _damaged(rng, kind, real)) is not None:
+                data = damaged
             elif kind == "other_system":
                 spoof = mav.MAVLink(None, srcSystem=rng.choice((2, 3, 254)), srcComponent=1)
                 data = mav.MAVLink_local_position_ned_message(0, 1e30, 0, 0, 0, 0, 0).pack(spoof)
@@ -125,21 +119,21 @@ class MavlinkFuzz(CaseClass):
             yield Case(kind, data)
 
     def run(self, case: Case) -> Result:
-        def one() -> tuple[Case, str, str]:
+        def one() -> tuple[str, str]:
             before = (self.link.stats.received, self.fusion.rejected_telemetry.sum())
             try:
                 self.now_s += 0.001
                 self.protocol.datagram_received(case.data, PEER)
                 snap = self._fuse()
             except Exception as exc:  # the point is to count them
-                return case, "traceback", f"{type(exc).__name__}: {exc}"[:300]
+                return "traceback", f"{type(exc).__name__}: {exc}"[:300]
             fresh = snap.fresh
             if not GATE.sample_ok(snap.pos_ned_m[fresh], snap.vel_ned_m_s[fresh]).all():
-                return case, "bad_message", f"fused state {snap.pos_ned_m} {snap.vel_ned_m_s}"
+                return "bad_message", f"fused state {snap.pos_ned_m} {snap.vel_ned_m_s}"
             used = self.link.stats.received > before[0] \
                 and self.fusion.rejected_telemetry.sum() == before[1]
-            return case, "accepted" if used else "rejected", ""
-        return _timed(one)
+            return ("accepted" if used else "rejected"), ""
+        return timed(case, one)
 
 
 class MocapFuzz(CaseClass):
@@ -176,15 +170,8 @@ class MocapFuzz(CaseClass):
             real = self._genuine()
             kind = rng.choice(("random", "truncated", "bitflip", "future", "past",
                                "absurd_position", "unknown_body"))
-            if kind == "random":
-                data = rng.randbytes(rng.randint(1, 200))
-            elif kind == "truncated":
-                data = real[: rng.randint(1, len(real) - 1)]
-            elif kind == "bitflip":
-                buf = bytearray(real)
-                for _ in range(rng.randint(1, 4)):
-                    buf[rng.randrange(len(buf))] ^= 1 << rng.randrange(8)
-                data = bytes(buf)
+            if (damaged := _damaged(rng, kind, real)) is not None:
+                data = damaged
             else:
                 stamp = self.k * 10_000
                 pos = np.array([[0.0, 1.0, 1.0], [-1.0, 0.0, 1.0]])
@@ -201,21 +188,21 @@ class MocapFuzz(CaseClass):
             yield Case(kind, data)
 
     def run(self, case: Case) -> Result:
-        def one() -> tuple[Case, str, str]:
+        def one() -> tuple[str, str]:
             tracker = self.tracker
             before = tracker.rx_t_s.copy()
             self.now_s += 0.001
             try:
                 tracker.feed(case.data)
             except Exception as exc:  # the point is to count them
-                return case, "traceback", f"{type(exc).__name__}: {exc}"[:300]
+                return "traceback", f"{type(exc).__name__}: {exc}"[:300]
             fresh = tracker.age_s() <= 0.1
             pos, vel = tracker.filter.pos_m[fresh], tracker.filter.vel_m_s[fresh]
             if not GATE.sample_ok(pos, vel).all():
-                return case, "bad_message", f"tracked state {pos} {vel}"
+                return "bad_message", f"tracked state {pos} {vel}"
             used = bool((tracker.rx_t_s != before).any())
-            return case, "accepted" if used else "rejected", ""
-        return _timed(one)
+            return ("accepted" if used else "rejected"), ""
+        return timed(case, one)
 
 
 DATAGRAM_CLASSES: list[type[CaseClass]] = [MavlinkFuzz, MocapFuzz]
