@@ -38,6 +38,12 @@ def free_udp_port() -> int:
         return int(sock.getsockname()[1])
 
 
+def free_tcp_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
 @dataclass
 class Truth:
     """What the test itself saw of one vehicle (wall-clock seconds)."""
@@ -139,8 +145,14 @@ class ArduCopter:
 @contextlib.contextmanager
 def arducopters(homes: list[tuple[float, float, float]], run_dir: Path,
                 speedup: float = 10.0, first_sys_id: int = 1,
-                extra_defaults: tuple[str, ...] = ()) -> Iterator[list[ArduCopter]]:
-    """Instance k (system id first_sys_id + k) booted at homes[k] (lat, lon, alt AMSL)."""
+                extra_defaults: tuple[str, ...] = (),
+                ports: list[list[str]] | None = None) -> Iterator[list[ArduCopter]]:
+    """Instance k (system id first_sys_id + k) booted at homes[k] (lat, lon, alt AMSL).
+
+    ports[k]: instance k's MAVLink ports towards the daemon, e.g. ``["--serial0", "tcp:5770"]``
+    (SITL's own TCP server) or ``["--serial2", "udpclient:127.0.0.1:P"]``; default its serial0
+    sends to ``gcs_port`` (the daemon's ``udpin:``). serial1 is always the test's truth link.
+    """
     if not ARDUPILOT_SITL.is_file():
         raise AssertionError(f"ARDUPILOT_SITL={ARDUPILOT_SITL}: no such binary")
     defaults = ARDUPILOT_SITL.parent / "copter.parm"
@@ -159,7 +171,7 @@ def arducopters(homes: list[tuple[float, float, float]], run_dir: Path,
                      "--defaults", ",".join([str(defaults), *extra_defaults, "sysid.parm"]),
                      f"-I{k}",
                      "--home", f"{lat:.8f},{lon:.8f},{alt:.2f},0",
-                     "--serial0", f"udpclient:127.0.0.1:{gcs_port}",
+                     *(ports[k] if ports else ["--serial0", f"udpclient:127.0.0.1:{gcs_port}"]),
                      "--serial1", f"udpclient:127.0.0.1:{truth_port}", "-w"],
                     cwd=cwd, stdout=out, stderr=subprocess.STDOUT)
             started.append(ArduCopter(proc, link, gcs_port))
