@@ -96,7 +96,8 @@ async def test_head_on_mission_publishes_state_events_status(tmp_path):
     for sys_id in (1, 2):
         assert ("conflict_entered", sys_id) in kinds and ("conflict_left", sys_id) in kinds
     assert [e["seq"] for e in events] == list(range(1, len(events) + 1))
-    app_only = {"mission_started", "run_finished", "stopped_by_signal", "start_failed"}
+    app_only = {"mission_started", "run_finished", "stopped_by_signal", "start_failed",
+                "vehicle_frame"}
     logged = [(e["kind"], e.get("vehicle")) for e in read_log(tmp_path / "r.mcap").events
               if e["kind"] not in app_only]
     assert kinds == logged                   # every loop event, in order, none lost
