@@ -91,9 +91,11 @@ def test_daemon_frozen_2_s_px4s_hold_not_rtl_and_are_landed_after(tmp_path):
                                  "--mission", str(path), "--json"], cwd=REPO, text=True,
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         try:
-            log_path = tmp_path / "scenario1_head_on.mcap"
             deadline = time.monotonic() + 120
-            while not _mission_phase(log_path, "goto") and time.monotonic() < deadline:
+            while time.monotonic() < deadline:       # LOG_DIR/MISSION_run_UTC.mcap (cli.md)
+                logs = sorted(tmp_path.glob("scenario1_head_on_run_*.mcap"))
+                if logs and _mission_phase(logs[-1], "goto"):
+                    break
                 time.sleep(1.0)
             time.sleep(2.0)                          # flying toward each other
             proc.send_signal(signal.SIGSTOP)
@@ -109,7 +111,7 @@ def test_daemon_frozen_2_s_px4s_hold_not_rtl_and_are_landed_after(tmp_path):
     assert proc.returncode == 1, err[-2000:]
     summary = json.loads(out)
     assert not summary["completed"] and "no setpoints for 2." in summary["failed"], summary
-    events = read_log(tmp_path / "scenario1_head_on.mcap").events
+    events = read_log(summary["log"]).events
     modes = [e["mode"] for e in events if e["kind"] == "mode_changed"]
     assert "AUTO.RTL" not in modes, modes
     # PX4 holds (COM_OBL_RC_ACT 5, set by the daemon) and returns to OFFBOARD when setpoints
