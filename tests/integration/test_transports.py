@@ -180,8 +180,11 @@ async def test_a_spoofing_process_on_a_shared_udpin_port_changes_nothing(tmp_pat
     # the .tlog holds what was accepted: not one spoofed position or DENIED ack
     tlog = mavutil.mavlink_connection(str(tmp_path / "run.tlog"))
     seen = []
-    while (m := tlog.recv_match()) is not None:
-        seen.append(m)
+    try:
+        while (m := tlog.recv_match()) is not None:
+            seen.append(m)
+    finally:
+        tlog.close()
     assert len(seen) == len(_tlog_records(tmp_path / "run.tlog"))
     assert all(m.get_type() != "BAD_DATA" for m in seen)
     # each vehicle's own local frame (realistic mock: from where it booted, up to 10 m of the

@@ -301,7 +301,10 @@ def test_tlog_is_one_frame_per_record_new_per_run_and_mavutil_reads_it(tmp_path)
     assert before - 1 < stamp < time.time() + 1
     log = mavutil.mavlink_connection(str(path))
     got = []
-    while (m := log.recv_match()) is not None:
-        got.append(m)
+    try:
+        while (m := log.recv_match()) is not None:
+            got.append(m)
+    finally:
+        log.close()
     assert [m.get_type() for m in got] == [m.get_type() for m in _frames(1, 30)]
     assert all(abs(m._timestamp - stamp) < 1.0 for m in got)
