@@ -99,8 +99,12 @@ async def run_networked(mission: Mission, *, log_path: Path,
                         zenoh: ZenohSettings | None = None,
                         stop: asyncio.Event | None = None,
                         realtime_priority: int = 0,
-                        on_loop: Callable[[Any], None] | None = None) -> dict[str, Any]:
+                        on_loop: Callable[[Any], None] | None = None,
+                        fleet: FleetSettings | None = None) -> dict[str, Any]:
     """Fly ``mission`` on sitl-mock through the daemon; returns the daemon's JSON summary.
+
+    ``fleet``: the daemon's fleet frame (default :func:`sim_fleet`; ``FleetSettings()`` for
+    ``sitl_args=["--ideal"]``, whose vehicles share one frame and report no EKF origin).
 
     ``zenoh``: telemetry settings (default: off); ``stop``: set it to end the run early (the
     daemon's SIGINT path: hold, then land); ``realtime_priority``: gcs.realtime_priority.
@@ -115,7 +119,7 @@ async def run_networked(mission: Mission, *, log_path: Path,
                            for sys_id, port in sorted(ports.items())),
             mocap=MocapSettings(source="udp", listen=f"127.0.0.1:{mocap_port}"),
             command_path=command_path, log_dir=log_path.parent,
-            fleet=FleetSettings() if "--ideal" in sitl_args else sim_fleet(),
+            fleet=fleet or sim_fleet(),
             zenoh=zenoh or ZenohSettings(), realtime_priority=realtime_priority)
         summary = await run_daemon(settings, mission, log_path=log_path, overrides=overrides,
                                    stop=stop, on_loop=on_loop)

@@ -13,7 +13,7 @@ from gcs.app import MissionStartError, run_daemon
 from gcs.checks import params_for_mission
 from gcs.log.flightlog import read_log
 from gcs.mission import load_mission
-from gcs.settings import MocapSettings, Settings, VehicleSettings
+from gcs.settings import FleetSettings, MocapSettings, Settings, VehicleSettings
 from gcs.sim.lockstep import run_lockstep
 from gcs.sim.networked import free_udp_port, run_networked, sim_fleet, sitl_mock
 from tests.integration.udp_proxy import UdpProxy
@@ -42,7 +42,8 @@ def _airborne_path(log, i: int) -> np.ndarray:
 async def test_networked_scenario_matches_lockstep(name, mock, tmp_path):
     mission = load_mission(MISSIONS / f"{name}.mission")
     summary = await run_networked(mission, log_path=tmp_path / "net.mcap",
-                                  sitl_args=["--ideal"] if mock == "ideal" else [])
+                                  sitl_args=["--ideal"] if mock == "ideal" else [],
+                                  fleet=FleetSettings() if mock == "ideal" else None)
     assert summary["completed"], summary
     assert summary["collisions"] == 0, summary
     # The loop keeps its deadline: a test shares 2 cores with whatever else runs (a fresh CI
