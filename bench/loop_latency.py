@@ -28,6 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench.report import write_section
 from gcs.mission import load_mission
+from gcs.settings import ZenohSettings
 from gcs.sim.networked import run_networked
 
 
@@ -47,7 +48,8 @@ async def measure(n: int, hover_s: float, tmp: Path, realtime_priority: int = 0)
     mission = load_mission(path)
     wall0, cpu0 = time.perf_counter(), time.process_time()
     summary = await run_networked(mission, log_path=tmp / f"grid{n}.mcap",
-                                  realtime_priority=realtime_priority)
+                                  realtime_priority=realtime_priority,
+                                  zenoh=ZenohSettings(enabled=False))   # the loop alone
     summary["daemon_cpu_share"] = (time.process_time() - cpu0) / (time.perf_counter() - wall0)
     return summary
 

@@ -32,6 +32,9 @@ FAILSAFE_MODES = ("off", "check", "set")
 
 _PORT_RE = re.compile(r"[0-9]{1,5}", re.ASCII)
 _ZENOH_ENDPOINT_RE = re.compile(r"[a-z][a-z0-9]*/\S+", re.ASCII)
+#: Where the daemon and ``drca-gcs sim`` listen, and the dashboard and ``watch`` connect, when
+#: nothing else is configured (loopback: nothing leaves the machine).
+DEFAULT_ZENOH_ENDPOINT = "tcp/127.0.0.1:7447"
 
 
 def parse_host_port(text: str, what: str, *, allow_zero: bool = False) -> tuple[str, int]:
@@ -170,19 +173,23 @@ class MocapSettings:
 
 @dataclass(frozen=True, slots=True)
 class ZenohSettings:
-    """Telemetry on Zenoh (docs/telemetry.md)."""
+    """Telemetry on Zenoh (docs/telemetry.md). The defaults (no ``[zenoh]`` table) publish on
+    this machine only: a peer listening on :data:`DEFAULT_ZENOH_ENDPOINT`, no multicast, where
+    ``drca-gcs dashboard`` and ``watch`` connect by default."""
 
-    enabled: bool = False
+    enabled: bool = True
     fleet: str = "lab"
     """Key-space segment: ``drca/<fleet>/...``."""
     mode: str = "peer"
     """"peer" (embedded, no router) or "client" (to the routers in ``connect``)."""
     connect: tuple[str, ...] = ()
     """Zenoh endpoints to connect to, e.g. ``tcp/router:7447`` (client mode needs one)."""
-    listen: tuple[str, ...] = ()
-    """Zenoh endpoints to listen on, e.g. ``tcp/0.0.0.0:7447`` (peer mode)."""
-    multicast_scouting: bool = True
-    """Find peers and routers on the LAN by UDP multicast. Off: only ``connect`` endpoints."""
+    listen: tuple[str, ...] = (DEFAULT_ZENOH_ENDPOINT,)
+    """Zenoh endpoints to listen on, e.g. ``tcp/0.0.0.0:7447`` for the LAN (peer mode only;
+    a client never listens). A port already in use is an error at start."""
+    multicast_scouting: bool = False
+    """Find peers and routers on the LAN by UDP multicast. Off: only ``connect`` endpoints
+    and the peers that connect to ``listen``."""
     rate_hz: float = 20.0
     """Publication rate of every ``vehicle/<id>/state`` key [Hz]."""
     drca_rate_hz: float | None = None

@@ -23,12 +23,14 @@ from gcs.commands.common import (
     load_checked,
     run_log_path,
 )
+from gcs.commands.telemetry_args import add_publisher_flags, publisher_zenoh_from_args
 from gcs.errors import GcsError
 
 EXAMPLES = """\
 drca-gcs sim missions/scenario1_head_on.mission --lockstep --json
 drca-gcs sim missions/scenario1_head_on.mission --lockstep --param eps=0.5 --method orca
 drca-gcs sim missions/scenario4_four_vehicle.mission          # sitl-mock + daemon, real time
+drca-gcs sim missions/scenario4_four_vehicle.mission --zenoh-listen tcp/0.0.0.0:7447  # LAN
 """
 
 
@@ -55,11 +57,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         help="lockstep: delay every horizontal setpoint by S seconds")
     parser.add_argument("--max-duration-s", type=float, default=600.0, metavar="S",
                         help="lockstep: stop the run after S simulated seconds (default 600)")
+    add_publisher_flags(parser)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     mission, params = load_checked(args.mission, args.param)
+    if args.lockstep and (args.zenoh_listen or args.zenoh_connect):
+        raise GcsError("sim: --zenoh-listen and --zenoh-connect need the networked run "
+                       "(no --lockstep: it publishes nothing)")
     if not args.lockstep:
         return _run_networked(args, mission)
     from gcs.sim.lockstep import SimOptions, run_lockstep
@@ -93,13 +99,14 @@ def _run_networked(args: argparse.Namespace, mission) -> int:
 
     if args.method not in (None, "drca") or args.no_drca or args.command_delay_s:
         raise GcsError("sim: --method, --no-drca and --command-delay-s need --lockstep")
+    zenoh = publisher_zenoh_from_args(args)
     log_path = args.log or run_log_path(args.log_dir, mission.name, "networked")
 
     async def fly() -> tuple[dict, bool]:
         async with stop_on_signals() as stop, watch_flight(enabled(args.quiet)) as on_loop:
             summary = await run_networked(mission, log_path=log_path,
                                           overrides=dict(args.param), command_path=args.path,
-                                          stop=stop, on_loop=on_loop)
+                                          zenoh=zenoh, stop=stop, on_loop=on_loop)
             return summary, stop.is_set()
 
     try:

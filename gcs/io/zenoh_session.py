@@ -93,7 +93,8 @@ def zenoh_config(settings: ZenohSettings) -> zenoh.Config:
     try:
         config.insert_json5("mode", json.dumps(settings.mode))
         config.insert_json5("connect/endpoints", json.dumps(list(settings.connect)))
-        config.insert_json5("listen/endpoints", json.dumps(list(settings.listen)))
+        listen = list(settings.listen) if settings.mode == "peer" else []   # clients never listen
+        config.insert_json5("listen/endpoints", json.dumps(listen))
         config.insert_json5("scouting/multicast/enabled", json.dumps(settings.multicast_scouting))
         if settings.mode == "client":
             config.insert_json5("connect/timeout_ms",
@@ -110,6 +111,11 @@ async def open_session(settings: ZenohSettings) -> AsyncIterator[zenoh.Session]:
     try:
         session = await asyncio.to_thread(zenoh.open, config)
     except zenoh.ZError as exc:
+        if "Address already in use" in str(exc):
+            raise TelemetryError(
+                f"zenoh.listen: {', '.join(settings.listen)}: address already in use (another "
+                f"daemon or sim? set [zenoh] listen, or sim --zenoh-listen, elsewhere)"
+            ) from exc
         where = ", ".join(settings.connect) or "no endpoint"
         raise TelemetryError(f"zenoh: cannot open a {settings.mode} session ({where}): "
                              f"{str(exc).partition(' at /')[0]}") from exc

@@ -106,8 +106,10 @@ async def run_networked(mission: Mission, *, log_path: Path,
     ``fleet``: the daemon's fleet frame (default :func:`sim_fleet`; ``FleetSettings()`` for
     ``sitl_args=["--ideal"]``, whose vehicles share one frame and report no EKF origin).
 
-    ``zenoh``: telemetry settings (default: off); ``stop``: set it to end the run early (the
-    daemon's SIGINT path: hold, then land); ``realtime_priority``: gcs.realtime_priority.
+    ``zenoh``: telemetry settings (default ``ZenohSettings()``: a peer listening on
+    tcp/127.0.0.1:7447; tests pass their own endpoints or ``enabled=False``); ``stop``: set it
+    to end the run early (the daemon's SIGINT path: hold, then land);
+    ``realtime_priority``: gcs.realtime_priority.
     """
     mocap_port = free_udp_port()
     truth_path = log_path.with_suffix(".truth")

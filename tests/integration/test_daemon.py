@@ -17,6 +17,7 @@ from gcs.settings import FleetSettings, MocapSettings, Settings, VehicleSettings
 from gcs.sim.lockstep import run_lockstep
 from gcs.sim.networked import free_udp_port, run_networked, sim_fleet, sitl_mock
 from tests.integration.udp_proxy import UdpProxy
+from tests.integration.zenoh_helpers import NO_ZENOH
 
 pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(180)]
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
@@ -43,7 +44,8 @@ async def test_networked_scenario_matches_lockstep(name, mock, tmp_path):
     mission = load_mission(MISSIONS / f"{name}.mission")
     summary = await run_networked(mission, log_path=tmp_path / "net.mcap",
                                   sitl_args=["--ideal"] if mock == "ideal" else [],
-                                  fleet=FleetSettings() if mock == "ideal" else None)
+                                  fleet=FleetSettings() if mock == "ideal" else None,
+                                  zenoh=NO_ZENOH)
     assert summary["completed"], summary
     assert summary["collisions"] == 0, summary
     # The loop keeps its deadline: a test shares 2 cores with whatever else runs (a fresh CI
@@ -91,7 +93,7 @@ async def _fly_with_proxies(tmp_path: Path, text: str, sitl_args=(), on_flight=N
                 vehicles=tuple(VehicleSettings(s, f"udpout:127.0.0.1:{proxies[s].port}")
                                for s in sorted(ports)),
                 mocap=MocapSettings(listen=f"127.0.0.1:{mocap_listen}"), log_dir=tmp_path,
-                fleet=sim_fleet())
+                fleet=sim_fleet(), zenoh=NO_ZENOH)
             task = asyncio.create_task(run_daemon(settings, mission, log_path=tmp_path / "r.mcap"))
             if on_flight is not None:
                 await on_flight(proxies)
@@ -163,7 +165,7 @@ async def test_absent_vehicle_fails_start_with_one_line_and_nothing_flies(tmp_pa
     mission.write_text("vehicle 1, start => (0, 0);\ntakeoff 1, alt => 1;\nland 1;\n")
     port = free_udp_port()
     config.write_text(f'[gcs]\nconnect_timeout_s = 1.5\nlog_dir = "{tmp_path}"\n'
-                      f'[mocap]\nsource = "none"\n'
+                      f'[mocap]\nsource = "none"\n[zenoh]\nenabled = false\n'
                       f'[[vehicle]]\nsystem_id = 1\nendpoint = "udpout:127.0.0.1:{port}"\n')
     proc = await asyncio.create_subprocess_exec(
         sys.executable, "-m", "gcs", "run", "--config", str(config), "--mission", str(mission),
@@ -195,7 +197,8 @@ async def test_sigint_holds_then_lands_and_closes_the_log(tmp_path):
         vehicles = "".join(f'[[vehicle]]\nsystem_id = {s}\nendpoint = "udpout:127.0.0.1:{p}"\n'
                            for s, p in sorted(ports.items()))
         config.write_text(f'[gcs]\nlog_dir = "{tmp_path}"\n[mocap]\n'
-                          f'listen = "127.0.0.1:{mocap_port}"\n{vehicles}')
+                          f'listen = "127.0.0.1:{mocap_port}"\n[zenoh]\nenabled = false\n'
+                          f'{vehicles}')
         proc = await asyncio.create_subprocess_exec(
             sys.executable, "-m", "gcs", "run", "--config", str(config), "--mission",
             str(mission_path), "--json", stdout=asyncio.subprocess.PIPE,
@@ -231,7 +234,8 @@ async def _fly_signed(tmp_path, daemon_key):
     async with sitl_mock(path, mocap_port, ["--signing-key", KEY]) as ports:
         settings = Settings(vehicles=(VehicleSettings(1, f"udpout:127.0.0.1:{ports[1]}"),),
                             mocap=MocapSettings(listen=f"127.0.0.1:{mocap_port}"),
-                            log_dir=tmp_path, signing_key=daemon_key, connect_timeout_s=3.0)
+                            log_dir=tmp_path, signing_key=daemon_key, connect_timeout_s=3.0,
+                            zenoh=NO_ZENOH)
         return await run_daemon(settings, load_mission(path), log_path=tmp_path / "s.mcap")
 
 

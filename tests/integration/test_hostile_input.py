@@ -26,6 +26,7 @@ from gcs.settings import MocapSettings, Settings, VehicleSettings
 from gcs.sim.networked import free_udp_port, sim_fleet, sitl_mock
 from gcs.sim.truth import grade_truth
 from tests.integration.fuzz_proxy import MavlinkFuzzProxy, MocapFuzzProxy
+from tests.integration.zenoh_helpers import NO_ZENOH
 
 pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(180)]
 MISSION = Path(__file__).resolve().parents[2] / "missions" / "scenario1_head_on.mission"
@@ -45,7 +46,7 @@ async def test_fuzzed_links_and_mocap_cost_samples_never_the_mission(tmp_path):
                 vehicles=tuple(VehicleSettings(s, f"udpout:127.0.0.1:{proxies[s].port}")
                                for s in sorted(ports)),
                 mocap=MocapSettings(listen=f"127.0.0.1:{mocap_listen}"), log_dir=tmp_path,
-                fleet=sim_fleet())
+                fleet=sim_fleet(), zenoh=NO_ZENOH)
             summary = await asyncio.wait_for(
                 run_daemon(settings, mission, log_path=tmp_path / "run.mcap"), 150)
         finally:

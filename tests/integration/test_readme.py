@@ -53,7 +53,8 @@ ROOT = Path(__file__).resolve().parents[2]
 #: README command (after ``.venv/bin/``) -> (how it is run, the arguments swapped in).
 PLAN: dict[str, tuple[str, dict[str, str]]] = {
     "drca-gcs check missions/scenario1_head_on.mission": ("run", {}),
-    "drca-gcs sim missions/scenario1_head_on.mission --json": ("run", {}),
+    "drca-gcs sim missions/scenario1_head_on.mission --json":
+        ("run", {"--json": "--json --zenoh-listen tcp/127.0.0.1:{tcp_port}"}),
     "drca-gcs sim missions/scenario1_head_on.mission --lockstep --json": ("run", {}),
     "drca-gcs export logs/scenario1_head_on_lockstep.mcap --csv out/scenario1.csv": ("run", {}),
     "drca-gcs plot logs/scenario1_head_on_lockstep.mcap --out out/scenario1": ("run", {}),
@@ -69,8 +70,9 @@ PLAN: dict[str, tuple[str, dict[str, str]]] = {
     "drca-gcs preflight --config config/lab.toml": ("run", {"lab.toml": "lab.toml --vehicle 1"}),
     "drca-gcs run --config config/lab.toml": ("run", {}),
     "make bench": ("run", {"make bench": "make -n bench"}),
-    "drca-gcs dashboard --port 8080": ("until_url", {"8080": "{tcp_port} --no-multicast"}),
-    "drca-gcs watch": ("for_2_s", {"watch": "watch --no-multicast"}),
+    "drca-gcs dashboard --port 8080": ("until_url", {
+        "8080": "{tcp_port} --zenoh-connect tcp/127.0.0.1:{zenoh_port}"}),
+    "drca-gcs watch": ("for_2_s", {"watch": "watch --zenoh-connect tcp/127.0.0.1:{zenoh_port}"}),
     "docker compose up --build": ("not_run", {}),
 }
 
@@ -103,13 +105,14 @@ def _copy_repo(dest: Path) -> None:
 
 
 def _free_ports_in_lab_config(repo: Path) -> dict[str, int]:
-    """Swap config/lab.toml's fixed ports (vehicles 18570-18573, mocap 25000) for free ones in
-    the copy, committed there; returns them for the sitl-mock command."""
+    """Swap config/lab.toml's fixed ports (vehicles 18570-18573, mocap 25000, Zenoh 7447) for
+    free ones in the copy, committed there; returns them for the sitl-mock command."""
     ports = {"udp_base": free_udp_ports(4), "mocap_port": free_udp_port()}
     lab = repo / "config" / "lab.toml"
     text = lab.read_text()
     for k in range(4):
         text = text.replace(f"127.0.0.1:{18570 + k}\"", f"127.0.0.1:{ports['udp_base'] + k}\"")
+    text = text.replace("tcp/127.0.0.1:7447", f"tcp/127.0.0.1:{_free_tcp_port()}")
     lab.write_text(text.replace("127.0.0.1:25000", f"127.0.0.1:{ports['mocap_port']}"))
     git = ["git", "-c", "user.name=t", "-c", "user.email=t@t"]
     subprocess.run([*git, "commit", "-q", "-am", "free ports"], cwd=repo, check=True)
@@ -173,7 +176,8 @@ def readme_run(tmp_path_factory):
             kind, swaps = PLAN[line]
             cmd = ".venv/bin/" + line if line.startswith(("drca-gcs", "sitl-mock")) else line
             for old, new in swaps.items():
-                cmd = cmd.replace(old, new.format(tcp_port=_free_tcp_port(), **ports))
+                cmd = cmd.replace(old, new.format(tcp_port=_free_tcp_port(),
+                                                  zenoh_port=_free_tcp_port(), **ports))
             t0 = time.monotonic()
             if kind == "not_run":
                 results[line] = (0, "", "", 0.0)
@@ -246,7 +250,8 @@ def test_a_killed_networked_sim_leaves_a_readable_log(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen([sys.executable, "-m", "gcs", "sim",
                              str(ROOT / "missions" / "scenario1_head_on.mission"),
-                             "--log-dir", str(tmp_path), "-v"], env=env, cwd=tmp_path,
+                             "--log-dir", str(tmp_path), "--no-zenoh", "-v"], env=env,
+                            cwd=tmp_path,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     assert proc.stderr is not None
     for line in proc.stderr:

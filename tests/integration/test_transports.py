@@ -28,6 +28,7 @@ from gcs.sim.networked import free_udp_port, sim_fleet, sitl_mock
 from gcs.sim.truth import grade_truth
 from tests.integration.spoofer import COMMANDS as SPOOFED_COMMANDS
 from tests.integration.stream_hub import Hub, pty_radio, tcp_client, tcp_server
+from tests.integration.zenoh_helpers import NO_ZENOH
 
 pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(120)]
 
@@ -58,7 +59,8 @@ def _mission(tmp_path: Path) -> Path:
 def _settings(tmp_path: Path, vehicles, mocap_port: int | None) -> Settings:
     mocap = (MocapSettings(source="none") if mocap_port is None
              else MocapSettings(listen=f"127.0.0.1:{mocap_port}"))
-    return Settings(vehicles=tuple(vehicles), mocap=mocap, log_dir=tmp_path, fleet=sim_fleet())
+    return Settings(vehicles=tuple(vehicles), mocap=mocap, log_dir=tmp_path, fleet=sim_fleet(),
+                    zenoh=NO_ZENOH)
 
 
 def _tlog_records(path: Path) -> list[tuple[float, bytes]]:

@@ -18,6 +18,9 @@ from gcs.io.zenoh_session import Keys, free_tcp_port
 from gcs.settings import ZenohSettings
 
 FLEET = "test"
+#: For tests that fly without telemetry: the default would listen on tcp/127.0.0.1:7447,
+#: which tests never use (two runs at once would collide; tests/conftest.py holds it).
+NO_ZENOH = ZenohSettings(enabled=False)
 
 
 def endpoint() -> str:

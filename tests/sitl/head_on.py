@@ -22,6 +22,7 @@ def fleet_config(tmp_path: Path, endpoints: list[str], origin: tuple[float, floa
     path = tmp_path / "fleet.toml"
     path.write_text(f'[gcs]\nlog_dir = "{tmp_path}"\nconnect_timeout_s = 30\n'
                     f'ready_timeout_s = 120\nfailsafe = "{failsafe}"\n[mocap]\nsource = "none"\n'
+                    f'[zenoh]\nenabled = false\n'
                     f'[fleet]\norigin = {list(origin)}\nstart_tolerance_m = 1.0\n{extra}'
                     f'{vehicles}')
     return path

@@ -4,6 +4,7 @@ the key space and the [zenoh] settings."""
 from __future__ import annotations
 
 import asyncio
+import json
 import math
 import threading
 
@@ -14,7 +15,7 @@ from gcs.dashboard.terminal import render_text
 from gcs.errors import ConfigError
 from gcs.io.telemetry import _Cadence, mission_summary
 from gcs.io.telemetry_client import FleetView
-from gcs.io.zenoh_session import Keys, ThreadBridge, dumps, parse_key
+from gcs.io.zenoh_session import Keys, ThreadBridge, dumps, parse_key, zenoh_config
 from gcs.mission import parse_mission
 from gcs.settings import ZenohSettings, load_settings
 
@@ -151,3 +152,23 @@ def test_daemon_views_rows_are_json_ready():
     assert _rows(np.array([[1.0, np.nan], [np.inf, 2.0]])) == [[1.0, None], [None, 2.0]]
     assert _rows(np.array([0.5, 2.0])) == [0.5, 2.0]
     assert all(type(x) is float for x in _rows(np.array([0.5, np.nan]))[:1])
+
+
+def test_no_zenoh_table_means_a_loopback_peer_on_7447_without_multicast(tmp_path):
+    """Issue 11: with no [zenoh] table the daemon publishes, on this machine only."""
+    path = tmp_path / "c.toml"
+    path.write_text('[[vehicle]]\nsystem_id = 1\nendpoint = "udpout:127.0.0.1:18570"\n')
+    z = load_settings(path).zenoh
+    assert z == ZenohSettings()
+    assert (z.enabled, z.mode, z.listen, z.connect, z.multicast_scouting) == \
+        (True, "peer", ("tcp/127.0.0.1:7447",), (), False)
+    config = zenoh_config(z)                          # what the session is really opened with
+    assert json.loads(config.get_json("mode")) == "peer"
+    assert json.loads(config.get_json("listen/endpoints")) == ["tcp/127.0.0.1:7447"]
+    assert json.loads(config.get_json("scouting/multicast/enabled")) is False
+
+
+def test_a_client_session_never_listens():
+    z = ZenohSettings(mode="client", connect=("tcp/router:7447",))
+    assert z.listen == ("tcp/127.0.0.1:7447",)        # the default stays, but is not used
+    assert json.loads(zenoh_config(z).get_json("listen/endpoints")) == []
