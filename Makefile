@@ -21,8 +21,20 @@ $(STAMP): $(RUNTIME_STAMP)
 # The main job on one machine: sitl-mock vehicles + mocap, the daemon over loopback UDP, in real
 # time, on the thesis's four-vehicle scenario; then the same mission in lockstep, overlaid.
 # Each run logs to its own logs/MISSION_MODE_UTC.mcap; logs/MISSION_MODE.mcap is the newest.
+# The web dashboard runs beside the networked flight (its URL is printed; it reads the sim's
+# Zenoh telemetry on tcp/127.0.0.1:7447) and is stopped when that flight ends.
 DEMO := scenario4_four_vehicle
+DASHBOARD_PORT ?= 8080
 demo: $(RUNTIME_STAMP)
+	@mkdir -p logs
+	@$(BIN)/drca-gcs dashboard --port $(DASHBOARD_PORT) >logs/dashboard.out 2>&1 & dash=$$!; \
+	trap 'kill $$dash 2>/dev/null; wait $$dash 2>/dev/null' EXIT; \
+	for i in $$(seq 100); do grep -q '^dashboard ' logs/dashboard.out && break; \
+		kill -0 $$dash 2>/dev/null || break; sleep 0.1; done; \
+	url=$$(awk '/^dashboard /{print $$2}' logs/dashboard.out); \
+	if [ -z "$$url" ]; then cat logs/dashboard.out; \
+		echo "demo: the dashboard did not start (busy? make demo DASHBOARD_PORT=8081)"; exit 1; fi; \
+	echo "demo: dashboard at $$url (open it to watch the flight; stopped when it ends)"; \
 	$(BIN)/drca-gcs sim missions/$(DEMO).mission
 	$(BIN)/drca-gcs sim missions/$(DEMO).mission --lockstep
 	$(BIN)/drca-gcs plot logs/$(DEMO)_networked.mcap --overlay logs/$(DEMO)_lockstep.mcap \
