@@ -15,6 +15,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import math
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -64,6 +65,20 @@ def _rows(arr: np.ndarray) -> list[Any]:
     arr = np.asarray(arr, dtype=float)
     finite = np.isfinite(arr)
     return arr.tolist() if finite.all() else np.where(finite, arr, None).tolist()
+
+
+def _autopilot_view(link: VehicleLink) -> dict[str, Any]:
+    """What the autopilot itself says (docs/telemetry.md): flight mode name, battery, last
+    STATUSTEXT. NaN (not reported) becomes None."""
+    t = link.telemetry
+    last = t.statustext[-1] if t.statustext else None
+    return {"autopilot_mode": link.autopilot.mode_name(t.custom_mode)
+            if math.isfinite(t.heartbeat_t_s) else None,
+            "battery_voltage_v": t.battery_voltage_v if math.isfinite(t.battery_voltage_v)
+            else None,
+            "battery_remaining_pct": t.battery_remaining_pct
+            if math.isfinite(t.battery_remaining_pct) else None,
+            "statustext": None if last is None else {"severity": last[0], "text": last[1]}}
 
 
 def res_mode(mode: int) -> str:
@@ -494,7 +509,7 @@ class ControlLoop:
                     "t_s": t_s, "pos_ned_m": pos[i], "vel_ned_m_s": vel[i],
                     "source": snap.source[i], "age_s": age[i], "mode": modes[i],
                     "armed": link.telemetry.armed, "link": link_state,
-                    "alarm": sys_id in self.state.alarms,
+                    "alarm": sys_id in self.state.alarms, **_autopilot_view(link),
                 },
                 "drca": {
                     "t_s": t_s, "in_bound": in_bound[i], "conflict": conflict[i],

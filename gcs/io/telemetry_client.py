@@ -14,6 +14,7 @@ import collections
 import contextlib
 import json
 import logging
+import math
 import time
 from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass, field
@@ -21,15 +22,24 @@ from typing import Any
 
 import zenoh
 
-from gcs.io.zenoh_session import Keys, ThreadBridge, open_session, parse_key
+from gcs.io.zenoh_session import Keys, ThreadBridge, dumps, open_session, parse_key
 from gcs.settings import ZenohSettings
 
 log = logging.getLogger(__name__)
 
 #: Events a view keeps (oldest dropped first).
 EVENT_HISTORY = 200
+#: A vehicle whose last sample is older than this is shown as stale [s] (state comes at 20 Hz).
+STALE_AFTER_S = 1.0
+#: Trail of the flown path: a point per TRAIL_STEP_M moved, the last TRAIL_POINTS kept [m].
+TRAIL_STEP_M, TRAIL_POINTS = 0.05, 4000
 #: How often the client asks ``status`` [s], and how long it waits for replies [s].
 STATUS_PERIOD_S, STATUS_TIMEOUT_S = 2.0, 2.0
+
+#: Operator commands the dashboard sends (the service's queryables, docs/telemetry.md), and how
+#: long it waits for the reply [s].
+COMMANDS = ("hold", "land")
+COMMAND_TIMEOUT_S = 3.0
 
 #: One decoded item: (kind, key, payload). kind is "put", "delete", "alive", "gone" or "status".
 Item = tuple[str, str, Any]
@@ -45,6 +55,28 @@ class VehicleView:
     alive: bool = False
     """Its liveliness token (``drca/<fleet>/vehicle/<id>``) is present: link up."""
     rx_s: float = float("nan")
+    trail_ne_m: collections.deque[tuple[float, float]] = field(
+        default_factory=lambda: collections.deque(maxlen=TRAIL_POINTS))
+    """The flown path as received, (north, east) [m; NED], a point per TRAIL_STEP_M."""
+
+    def rx_age_s(self, now_s: float) -> float | None:
+        """Time since its last sample arrived [s]; None: nothing yet."""
+        return now_s - self.rx_s if math.isfinite(self.rx_s) else None
+
+    def stale(self, now_s: float) -> bool:
+        """No sample for STALE_AFTER_S (or none ever): what is shown is old."""
+        age = self.rx_age_s(now_s)
+        return age is None or age > STALE_AFTER_S
+
+    def _extend_trail(self, pos_ned_m: Any) -> None:
+        if not pos_ned_m or pos_ned_m[0] is None or pos_ned_m[1] is None:
+            return
+        n, e = float(pos_ned_m[0]), float(pos_ned_m[1])
+        if self.trail_ne_m:
+            n0, e0 = self.trail_ne_m[-1]
+            if math.hypot(n - n0, e - e0) < TRAIL_STEP_M:
+                return
+        self.trail_ne_m.append((n, e))
 
 
 @dataclass
@@ -56,6 +88,11 @@ class FleetView:
     events: collections.deque[dict[str, Any]] = field(
         default_factory=lambda: collections.deque(maxlen=EVENT_HISTORY))
     daemon_alive: bool = False
+    """The daemon's liveliness token is present (it goes when its session does, even kill -9)."""
+    daemon_seen: bool = False
+    """The daemon's token was present at some time: not alive now means it went away."""
+    rx_s: float = float("nan")
+    """When the last sample of any kind arrived [s; monotonic]."""
     status: dict[str, Any] | None = None
     samples: int = 0
     """Samples folded in so far."""
@@ -72,6 +109,8 @@ class FleetView:
         kind, key, payload = item
         what, sys_id = parse_key(Keys(self.fleet), key)
         self.samples += 1
+        if kind in ("put", "status"):
+            self.rx_s = now_s
         if kind == "status":
             self.status = payload
             for view in payload.get("vehicles", []):
@@ -81,12 +120,15 @@ class FleetView:
         elif kind in ("alive", "gone"):
             if what == "daemon":
                 self.daemon_alive = kind == "alive"
+                self.daemon_seen |= self.daemon_alive
             elif what == "vehicle" and sys_id is not None:
                 self.vehicle(sys_id).alive = kind == "alive"
         elif kind == "put" and what in ("state", "drca") and sys_id is not None:
             vehicle = self.vehicle(sys_id)
             setattr(vehicle, what, payload)
             vehicle.rx_s = now_s
+            if what == "state" and isinstance(payload, dict):
+                vehicle._extend_trail(payload.get("pos_ned_m"))
         elif kind == "put" and what == "events":
             self.events.append(payload)
             self.event_count += 1
@@ -170,6 +212,14 @@ class TelemetryClient:
 
         self._session.get(self.keys.status, on_reply, timeout=STATUS_TIMEOUT_S)
 
+    async def command(self, name: str, vehicles: list[int],
+                      timeout_s: float = COMMAND_TIMEOUT_S) -> tuple[bool, dict[str, Any]]:
+        """Ask the service to ``name`` (hold, land) ``vehicles`` (empty: all): see
+        :func:`send_command`."""
+        assert self._session is not None
+        return await asyncio.to_thread(send_command, self._session, self.keys, name, vehicles,
+                                       timeout_s)
+
     async def run(self) -> None:
         """Fold batches into ``view`` until cancelled; ask ``status`` every few seconds and
         whenever a daemon appears."""
@@ -194,6 +244,33 @@ class TelemetryClient:
         if self._on_batch is not None:
             self._on_batch(batch)
         self.updated.set()
+
+
+def send_command(session: zenoh.Session, keys: Keys, name: str, vehicles: list[int],
+                 timeout_s: float) -> tuple[bool, dict[str, Any]]:
+    """Query ``drca/<fleet>/cmd/<name>`` with ``{"vehicles": [ids]}`` (blocking; empty list:
+    all). Returns (replied, the first reply ``{"ok": bool, "error": str | None}``); a Zenoh
+    error reply or a malformed one is ``ok: false`` with an ``error`` saying which, and so is
+    no reply within ``timeout_s`` (then ``replied`` is False)."""
+    if name not in COMMANDS:
+        raise ValueError(f"command: must be one of {', '.join(COMMANDS)}, got {name!r}")
+    key = keys.command(name)
+    replies = session.get(key, payload=dumps({"vehicles": vehicles}),
+                          encoding=zenoh.Encoding.APPLICATION_JSON, timeout=timeout_s)
+    for reply in replies:
+        if reply.ok is None:
+            return True, {"ok": False, "error": f"{key}: {reply.err.payload.to_string()}"}
+        try:
+            answer = json.loads(reply.ok.payload.to_bytes())
+        except ValueError:
+            answer = None
+        if not (isinstance(answer, dict) and isinstance(answer.get("ok"), bool)):
+            return True, {"ok": False, "error": f"{key}: malformed reply (expected "
+                                                f'{{"ok": bool, "error": str|null}})'}
+        error = answer.get("error")
+        return True, {"ok": answer["ok"], "error": None if error is None else str(error)}
+    return False, {"ok": False, "error": f"{key}: no reply within {timeout_s:g} s "
+                                         f"(is the service, drca-gcs serve, running?)"}
 
 
 @contextlib.asynccontextmanager

@@ -64,6 +64,10 @@ class Keys:
     def status(self) -> str:
         return f"{self.root}/status"
 
+    def command(self, name: str) -> str:
+        """The service's command queryable, e.g. ``drca/<fleet>/cmd/hold``."""
+        return f"{self.root}/cmd/{name}"
+
     @property
     def daemon_token(self) -> str:
         return f"{self.root}/daemon"

@@ -71,6 +71,10 @@ class Telemetry:
     """SYS_STATUS onboard_control_sensors_present / _enabled / _health (MAV_SYS_STATUS_SENSOR
     bits)."""
     sys_status_t_s: float = -math.inf
+    battery_voltage_v: float = math.nan
+    """SYS_STATUS voltage_battery [V]; NaN: not sent (UINT16_MAX) or no SYS_STATUS yet."""
+    battery_remaining_pct: float = math.nan
+    """SYS_STATUS battery_remaining [%, 0..100]; NaN: not estimated (-1) or none yet."""
     params: dict[str, tuple[float, int]] = field(default_factory=dict)
     """PARAM_VALUEs received, by name: (param_value as sent, MAV_PARAM_TYPE). Integers are
     encoded per autopilot (PX4 bytewise, ArduPilot as float): the adapter decodes them."""
@@ -157,6 +161,10 @@ class VehicleLink:
         t.sensors_present = msg.onboard_control_sensors_present
         t.sensors_enabled = msg.onboard_control_sensors_enabled
         t.sensors_health = msg.onboard_control_sensors_health
+        t.battery_voltage_v = math.nan if msg.voltage_battery == 0xFFFF \
+            else msg.voltage_battery * 1e-3
+        t.battery_remaining_pct = math.nan if msg.battery_remaining < 0 \
+            else float(msg.battery_remaining)
 
     def _on_param_value(self, msg: mav.MAVLink_param_value_message) -> None:
         name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
