@@ -172,3 +172,55 @@ def test_a_client_session_never_listens():
     z = ZenohSettings(mode="client", connect=("tcp/router:7447",))
     assert z.listen == ("tcp/127.0.0.1:7447",)        # the default stays, but is not used
     assert json.loads(zenoh_config(z).get_json("listen/endpoints")) == []
+
+
+def _flown_then_gone() -> FleetView:
+    """Vehicle 1 flies east in 0.1 m steps with an alarm, a low battery and a warning text;
+    then the daemon's token goes (killed) at t = 20 s."""
+    view = _view()
+    for k in range(11):
+        view.apply(("put", KEYS.state(1), _state(
+            1, 0.0, 0.1 * k, alarm=True, autopilot_mode="OFFBOARD", battery_voltage_v=14.8,
+            battery_remaining_pct=23.0, statustext={"severity": 4, "text": "Low battery"})),
+            10.0 + 0.05 * k)
+    view.apply(("put", KEYS.state(2), _state(2, 3.0, 4.01)), 10.5)   # < TRAIL_STEP_M: no point
+    view.apply(("gone", KEYS.daemon_token, None), 20.0)
+    return view
+
+
+def test_a_gone_daemon_and_old_samples_are_shown_as_such():
+    view = _flown_then_gone()
+    assert not view.daemon_alive and view.daemon_seen
+    assert view.vehicles[1].stale(now_s=12.0) and not view.vehicles[1].stale(now_s=10.6)
+    out = frame(view, 22.5)
+    assert (out["daemon_alive"], out["daemon_seen"]) == (False, True)
+    assert out["rx_age_s"] == pytest.approx(12.0)         # last sample of any kind at 10.5
+    assert out["vehicles"]["1"]["stale"] and out["vehicles"]["1"]["rx_age_s"] == \
+        pytest.approx(12.0)
+    text = render_text(view, now_s=22.5)
+    header = text.splitlines()[0]
+    assert "daemon OFFLINE (last heard 12 s ago" in header and "last known: flying" in header
+    assert "daemon alive" not in text
+    row1 = next(line for line in text.splitlines() if " 1 │" in line)
+    assert "stale 12.0" in row1
+    never = FleetView("lab")
+    assert "daemon: no token" in render_text(never, now_s=1.0)   # never seen: not "offline"
+
+
+def test_watch_shows_armed_autopilot_mode_alarm_battery_and_statustext():
+    text = render_text(_flown_then_gone(), now_s=10.6)
+    row1 = next(line for line in text.splitlines() if " 1 │" in line)
+    for shown in ("ARMED", "OFFBOARD", "ALARM", "23 % 14.8 V", "Low battery"):
+        assert shown in row1, (shown, row1)
+    row2 = next(line for line in text.splitlines() if " 2 │" in line)
+    assert "ALARM" not in row2 and "OFFBOARD" not in row2
+
+
+def test_trails_keep_a_point_per_step_and_go_to_new_streams_only():
+    view = _flown_then_gone()
+    trail = list(view.vehicles[1].trail_ne_m)
+    assert trail == [(0.0, 0.0)] + [(0.0, pytest.approx(0.1 * k)) for k in range(1, 11)]
+    assert list(view.vehicles[2].trail_ne_m) == [(3.0, 4.0)]
+    first = frame(view, 10.6, trails=True)
+    assert first["vehicles"]["1"]["trail_ne_m"][-1] == [0.0, pytest.approx(1.0)]
+    assert "trail_ne_m" not in frame(view, 10.6)["vehicles"]["1"]

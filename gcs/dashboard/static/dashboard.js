@@ -1,14 +1,18 @@
 // drca-gcs dashboard: frames from /events (Server-Sent Events) drawn on two canvases.
 // No build step and no dependency. The page state is exposed as window.__drca for tests:
-//   frames (count), vehicles {id: {n, e, x, y, conflict}} as last drawn, margins, events,
-//   scale_m (length of the map's scale bar).
+//   frames (count), vehicles {id: {n, e, x, y, conflict, mode, stale}} as last drawn, margins,
+//   events, trails {id: [[n, e], ...]}, scale_m (length of the map's scale bar), commands (the
+//   replies of the commands sent, newest last).
 "use strict";
 
 // vehicle colours: no red or amber, which mean conflict and in-bound
 const COLORS = ["#1565c0", "#2e7d32", "#6a1b9a", "#00838f", "#4e342e", "#283593", "#558b2f",
   "#0277bd", "#455a64", "#7b1fa2"];
 const HISTORY_S = 60;
-const drca = { frames: 0, vehicles: {}, margins: {}, events: [], status: null, frame: null };
+// a trail point per TRAIL_STEP_M moved, the last TRAIL_POINTS kept (as the server's trails)
+const TRAIL_STEP_M = 0.05, TRAIL_POINTS = 4000;
+const drca = { frames: 0, vehicles: {}, margins: {}, events: [], status: null, frame: null,
+  trails: {}, commands: [] };
 window.__drca = drca;
 
 const mapCanvas = document.getElementById("map");
@@ -37,6 +41,7 @@ function onFrame(frame) {
     return true;
   });
   for (const ev of fresh) drca.events.push(ev);
+  updateTrails(frame);
   if (drca.events.length > 200) drca.events.splice(0, drca.events.length - 200);
   updateHeader(frame);
   updateTable(frame);
@@ -48,35 +53,85 @@ function onFrame(frame) {
 function updateHeader(frame) {
   document.getElementById("fleet").textContent = "fleet " + frame.fleet;
   const daemon = document.getElementById("daemon");
-  daemon.textContent = frame.daemon_alive ? "daemon: alive" : "daemon: no token";
+  // the daemon's liveliness token goes with its session (even kill -9): seen, then gone = offline
+  daemon.textContent = frame.daemon_alive ? "daemon: alive"
+    : frame.daemon_seen ? `daemon: OFFLINE (last heard ${fmt(frame.rx_age_s, 0)} s ago)`
+      : "daemon: not found";
   daemon.className = frame.daemon_alive ? "badge" : "badge off";
   const st = drca.status;
   if (st) {
     document.getElementById("mission").textContent =
       "mission: " + (st.mission ? st.mission.name : "?");
     const run = st.run || {};
-    document.getElementById("run").textContent = run.done
+    const state = run.done
       ? (run.completed ? "completed" : "ended: " + (run.failure || "incomplete"))
       : (run.started ? "flying" : "starting");
+    document.getElementById("run").textContent = frame.daemon_alive ? state
+      : "last known: " + state;
   }
+}
+
+function battery(s) {
+  if (s.battery_remaining_pct === null || s.battery_remaining_pct === undefined) {
+    return s.battery_voltage_v ? fmt(s.battery_voltage_v, 1) + " V" : "–";
+  }
+  return fmt(s.battery_remaining_pct, 0) + " %" +
+    (s.battery_voltage_v ? " " + fmt(s.battery_voltage_v, 1) + " V" : "");
+}
+
+
+// One row per vehicle, kept across frames: only its data cells change, so the hold / land
+// buttons in the last cell are never replaced under the operator's pointer.
+function vehicleCells(v) {
+  const s = v.state || {}, d = v.drca || {};
+  const vel = s.vel_ned_m_s || [null, null, null];
+  const speed = vel[0] === null ? null : Math.hypot(vel[0], vel[1]);
+  const alt = s.pos_ned_m && s.pos_ned_m[2] !== null ? -s.pos_ned_m[2] : null;
+  const link = v.alive ? (s.link || "up") : (s.link === "up" ? "no token" : s.link || "?");
+  const text = s.statustext ? s.statustext.text : "";
+  const warn = s.statustext && s.statustext.severity <= 4;        // MAV_SEVERITY_WARNING
+  const armed = s.armed === undefined ? "?" : s.armed ? "ARMED" : "disarmed";
+  return [                                                       // [class, text] per column
+    ["id", String(v.id)], ["armed", armed], ["ap", s.autopilot_mode || "?"],
+    ["", s.mode || "?"], [v.alive ? "" : "down", link],
+    [d.conflict ? "conflict" : "", d.conflict ? "yes" : "no"],
+    [s.alarm ? "alarm" : "", s.alarm ? "ALARM" : "no"], ["battery", battery(s)],
+    ["rx", (v.stale ? "stale " : "") + fmt(v.rx_age_s, 1)], ["", s.source || "?"],
+    ["", fmt(s.age_s, 2)], ["", fmt(speed, 2)], ["", fmt(alt, 2)],
+    [warn ? "msg warn" : "msg", text]];
+}
+
+function newRow(id) {
+  const row = document.createElement("tr");
+  row.dataset.id = id;
+  const actions = document.createElement("td");
+  for (const [cmd, cls] of [["hold", ""], ["land", "danger"]]) {
+    const button = document.createElement("button");
+    Object.assign(button, { type: "button", className: cls, textContent: cmd });
+    Object.assign(button.dataset, { cmd, vehicles: String(id) });
+    actions.append(button, " ");
+  }
+  row.append(actions);
+  return row;
 }
 
 function updateTable(frame) {
   const body = document.querySelector("#vehicles tbody");
-  const rows = [];
+  const ids = new Set();
   for (const v of Object.values(frame.vehicles)) {
-    const s = v.state || {}, d = v.drca || {};
-    const vel = s.vel_ned_m_s || [null, null, null];
-    const speed = vel[0] === null ? null : Math.hypot(vel[0], vel[1]);
-    const alt = s.pos_ned_m && s.pos_ned_m[2] !== null ? -s.pos_ned_m[2] : null;
-    const link = v.alive ? (s.link || "up") : (s.link === "up" ? "no token" : s.link || "?");
-    rows.push(`<tr data-id="${v.id}"><td style="color:${color(v.id)}">${v.id}</td>` +
-      `<td>${s.mode || "?"}</td><td class="${v.alive ? "" : "down"}">${link}</td>` +
-      `<td class="${d.conflict ? "conflict" : ""}">${d.conflict ? "yes" : "no"}</td>` +
-      `<td>${s.source || "?"}</td><td>${fmt(s.age_s, 2)}</td><td>${fmt(speed, 2)}</td>` +
-      `<td>${fmt(alt, 2)}</td></tr>`);
+    ids.add(String(v.id));
+    let row = body.querySelector(`tr[data-id="${v.id}"]`);
+    if (!row) body.append(row = newRow(v.id));
+    row.className = v.stale ? "stale" : "";
+    vehicleCells(v).forEach(([cls, text], i) => {
+      let cell = row.cells[i];
+      if (cell === row.lastElementChild) cell = row.insertBefore(document.createElement("td"), cell);
+      if (cell.className !== cls) cell.className = cls;
+      if (cell.textContent !== text) { cell.textContent = text; cell.title = text; }
+    });
+    row.cells[0].style.color = color(v.id);
   }
-  body.innerHTML = rows.join("");
+  for (const row of [...body.rows]) if (!ids.has(row.dataset.id)) row.remove();
 }
 
 function updateEvents(events) {
@@ -85,7 +140,8 @@ function updateEvents(events) {
     const li = document.createElement("li");
     const who = ev.vehicle !== undefined ? " vehicle " + ev.vehicle
       : ev.vehicles !== undefined ? " vehicles " + ev.vehicles.join(",") : "";
-    li.textContent = `t=${fmt(ev.t_s, 2)} s ${ev.kind}${who}`;
+    const text = ev.text !== undefined ? `: ${ev.text}` : "";
+    li.textContent = `t=${fmt(ev.t_s, 2)} s ${ev.kind}${who}${text}`;
     li.dataset.kind = ev.kind;
     list.prepend(li);
   }
@@ -114,6 +170,9 @@ function bounds(frame) {
   for (const v of Object.values(frame.vehicles)) {
     const p = v.state && v.state.pos_ned_m;
     if (p) b = extendBounds(b, p[0], p[1], 2);
+  }
+  for (const trail of Object.values(drca.trails)) {
+    for (const [n, e] of trail) b = extendBounds(b, n, e, 1);
   }
   return b || { nMin: -10, nMax: 10, eMin: -10, eMax: 10 };
 }
@@ -191,10 +250,10 @@ function drawVehicle(ctx, p, v, st) {
     ctx.lineTo(x2 - 8 * Math.cos(a + 0.4), y2 - 8 * Math.sin(a + 0.4));
     ctx.closePath(); ctx.fillStyle = hot; ctx.fill(); ctx.lineWidth = 1;
   }
-  circle(ctx, x, y, 5, "#000", null, v.alive ? color(v.id) : "#999");
-  ctx.fillStyle = "#000"; ctx.font = "12px sans-serif";
-  ctx.fillText(String(v.id), x + 7, y - 7);
-  return { n: pos[0], e: pos[1], x, y, conflict: !!d.conflict, mode: s.mode };
+  circle(ctx, x, y, 5, "#000", null, v.stale ? "#fff" : v.alive ? color(v.id) : "#999");
+  ctx.fillStyle = v.stale ? "#888" : "#000"; ctx.font = "12px sans-serif";
+  ctx.fillText(v.stale ? `${v.id} (stale ${fmt(v.rx_age_s, 0)} s)` : String(v.id), x + 7, y - 7);
+  return { n: pos[0], e: pos[1], x, y, conflict: !!d.conflict, mode: s.mode, stale: !!v.stale };
 }
 
 function drawMap(frame) {
@@ -206,6 +265,7 @@ function drawMap(frame) {
   const st = drca.status || {};
   drawGrid(ctx, p, view, w, h);
   drawMission(ctx, p, st);
+  drawTrails(ctx, p);
   const drawn = {};
   for (const v of Object.values(frame.vehicles)) {
     const got = drawVehicle(ctx, p, v, st);
@@ -213,6 +273,31 @@ function drawMap(frame) {
   }
   drca.vehicles = drawn;
   drawScale(ctx, p, h);
+}
+
+// ---- trails: the paths flown, from the stream's first frame on --------------------------
+function updateTrails(frame) {
+  for (const v of Object.values(frame.vehicles)) {
+    if (v.trail_ne_m) { drca.trails[v.id] = v.trail_ne_m.slice(-TRAIL_POINTS); continue; }
+    const p = v.state && v.state.pos_ned_m;
+    if (!p || p[0] === null || p[1] === null) continue;
+    const trail = drca.trails[v.id] = drca.trails[v.id] || [];
+    const last = trail[trail.length - 1];
+    if (!last || Math.hypot(p[0] - last[0], p[1] - last[1]) >= TRAIL_STEP_M) trail.push([p[0], p[1]]);
+    if (trail.length > TRAIL_POINTS) trail.splice(0, trail.length - TRAIL_POINTS);
+  }
+}
+
+function drawTrails(ctx, p) {
+  ctx.lineWidth = 1.5;
+  for (const [id, trail] of Object.entries(drca.trails)) {
+    if (trail.length < 2) continue;
+    ctx.strokeStyle = color(id); ctx.globalAlpha = 0.6;
+    ctx.beginPath();
+    trail.forEach(([n, e], i) => (i ? ctx.lineTo(...p.xy(n, e)) : ctx.moveTo(...p.xy(n, e))));
+    ctx.stroke();
+  }
+  ctx.globalAlpha = 1; ctx.lineWidth = 1;
 }
 
 // scale bar (a round length of about 1/5 of the canvas) and north arrow, bottom left
@@ -286,5 +371,38 @@ function connect() {
   source.onerror = () => { stream.textContent = "stream: reconnecting"; stream.className = "badge off"; };
   source.onmessage = msg => onFrame(JSON.parse(msg.data));
 }
+
+// ---- operator commands: confirm, POST /api/cmd/NAME, show the service's reply -----------
+function ask(cmd, vehicles) {
+  const dialog = document.getElementById("confirm");
+  const who = vehicles.length ? "vehicle " + vehicles.join(", ") : "ALL vehicles";
+  document.getElementById("confirm-text").textContent = `${cmd.toUpperCase()} ${who}?`;
+  dialog.returnValue = "";
+  dialog.onclose = () => { if (dialog.returnValue === "yes") send(cmd, vehicles, who); };
+  dialog.showModal();
+}
+
+async function send(cmd, vehicles, who) {
+  const result = document.getElementById("cmd-result");
+  result.textContent = `${cmd} ${who}: sending…`; result.className = "";
+  let reply;
+  try {
+    const response = await fetch("/api/cmd/" + cmd, { method: "POST",
+      headers: { "Content-Type": "application/json" }, body: JSON.stringify({ vehicles }) });
+    reply = await response.json();
+  } catch (err) {
+    reply = { ok: false, error: "dashboard unreachable: " + err };
+  }
+  drca.commands.push({ cmd, vehicles, ...reply });
+  result.textContent = `${cmd} ${who}: ` + (reply.ok ? "accepted" : "FAILED: " + reply.error);
+  result.className = reply.ok ? "ok" : "fail";
+}
+
+document.addEventListener("click", ev => {
+  const button = ev.target.closest("button[data-cmd]");
+  if (!button) return;
+  const vehicles = button.dataset.vehicles ? button.dataset.vehicles.split(",").map(Number) : [];
+  ask(button.dataset.cmd, vehicles);
+});
 
 connect();
