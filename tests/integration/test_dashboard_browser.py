@@ -21,6 +21,13 @@ pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(
 MISSION = Path(__file__).resolve().parents[2] / "missions" / "scenario1_head_on.mission"
 
 
+async def _row_texts(page) -> dict[str, dict[str, str]]:
+    """The vehicle table: {id: {cell class: text}} for the named cells."""
+    return await page.evaluate("""() => Object.fromEntries([...document.querySelectorAll(
+        '#vehicles tbody tr')].map(r => [r.dataset.id, Object.fromEntries(
+        ['armed', 'ap', 'battery', 'rx'].map(c => [c, r.querySelector('td.' + c).textContent]))]))""")
+
+
 async def test_dashboard_draws_every_vehicle_moving(tmp_path):
     assert shutil.which(CHROMIUM), f"{CHROMIUM} missing: run `make browser-deps` (as root)"
     daemon_ep = endpoint()
@@ -38,11 +45,31 @@ async def test_dashboard_draws_every_vehicle_moving(tmp_path):
                                        "document.getElementById('map').height]")
             header = await page.inner_text("header")
             scale_m = await page.evaluate("() => window.__drca.scale_m")
+            flying = await _row_texts(page)
+            trails = await page.evaluate("() => Object.fromEntries(Object.entries("
+                                         "window.__drca.trails).map(([k, t]) => [k, t.length]))")
             await page.screenshot(path=str(tmp_path / "dashboard.png"), full_page=True)
+            stop.set()                                 # the daemon holds, lands, exits
+            summary = await daemon
+            await page.wait_for_function(
+                "() => document.getElementById('daemon').textContent.includes('OFFLINE')",
+                timeout=10_000)
+            await page.wait_for_function(
+                "() => document.querySelectorAll('#vehicles tr.stale').length === 2",
+                timeout=10_000)
+            gone_header = await page.inner_text("header")
+            gone = await _row_texts(page)
     finally:
         stop.set()
         summary = await daemon
     assert summary["collisions"] == 0
+    for i in ("1", "2"):                # what the autopilot says, as sitl-mock (PX4) says it
+        assert flying[i]["armed"] == "ARMED" and flying[i]["ap"] == "OFFBOARD", flying[i]
+        assert flying[i]["battery"].endswith(" V") and "%" in flying[i]["battery"]
+        assert not flying[i]["rx"].startswith("stale")
+        assert trails[i] >= 5              # moved >= 0.3 m by then: a trail point per 5 cm
+        assert gone[i]["rx"].startswith("stale ")      # old state, shown as old
+    assert "daemon: OFFLINE" in gone_header and "last known: flying" in gone_header
     assert sorted(rows) == ["1", "2"]
     for v in last.values():
         assert 0 <= v["x"] <= size[0] and 0 <= v["y"] <= size[1]

@@ -77,7 +77,9 @@ async def test_head_on_mission_publishes_state_events_status(tmp_path):
     assert status["mission"]["vehicles"][0]["waypoints_ne_m"] == [[5.0, 5.0]]
     assert status["params"]["d_sep_m"] == pytest.approx(1.0)
     assert set(status["vehicles"][0]["state"]) >= {"pos_ned_m", "vel_ned_m_s", "source",
-                                                   "age_s", "mode", "armed", "link"}
+                                                   "age_s", "mode", "armed", "link", "alarm",
+                                                   "autopilot_mode", "battery_voltage_v",
+                                                   "battery_remaining_pct", "statustext"}
     assert mid_flight == {1: True, 2: True}
 
     for sys_id in (1, 2):
@@ -87,6 +89,10 @@ async def test_head_on_mission_publishes_state_events_status(tmp_path):
         assert RATE_TOLERANCE[0] * RATE_HZ <= rate <= RATE_TOLERANCE[1] * RATE_HZ, rate
         assert len(drca) >= 0.9 * len(state)
         assert state[-1][1]["id"] == sys_id and state[-1][1]["source"] == "mocap"
+        flying = [p for _, p in state if p["armed"]]
+        assert flying and all(p["autopilot_mode"] == "OFFBOARD" for p in flying[-10:])
+        assert 0 < flying[-1]["battery_remaining_pct"] <= 100
+        assert 10 < flying[-1]["battery_voltage_v"] < 30       # sitl-mock's 4S pack [V]
         assert set(drca[-1][1]) >= {"in_bound", "conflict", "mode", "p_plus", "p_minus",
                                     "u_d_ne_m_s2", "u_ne_m_s2", "dv_add_ned_m_s",
                                     "setpoint_vel_ned_m_s"}
