@@ -11,14 +11,15 @@ from gcs.commands.telemetry_args import add_zenoh_flags, zenoh_from_args
 from gcs.errors import GcsError
 
 EXAMPLES = """\
-drca-gcs dashboard --port 8080                       # peers found by multicast scouting
-drca-gcs dashboard --zenoh-connect tcp/192.168.1.10:7447 --no-multicast --host 0.0.0.0
+drca-gcs dashboard --port 8080                       # the daemon or sim on tcp/127.0.0.1:7447
+drca-gcs dashboard --zenoh-connect tcp/192.168.1.10:7447 --host 0.0.0.0
 """
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     parser = add_command(sub, "dashboard", "live web dashboard of a fleet's telemetry", EXAMPLES,
-                         "Reads only Zenoh (docs/telemetry.md); prints 'dashboard URL fleet F'.")
+                         "Reads Zenoh (docs/telemetry.md), sends hold/land as Zenoh queries; "
+                         "prints 'dashboard URL fleet F'.")
     add_zenoh_flags(parser)
     parser.add_argument("--host", default="127.0.0.1",
                         help="HTTP address to bind (default 127.0.0.1; 0.0.0.0 for the LAN)")

@@ -12,7 +12,7 @@ from gcs.commands.telemetry_args import add_zenoh_flags, zenoh_from_args
 
 EXAMPLES = """\
 drca-gcs watch
-drca-gcs watch --zenoh-connect tcp/127.0.0.1:7447 --no-multicast --once --timeout-s 3
+drca-gcs watch --zenoh-connect tcp/10.0.0.5:7447 --once --timeout-s 3
 """
 
 

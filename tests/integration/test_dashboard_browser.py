@@ -25,7 +25,8 @@ async def _row_texts(page) -> dict[str, dict[str, str]]:
     """The vehicle table: {id: {cell class: text}} for the named cells."""
     return await page.evaluate("""() => Object.fromEntries([...document.querySelectorAll(
         '#vehicles tbody tr')].map(r => [r.dataset.id, Object.fromEntries(
-        ['armed', 'ap', 'battery', 'rx'].map(c => [c, r.querySelector('td.' + c).textContent]))]))""")
+        ['armed', 'ap', 'battery', 'rx'].map(c => [c, r.querySelector('td.' + c).textContent]))
+        ]))""")
 
 
 async def test_dashboard_draws_every_vehicle_moving(tmp_path):
