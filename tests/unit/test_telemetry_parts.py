@@ -224,3 +224,29 @@ def test_trails_keep_a_point_per_step_and_go_to_new_streams_only():
     first = frame(view, 10.6, trails=True)
     assert first["vehicles"]["1"]["trail_ne_m"][-1] == [0.0, pytest.approx(1.0)]
     assert "trail_ne_m" not in frame(view, 10.6)["vehicles"]["1"]
+
+
+def test_listeners_connect_to_the_default_endpoint_and_sim_listens_there():
+    import argparse
+
+    from gcs.commands.telemetry_args import (
+        add_publisher_flags,
+        add_zenoh_flags,
+        publisher_zenoh_from_args,
+        zenoh_from_args,
+    )
+
+    listener_parser, sim_parser = argparse.ArgumentParser(), argparse.ArgumentParser()
+    add_zenoh_flags(listener_parser)
+    add_publisher_flags(sim_parser)
+    z = zenoh_from_args(listener_parser.parse_args([]))
+    assert (z.mode, z.connect, z.listen, z.multicast_scouting) == \
+        ("peer", ("tcp/127.0.0.1:7447",), (), False)          # never takes the daemon's port
+    assert zenoh_from_args(listener_parser.parse_args(["--multicast"])).multicast_scouting
+    assert zenoh_from_args(listener_parser.parse_args(
+        ["--zenoh-connect", "tcp/10.0.0.5:7447"])).connect == ("tcp/10.0.0.5:7447",)
+    assert publisher_zenoh_from_args(sim_parser.parse_args([])) == ZenohSettings()
+    moved = publisher_zenoh_from_args(sim_parser.parse_args(
+        ["--zenoh-listen", "tcp/0.0.0.0:7450", "--fleet", "f2"]))
+    assert (moved.enabled, moved.listen, moved.fleet) == (True, ("tcp/0.0.0.0:7450",), "f2")
+    assert not publisher_zenoh_from_args(sim_parser.parse_args(["--no-zenoh"])).enabled
