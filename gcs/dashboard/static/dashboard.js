@@ -289,10 +289,10 @@ function updateTrails(frame) {
 }
 
 function drawTrails(ctx, p) {
-  ctx.lineWidth = 1.5;
+  ctx.lineWidth = 2.5;
   for (const [id, trail] of Object.entries(drca.trails)) {
     if (trail.length < 2) continue;
-    ctx.strokeStyle = color(id); ctx.globalAlpha = 0.6;
+    ctx.strokeStyle = color(id); ctx.globalAlpha = 0.45;
     ctx.beginPath();
     trail.forEach(([n, e], i) => (i ? ctx.lineTo(...p.xy(n, e)) : ctx.moveTo(...p.xy(n, e))));
     ctx.stroke();
