@@ -60,6 +60,7 @@ async def test_sim_publishes_all_four_vehicles_at_the_documented_rate(tmp_path):
     for i in (1, 2, 3, 4):
         arrivals = [t for t in window[i] if t >= start - 0.5]   # steady part only
         rate = _rate_hz(arrivals)
+        print(f"vehicle {i}: {len(arrivals)} state samples, {rate:.2f} Hz")
         assert 0.85 * DOCUMENTED_RATE_HZ <= rate <= 1.05 * DOCUMENTED_RATE_HZ, (i, rate)
         assert last[i]["id"] == i and len(last[i]["pos_ned_m"]) == 3
 
