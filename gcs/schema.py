@@ -3,7 +3,8 @@
 :func:`build` turns one TOML table into the keyword arguments of a dataclass: every key must be a
 field, every required field must be given, and every value must match its field's annotation
 (``bool`` is not an ``int``, ``1.0`` is not an ``int``, a float is finite, a ``tuple[...]`` is an
-array, a ``dict[str, X]`` is a table, a ``Path`` is a string resolved against a base directory).
+array, a ``dict[str, X]`` is a table, a ``Path`` is a string resolved against a base directory,
+a dataclass is a sub-table).
 A :class:`Range` from the caller's table bounds numbers. Every error is a ConfigError whose
 message starts with the full key (``vehicle[2].mocap_id: must be 1..65535, got 70000``).
 
@@ -120,6 +121,8 @@ def convert(value: object, tp: Any, key: str, rule: Range | None, base_dir: Path
             item_types = list(args)
         return tuple(convert(v, t, f"{key}[{i + 1}]", rule, base_dir)
                      for i, (v, t) in enumerate(zip(value, item_types, strict=True)))
+    if dataclasses.is_dataclass(tp) and isinstance(tp, type):   # a sub-table ([zenoh.auth])
+        return tp(**build(tp, value, key, ranges={}, rule_prefix=key, base_dir=base_dir))
     if origin is dict:
         return {k: convert(v, args[1], f"{key}.{k}", rule, base_dir)
                 for k, v in table(value, key).items()}

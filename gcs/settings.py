@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from gcs.auth_settings import ZenohAuthSettings
 from gcs.core.params import DrcaParams, Geofence, ParamError
 from gcs.errors import ConfigError
 from gcs.schema import Range, build, convert, show, table
@@ -189,6 +190,9 @@ class ZenohSettings:
     """Publication rate of every ``vehicle/<id>/drca`` key [Hz]; None: ``rate_hz``."""
     connect_timeout_s: float = 10.0
     """Client mode: the daemon fails at start if no router answers within this [s]."""
+    auth: ZenohAuthSettings = field(default_factory=ZenohAuthSettings)
+    """``[zenoh.auth]``: user/password, TLS client certificates, who may command
+    (docs/service.md)."""
 
     def __post_init__(self) -> None:
         if self.mode not in ("peer", "client"):

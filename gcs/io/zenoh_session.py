@@ -25,6 +25,7 @@ from typing import Any, Generic, TypeVar
 import zenoh
 
 from gcs.errors import GcsError
+from gcs.io.zenoh_auth import apply_auth
 from gcs.settings import ZenohSettings
 
 T = TypeVar("T")
@@ -88,7 +89,7 @@ def parse_key(keys: Keys, key: str) -> tuple[str, int | None]:
 
 
 def zenoh_config(settings: ZenohSettings) -> zenoh.Config:
-    """A session config: mode, endpoints, multicast scouting, client connect timeout."""
+    """A session config: mode, endpoints, multicast scouting, client connect timeout, auth."""
     config = zenoh.Config()
     try:
         config.insert_json5("mode", json.dumps(settings.mode))
@@ -98,6 +99,7 @@ def zenoh_config(settings: ZenohSettings) -> zenoh.Config:
         if settings.mode == "client":
             config.insert_json5("connect/timeout_ms",
                                 json.dumps(int(settings.connect_timeout_s * 1e3)))
+        apply_auth(config, settings.auth, settings.fleet)      # [zenoh.auth]: docs/service.md
     except zenoh.ZError as exc:
         raise TelemetryError(f"zenoh: bad configuration: {exc}") from exc
     return config
