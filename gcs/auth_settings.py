@@ -88,6 +88,11 @@ class ZenohAuthSettings:
                                       f"{self.users_file}")
 
     @property
+    def enabled(self) -> bool:
+        """Anything set at all (the default is no authentication)."""
+        return self != ZenohAuthSettings()
+
+    @property
     def guards_commands(self) -> bool:
         """True when these settings name who may command (``users_file``, operator CNs): the
         session then runs the access control of ``cmd/**``."""

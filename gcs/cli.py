@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import logging
 import sys
 from collections.abc import Sequence
 
 from gcs.commands.common import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_OK, add_verbosity
 from gcs.errors import GcsError
+from gcs.logging_setup import setup_logging
 
 COMMAND_MODULES = ("gcs.commands.check", "gcs.commands.sim", "gcs.commands.run",
                    "gcs.commands.preflight", "gcs.commands.logs", "gcs.commands.compare",
@@ -25,6 +25,7 @@ examples:
   drca-gcs sim missions/scenario1_head_on.mission --lockstep --json
   drca-gcs sim missions/scenario1_head_on.mission          # sitl-mock + daemon, real time
   drca-gcs run --config config/lab.toml -v
+  drca-gcs run --config config/lab.toml -v --log-format json   # JSON lines on stderr
   drca-gcs COMMAND --help                                  # options and examples of a command
 """
 
@@ -70,12 +71,6 @@ def _subparsers(parser: argparse.ArgumentParser) -> argparse._SubParsersAction:
     return next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
 
 
-def _setup_logging(verbose: int) -> None:
-    level = logging.DEBUG if verbose >= 2 else logging.INFO if verbose == 1 else logging.WARNING
-    logging.basicConfig(level=level, stream=sys.stderr, force=True,
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-
-
 def _leaves(group: BaseExceptionGroup) -> list[BaseException]:
     out: list[BaseException] = []
     for exc in group.exceptions:
@@ -110,7 +105,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help(sys.stderr)
         return EXIT_BAD_INPUT
-    _setup_logging(args.verbose)
+    if args.log_format == "json":     # JSON lines only on stderr: no live display between them
+        args.quiet = True
+    setup_logging(args.verbose, args.log_format)
     try:
         return int(args.func(args))
     except SystemExit as exc:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from gcs.core.params import DrcaParams
 from gcs.errors import GcsError, MissionParseError
+from gcs.logging_setup import LOG_FORMATS
 from gcs.mission.model import Mission
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -31,13 +32,20 @@ def add_command(sub: argparse._SubParsersAction, name: str, summary: str,
 
 
 def add_verbosity(parser: argparse.ArgumentParser, default: object) -> None:
-    """``-v`` INFO, ``-vv`` DEBUG lines on stderr; ``-q`` no progress display."""
+    """``-v`` INFO, ``-vv`` DEBUG lines on stderr; ``-q`` no progress display; ``--log-format``.
+
+    On the main parser and on every subcommand's (``default`` SUPPRESS there), so that both
+    ``drca-gcs -v run ...`` and ``drca-gcs run ... -v`` work."""
     parser.add_argument("-v", "--verbose", action="count",
                         default=0 if default is None else default,
                         help="-v: INFO lines (connects, arming, mission), -vv: DEBUG")
     parser.add_argument("-q", "--quiet", action="store_true",
                         default=False if default is None else default,
                         help="no progress display (it is also off when stderr is not a terminal)")
+    parser.add_argument("--log-format", choices=LOG_FORMATS,
+                        default="text" if default is None else default,
+                        help="log lines on stderr as text, or JSON lines (one object a record: "
+                             "time, level, logger, message, extra fields; implies -q)")
 
 
 class Override(tuple):

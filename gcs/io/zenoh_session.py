@@ -15,6 +15,7 @@ import asyncio
 import collections
 import contextlib
 import json
+import logging
 import math
 import socket
 import threading
@@ -29,6 +30,8 @@ from gcs.io.zenoh_auth import apply_auth
 from gcs.settings import ZenohSettings
 
 T = TypeVar("T")
+
+log = logging.getLogger(__name__)
 
 #: Bound of a bridge's queue: past it the oldest items are dropped (and counted).
 BRIDGE_CAPACITY = 10_000
@@ -115,6 +118,10 @@ async def open_session(settings: ZenohSettings) -> AsyncIterator[zenoh.Session]:
         where = ", ".join(settings.connect) or "no endpoint"
         raise TelemetryError(f"zenoh: cannot open a {settings.mode} session ({where}): "
                              f"{str(exc).partition(' at /')[0]}") from exc
+    log.info("zenoh: %s session open (listen %s, connect %s, auth %s)", settings.mode,
+             list(settings.listen), list(settings.connect),
+             "on" if settings.auth.enabled else "off",
+             extra={"zenoh_mode": settings.mode, "fleet": settings.fleet})
     try:
         yield session
     finally:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -30,6 +31,10 @@ MASK_VELOCITY = 0x0DC7
 #: acceleration in x, y and velocity in z: ignore x, y, z, vx, vy, afz, yaw, yaw_rate.
 MASK_ACCEL_XY_VEL_Z = 0x0D1F
 LANDED_ON_GROUND = mav.MAV_LANDED_STATE_ON_GROUND
+#: Commands logged at DEBUG only (many per connect); every other accepted command is INFO.
+_QUIET_COMMANDS = frozenset({mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAV_CMD_REQUEST_MESSAGE})
+
+log = logging.getLogger(__name__)
 
 
 def _result_name(result: int) -> str:
@@ -122,10 +127,29 @@ class VehicleLink:
         if msg.get_srcComponent() != mav.MAV_COMP_ID_AUTOPILOT1:
             return
         t = self.telemetry
+        was_up, was_armed, last_s = self.link_up(), t.armed, t.heartbeat_t_s
         t.heartbeat_t_s = self._now_s()
         t.autopilot, t.base_mode, t.custom_mode = msg.autopilot, msg.base_mode, msg.custom_mode
         t.system_status = msg.system_status
         self._heartbeat_event.set()
+        if not was_up:
+            self._log_connect(last_s)
+        if t.armed != was_armed:
+            log.info("vehicle %d: %s", self.sys_id, "armed" if t.armed else "disarmed",
+                     extra={"vehicle": self.sys_id, "armed": t.armed})
+
+    def _log_connect(self, last_heartbeat_s: float) -> None:
+        t = self.telemetry
+        autopilot = mav.enums["MAV_AUTOPILOT"].get(t.autopilot)
+        fields = {"vehicle": self.sys_id, "endpoint": self.vehicle.endpoint,
+                  "autopilot": autopilot.name if autopilot else t.autopilot}
+        if math.isfinite(last_heartbeat_s):
+            silent_s = t.heartbeat_t_s - last_heartbeat_s
+            log.info("vehicle %d: link back after %.1f s without heartbeat", self.sys_id,
+                     silent_s, extra={**fields, "silent_s": round(silent_s, 3)})
+        else:
+            log.info("vehicle %d: connected on %s (%s)", self.sys_id, self.vehicle.endpoint,
+                     fields["autopilot"], extra=fields)
 
     def _on_local_position(self, msg: mav.MAVLink_local_position_ned_message) -> None:
         t = self.telemetry
@@ -254,6 +278,9 @@ class VehicleLink:
                 fut.cancel()
         if result != mav.MAV_RESULT_ACCEPTED:
             raise CommandRejected(self.sys_id, _command_name(command), _result_name(result))
+        log.log(logging.DEBUG if command in _QUIET_COMMANDS else logging.INFO,
+                "vehicle %d: %s accepted", self.sys_id, _command_name(command),
+                extra={"vehicle": self.sys_id, "command": _command_name(command)})
 
     async def request_streams(self, rates_hz: dict[int, float]) -> list[str]:
         """SET_MESSAGE_INTERVAL for each message id (rate <= 0 stops it); returns the refusals.
