@@ -91,3 +91,49 @@ def test_every_command_parses_with_our_cli_and_its_files_load():
     assert daemon.mocap.listen == "{}:{}".format(*sitl.mocap.target)
     assert [v.endpoint for v in daemon.vehicles] == \
         [f"udpout:{sitl.host}:{sitl.base_port + v.sys_id - 1}" for v in sitl.vehicles]
+
+
+# --- running as a service: init, restart, stop with time to land, healthchecks ---------------
+
+def _duration_s(text: str) -> float:
+    """A Go duration as Compose normalises it (``1m30s``, ``10s``, ``1h``) -> [s]."""
+    total, number = 0.0, ""
+    for char in text:
+        if char.isdigit() or char == ".":
+            number += char
+        else:
+            total += float(number) * {"h": 3600, "m": 60, "s": 1}[char]
+            number = ""
+    assert not number, f"duration without unit: {text!r}"
+    return total
+
+
+def test_every_service_runs_under_init_with_a_restart_policy():
+    services = _services()
+    for name, service in services.items():
+        assert service.get("init") is True, f"{name}: init: true (signals reach our process)"
+        assert service.get("restart"), f"{name}: no restart policy"
+    assert services["daemon"]["restart"].startswith("on-failure")   # exit 0 = mission done
+    assert services["router"]["restart"] == "unless-stopped"
+
+
+def test_daemon_stop_is_hold_then_land_with_time_to_land():
+    from gcs.app import HOLD_BEFORE_LAND_S, LAND_TIMEOUT_S
+
+    daemon = _services()["daemon"]
+    assert daemon["stop_signal"] in ("SIGINT", "SIGTERM")   # both: hold, then land
+    assert _duration_s(daemon["stop_grace_period"]) >= HOLD_BEFORE_LAND_S + LAND_TIMEOUT_S + 20
+
+
+def test_healthchecks_ask_the_service_itself():
+    services = _services()
+    daemon = services["daemon"]
+    config = daemon["command"][daemon["command"].index("--config") + 1]
+    assert daemon["healthcheck"]["test"] == ["CMD", "drca-gcs", "status", "--config", config]
+    assert _duration_s(daemon["healthcheck"]["start_period"]) >= 20   # connect_timeout_s
+    dashboard = services["dashboard"]
+    port = dashboard["command"][dashboard["command"].index("--port") + 1]
+    assert f"http://127.0.0.1:{port}/" in " ".join(dashboard["healthcheck"]["test"])
+    assert "8000" in " ".join(services["router"]["healthcheck"]["test"])   # zenohd REST plugin
+    for name in ("router", "daemon", "dashboard"):
+        assert services[name]["healthcheck"]["retries"] >= 1, name
