@@ -29,6 +29,8 @@ FLEET = "test"
 CMD_KEY = f"drca/{FLEET}/cmd/fly"
 STATUS_KEY = f"drca/{FLEET}/status"
 QUERY_TIMEOUT_S = 1.0
+#: Declarations travel asynchronously: a reply that must come is awaited up to this [s].
+ROUTED_WITHIN_S = 10.0
 
 
 def _settings(*, listen: str | None = None, connect: str | None = None,
@@ -69,8 +71,12 @@ def _replies(session: zenoh.Session, key: str) -> list[bytes]:
     return out
 
 
-def _settle() -> None:
-    time.sleep(0.3)        # declarations reach the other side (routing is asynchronous)
+def _eventually(session: zenoh.Session, key: str) -> list[bytes]:
+    """The replies on ``key`` once there are any (a machine under load routes late)."""
+    deadline = time.monotonic() + ROUTED_WITHIN_S
+    while not (replies := _replies(session, key)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return replies
 
 
 def _cannot_connect(settings: ZenohSettings) -> None:
@@ -99,13 +105,11 @@ def test_usrpwd_operator_commands_others_cannot(users):
     service_auth = ZenohAuthSettings(users_file=users["users"], operators=("operator",))
     with _service(endpoint, service_auth):
         with _session(_settings(connect=endpoint, auth=_as("operator", users["operator"]))) as op:
-            _settle()
-            assert _replies(op, CMD_KEY) == [b"accepted"]
+            assert _eventually(op, CMD_KEY) == [b"accepted"]
             assert _replies(op, STATUS_KEY) == [b"idle"]
         with _session(_settings(connect=endpoint, auth=_as("viewer", users["viewer"]))) as viewer:
-            _settle()
-            assert _replies(viewer, STATUS_KEY) == [b"idle"]   # telemetry stays open
-            assert _replies(viewer, CMD_KEY) == []             # commands do not
+            assert _eventually(viewer, STATUS_KEY) == [b"idle"]   # telemetry stays open
+            assert _replies(viewer, CMD_KEY) == []                # commands do not
         _cannot_connect(_settings(connect=endpoint))                            # no credentials
         _cannot_connect(_settings(connect=endpoint, auth=_as("operator", users["wrong"])))
 
@@ -118,17 +122,21 @@ def test_usrpwd_non_operator_cannot_pose_as_the_service(users):
             _session(_settings(connect=endpoint, auth=_as("operator", users["operator"]))) as op:
         fake = viewer.declare_queryable(f"drca/{FLEET}/cmd/land",
                                         lambda q: q.reply(q.key_expr, b"fake"))
-        _settle()
+        control = viewer.declare_queryable(f"drca/{FLEET}/viewer/echo",
+                                           lambda q: q.reply(q.key_expr, b"echo"))
+        # the viewer's declarations do reach the operator (declared after the fake one) ...
+        assert _eventually(op, f"drca/{FLEET}/viewer/echo") == [b"echo"]
+        # ... but not the one under cmd/**
         assert _replies(op, f"drca/{FLEET}/cmd/land") == []
         fake.undeclare()
+        control.undeclare()
 
 
 def test_every_user_commands_when_no_operators_are_named(users):
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     with _service(endpoint, ZenohAuthSettings(users_file=users["users"])), \
             _session(_settings(connect=endpoint, auth=_as("viewer", users["viewer"]))) as viewer:
-        _settle()
-        assert _replies(viewer, CMD_KEY) == [b"accepted"]
+        assert _eventually(viewer, CMD_KEY) == [b"accepted"]
 
 
 # --- TLS with client certificates ----------------------------------------------------------
@@ -171,10 +179,8 @@ def test_mtls_operator_certificate_commands_others_cannot(pki):
     service_auth = _tls(pki, "service", operator_cert_common_names=("operator1",))
     with _service(endpoint, service_auth):
         with _session(_settings(connect=endpoint, auth=_tls(pki, "operator1"))) as op:
-            _settle()
-            assert _replies(op, CMD_KEY) == [b"accepted"]
+            assert _eventually(op, CMD_KEY) == [b"accepted"]
         with _session(_settings(connect=endpoint, auth=_tls(pki, "viewer"))) as viewer:
-            _settle()
-            assert _replies(viewer, STATUS_KEY) == [b"idle"]
+            assert _eventually(viewer, STATUS_KEY) == [b"idle"]
             assert _replies(viewer, CMD_KEY) == []
         _cannot_connect(_settings(connect=endpoint, auth=_tls(pki, None)))   # no certificate
