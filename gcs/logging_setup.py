@@ -3,13 +3,16 @@
 ``--log-format json`` writes one JSON object a line on stderr with ``time`` (ISO 8601, UTC),
 ``level``, ``logger``, ``message`` and every ``extra=`` field of the record (``exc_info`` as a
 traceback string), so journald, Docker or Loki can filter on them. The formatter is
-python-json-logger's: it already handles extras, exceptions and non-JSON values.
+python-json-logger's (it handles extras, exceptions, renames); we add only strict JSON (NaN and
+infinities become null, numpy values become numbers and lists).
 """
 
 from __future__ import annotations
 
 import datetime as dt
+import json
 import logging
+import math
 import sys
 from typing import Any
 
@@ -30,10 +33,39 @@ class _Json(JsonFormatter):
         return _utc_iso(record)
 
 
+def _default(value: Any) -> Any:
+    """Extras JSON has no type for: numpy arrays and scalars as lists and numbers, else str."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, set | frozenset):
+        return sorted(value, key=str)
+    return str(value)
+
+
+def _finite(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def _dumps(obj: Any, **kw: Any) -> str:
+    """Strict JSON: NaN and infinities become null (``NaN`` is not JSON; jq and Loki refuse it)."""
+    kw.pop("cls", None)
+    try:
+        return json.dumps(obj, allow_nan=False, **kw)
+    except ValueError:
+        return json.dumps(_finite(json.loads(json.dumps(obj, **kw))), allow_nan=False, **kw)
+
+
 def json_formatter() -> logging.Formatter:
     """One JSON object a line: time, level, logger, message, then the record's extras."""
     return _Json("{asctime}{levelname}{name}{message}", style="{",
-                 rename_fields=JSON_RENAMES, json_ensure_ascii=False)
+                 rename_fields=JSON_RENAMES, json_ensure_ascii=False,
+                 json_default=_default, json_serializer=_dumps)
 
 
 def level_for(verbose: int) -> int:

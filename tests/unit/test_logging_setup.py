@@ -44,6 +44,20 @@ def test_json_lines_carry_time_level_logger_message_and_extras(restore_root_logg
     assert second["level"] == "ERROR" and "RuntimeError: boom" in second["exc_info"]
 
 
+def test_json_lines_are_strict_json_for_numpy_and_nan_extras(restore_root_logging):
+    import numpy as np
+
+    out = io.StringIO()
+    setup_logging(1, "json", stream=out)
+    logging.getLogger("gcs.daemon").info("sep", extra={"pos_ned_m": np.array([1.0, np.nan]),
+                                                       "min_sep_m": float("inf"),
+                                                       "speed_m_s": np.float64(0.5)})
+    line = out.getvalue().strip()
+    record = json.loads(line, parse_constant=lambda c: pytest.fail(f"not JSON: {c}"))
+    assert record["pos_ned_m"] == [1.0, None] and record["min_sep_m"] is None
+    assert record["speed_m_s"] == 0.5
+
+
 def test_text_is_the_default_and_levels_follow_v(restore_root_logging):
     out = io.StringIO()
     setup_logging(0, stream=out)
