@@ -15,6 +15,7 @@ import asyncio
 import collections
 import contextlib
 import json
+import logging
 import math
 import socket
 import threading
@@ -25,9 +26,12 @@ from typing import Any, Generic, TypeVar
 import zenoh
 
 from gcs.errors import GcsError
+from gcs.io.zenoh_auth import apply_auth
 from gcs.settings import ZenohSettings
 
 T = TypeVar("T")
+
+log = logging.getLogger(__name__)
 
 #: Bound of a bridge's queue: past it the oldest items are dropped (and counted).
 BRIDGE_CAPACITY = 10_000
@@ -92,7 +96,7 @@ def parse_key(keys: Keys, key: str) -> tuple[str, int | None]:
 
 
 def zenoh_config(settings: ZenohSettings) -> zenoh.Config:
-    """A session config: mode, endpoints, multicast scouting, client connect timeout."""
+    """A session config: mode, endpoints, multicast scouting, client connect timeout, auth."""
     config = zenoh.Config()
     try:
         config.insert_json5("mode", json.dumps(settings.mode))
@@ -103,6 +107,7 @@ def zenoh_config(settings: ZenohSettings) -> zenoh.Config:
         if settings.mode == "client":
             config.insert_json5("connect/timeout_ms",
                                 json.dumps(int(settings.connect_timeout_s * 1e3)))
+        apply_auth(config, settings.auth, settings.fleet)      # [zenoh.auth]: docs/service.md
     except zenoh.ZError as exc:
         raise TelemetryError(f"zenoh: bad configuration: {exc}") from exc
     return config
@@ -123,6 +128,10 @@ async def open_session(settings: ZenohSettings) -> AsyncIterator[zenoh.Session]:
         where = ", ".join(settings.connect) or "no endpoint"
         raise TelemetryError(f"zenoh: cannot open a {settings.mode} session ({where}): "
                              f"{str(exc).partition(' at /')[0]}") from exc
+    log.info("zenoh: %s session open (listen %s, connect %s, auth %s)", settings.mode,
+             list(settings.listen), list(settings.connect),
+             "on" if settings.auth.enabled else "off",
+             extra={"zenoh_mode": settings.mode, "fleet": settings.fleet})
     try:
         yield session
     finally:
