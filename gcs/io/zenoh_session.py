@@ -26,7 +26,7 @@ from typing import Any, Generic, TypeVar
 import zenoh
 
 from gcs.errors import GcsError
-from gcs.io.zenoh_auth import apply_auth
+from gcs.io.zenoh_auth import CMD_SEGMENT, apply_auth
 from gcs.settings import ZenohSettings
 
 T = TypeVar("T")
@@ -70,7 +70,7 @@ class Keys:
 
     def command(self, name: str) -> str:
         """The service's command queryable, e.g. ``drca/<fleet>/cmd/hold``."""
-        return f"{self.root}/cmd/{name}"
+        return f"{self.root}/{CMD_SEGMENT}/{name}"
 
     @property
     def daemon_token(self) -> str:
