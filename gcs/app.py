@@ -25,13 +25,13 @@ from typing import Any
 import numpy as np
 
 from gcs.checks import params_for_mission
-from gcs.clock import Clock, MonotonicClock
+from gcs.clock import Clock, LoopClock
 from gcs.daemon import ControlLoop
 from gcs.errors import ConfigError, GcsError, LinkTimeout
 from gcs.io.geo import IDENTITY, VehicleFrame, frame_between
 from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mavlink.tlog import TlogWriter
-from gcs.io.mavlink.transport import Transports, link_stats
+from gcs.io.mavlink.transport import TransportFactory, Transports, link_stats
 from gcs.io.mocap import MocapReceiver, MocapTracker
 from gcs.io.telemetry import daemon_telemetry
 from gcs.kernels import drca_step_for
@@ -67,14 +67,14 @@ def vehicles_for(settings: Settings, mission: Mission) -> list[VehicleSettings]:
 
 async def open_adapters(stack: contextlib.AsyncExitStack, settings: Settings,
                         vehicles: list[VehicleSettings], clock: Clock,
-                        tlog_path: Path
+                        tlog_path: Path, make_transport: TransportFactory | None = None
                         ) -> tuple[list[VehicleLink], MocapTracker | None, TlogWriter]:
     """Open the .tlog, one transport per endpoint, one link per vehicle and the mocap source,
-    owned by ``stack``."""
+    owned by ``stack``. ``make_transport`` replaces the sockets (in-memory transport, tests)."""
     key = bytes.fromhex(settings.signing_key) if settings.signing_key else None
     tlog = stack.enter_context(TlogWriter(tlog_path))
     transports = await stack.enter_async_context(
-        Transports(settings.gcs_system_id, key, tlog))
+        Transports(settings.gcs_system_id, key, tlog, make_transport))
     links = [await stack.enter_async_context(VehicleLink(
         v, await transports.get(v.endpoint, f"vehicle {v.system_id} endpoint"),
         now_s=clock.now_s, link_timeout_s=settings.link_timeout_s))
@@ -286,20 +286,24 @@ def realtime(priority: int) -> Iterator[None]:
 async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
                      stop: asyncio.Event | None = None, clock: Clock | None = None,
                      overrides: dict[str, object] | None = None,
-                     on_loop: Callable[[ControlLoop], None] | None = None) -> dict[str, Any]:
+                     on_loop: Callable[[ControlLoop], None] | None = None,
+                     make_transport: TransportFactory | None = None) -> dict[str, Any]:
     """Fly ``mission`` on the configured vehicles; return the JSON summary (docs/cli.md).
 
     Parameters: the config's [drca], then the mission's ``param`` lines, then ``overrides``.
     ``on_loop`` is called with the control loop once it exists (progress display).
+    ``clock`` defaults to the event loop's time (virtual under looptime: docs/daemon.md);
+    ``make_transport`` replaces the MAVLink sockets (gcs/io/mavlink/memory.py, tests).
     """
-    clock = clock or MonotonicClock()
+    clock = clock or LoopClock()
     stop = stop or asyncio.Event()
     params = params_for_mission(mission, overrides, base=settings.drca)
     vehicles = vehicles_for(settings, mission)
     drca_step = drca_step_for(params)   # a first compile blocks: before any link is open
     async with contextlib.AsyncExitStack() as stack:
         links, tracker, tlog = await open_adapters(stack, settings, vehicles, clock,
-                                                   log_path.with_suffix(".tlog"))
+                                                   log_path.with_suffix(".tlog"),
+                                                   make_transport)
         writer = stack.enter_context(BackgroundFlightLog(log_path))
         writer.meta(_meta(settings, mission, params))
         loop = ControlLoop(settings, params, mission, links, tracker, clock, writer, tlog,

@@ -462,12 +462,22 @@ class TcpServerTransport(StreamTransport):
         await super().close()
 
 
+TransportFactory = Callable[..., Transport]
+"""Makes the transport of an endpoint instead of its kind's class: called as
+``make(endpoint, host, port, codec=, new_decoder=, tlog=)`` (gcs/io/mavlink/memory.py)."""
+
+
 class Transports:
-    """Opens one transport per distinct endpoint and closes them all (async context manager)."""
+    """Opens one transport per distinct endpoint and closes them all (async context manager).
+
+    ``make``, when given, makes every transport (an in-memory one in tests); the endpoint's
+    kind still decides sharing and routing.
+    """
 
     def __init__(self, gcs_system_id: int, signing_key: bytes | None,
-                 tlog: TlogWriter | None) -> None:
+                 tlog: TlogWriter | None, make: TransportFactory | None = None) -> None:
         self._sys_id, self._key, self.tlog = gcs_system_id, signing_key, tlog
+        self._make = make
         self._open: dict[tuple[str, str, int], Transport] = {}
 
     def _codec(self) -> Codec:
@@ -487,7 +497,9 @@ class Transports:
         kwargs: dict[str, Any] = {"codec": self._codec(), "new_decoder": self._codec,
                                   "tlog": self.tlog}
         transport: Transport
-        if kind in ("udpin", "udpout"):
+        if self._make is not None:
+            transport = self._make(*args, **kwargs)
+        elif kind in ("udpin", "udpout"):
             transport = UdpTransport(*args, outbound=kind == "udpout", **kwargs)
         elif kind == "tcp":
             transport = TcpTransport(*args, **kwargs)
