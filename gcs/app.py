@@ -292,7 +292,8 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
 
     Parameters: the config's [drca], then the mission's ``param`` lines, then ``overrides``.
     ``on_loop`` is called with the control loop once it exists (progress display).
-    ``clock`` defaults to the event loop's time (virtual under looptime: docs/daemon.md);
+    ``clock`` defaults to the event loop's time (virtual on a test's virtual-time loop,
+    docs/daemon.md);
     ``make_transport`` replaces the MAVLink sockets (gcs/io/mavlink/memory.py, tests).
     """
     clock = clock or LoopClock()

@@ -3,8 +3,8 @@
 The daemon reads :class:`LoopClock`: the running event loop's own time, which is also what
 ``asyncio.sleep`` and ``asyncio.timeout`` wait on, so every wait of the daemon (ticks, command
 timeouts, heartbeats, start-up deadlines) runs on one time base. In production the loop's time
-is ``time.monotonic``; under a time-compacting loop (``looptime``, in tests) all of it is virtual
-at once, and that is the fake clock (docs/daemon.md, *Virtual time*).
+is ``time.monotonic``; on a virtual-time loop (tests/virtual/virtual_loop.py) all of it is
+virtual at once: that loop is the fake clock (docs/daemon.md, *Virtual time*).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ class MonotonicClock:
 
 
 class LoopClock:
-    """The event loop's time [s]: real (monotonic) normally, virtual under looptime.
+    """The event loop's time [s]: real (monotonic) normally, virtual on a virtual-time loop.
 
     Made inside the loop; ``now_s`` may then be called from any code on that loop's thread.
     """

@@ -238,8 +238,8 @@ class ControlLoop:
     def tick(self, t_s: float) -> None:
         snap = self.take_snapshot()
         self._watch_links(t_s)
+        self._watch_setpoint_gap(t_s)   # first: a stall is the cause of the failsafe it brings
         self._watch_autopilots(t_s)
-        self._watch_setpoint_gap(t_s)
         pos, vel, _ = self.controller.sanitize(snap.pos_ned_m, snap.vel_ned_m_s)
         on_ground = self.on_ground = self.ground_now(pos, vel)
         self._check_airborne(pos)
@@ -332,6 +332,7 @@ class ControlLoop:
         for i in np.flatnonzero(self._was_up & ~up):
             sys_id = self.ids[i]
             self.state.lost.add(sys_id)
+            self.flying.discard(sys_id)   # abandoned: what its autopilot does next is its own
             self.controller.abandon(sys_id, "link lost")
             self._event(t_s, "link_lost", vehicle=sys_id)
             log.warning("vehicle %d: link lost (no heartbeat for %.1f s)", sys_id,
@@ -530,9 +531,13 @@ class ControlLoop:
         period = self.params.tick_s
         k = 0
         while True:
-            deadline = t0_s + k * period
-            await self.clock.sleep_until(deadline)
+            await self.clock.sleep_until(t0_s + k * period)
             start = self.clock.now_s()
+            behind = int((start - t0_s) / period) - k
+            if behind >= 1:        # woke late (a long tick, a stalled process): the missed
+                self.stats.overruns += behind        # deadlines are skipped, and this tick
+                k += behind                          # runs at the time it really is
+            deadline = t0_s + k * period
             mocap_rx = self.tracker.last_rx_s if self.tracker is not None else np.nan
             try:
                 self.tick(k * period)
@@ -546,10 +551,6 @@ class ControlLoop:
             self.stats.timing.append((deadline, start, self.sent_s, mocap_rx))
             elapsed = self.clock.now_s() - start
             self.stats.max_tick_s = max(self.stats.max_tick_s, elapsed)
-            behind = int((self.clock.now_s() - t0_s) / period) - k
-            if behind >= 1:
-                self.stats.overruns += behind
-                k += behind
             k += 1
 
     async def run_commands(self) -> None:

@@ -3,8 +3,9 @@
 :class:`MemorySitl` is sitl_mock's :class:`~sitl_mock.server.SitlServer` (the same vehicles,
 flavours, flight logic, physics and tick loop) with each vehicle's UDP socket replaced by one end
 of a :class:`~gcs.io.mavlink.memory.MemoryWire`; the daemon's ``MemoryTransport`` is the other.
-Under looptime the server's tick loop, the daemon's loop and every timeout share one virtual
-clock, so a mission flies in a fraction of its duration, with no overrun possible.
+On a virtual-time loop (tests/virtual/virtual_loop.py) the server's tick loop, the daemon's loop
+and every timeout share one virtual clock: a mission flies in a fraction of its duration, and no
+overrun is possible.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ link stats) is the real code; only the socket is replaced.
 
 A datagram is delivered on the next turn of the event loop (``call_soon``), never inside the
 sender's call, as a socket would: no re-entrance, and no time passes, so under a virtual clock
-(looptime) a whole flight runs without one real sleep. ``MemoryWire.cut`` drops everything in
+(tests/virtual) a whole flight runs without one real sleep. ``MemoryWire.cut`` drops everything in
 both directions (the vehicle stops answering) until it is set back.
 """
 
