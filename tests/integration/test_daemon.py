@@ -1,4 +1,9 @@
-"""The daemon against sitl-mock over real loopback UDP: scenarios, faults, start failures."""
+"""The daemon against sitl-mock over real loopback UDP: scenarios, faults, start failures.
+
+What only tests the daemon's logic runs in virtual time on in-memory links instead
+(tests/virtual/test_daemon_virtual.py: link loss and rejoin, a refused arming, a frozen loop,
+the mission's timing); what stays here needs real sockets, processes, signals or the mocap feed.
+"""
 
 from __future__ import annotations
 
@@ -103,31 +108,6 @@ async def _fly_with_proxies(tmp_path: Path, text: str, sitl_args=(), on_flight=N
     return summary, read_log(tmp_path / "r.mcap")
 
 
-async def test_link_loss_detected_others_fly_on_and_keep_clear(tmp_path):
-    cut_at = {}
-
-    async def cut_vehicle_2(proxies):
-        await asyncio.sleep(9.0)                      # airborne, vehicle 2 on its way in
-        cut_at["t"] = asyncio.get_running_loop().time()
-        proxies[2].cut()
-
-    summary, log = await _fly_with_proxies(tmp_path, TWO_PASS, on_flight=cut_vehicle_2)
-    lost = [e for e in log.events if e["kind"] == "link_lost"]
-    assert [e["vehicle"] for e in lost] == [2]
-    start = next(e["t_s"] for e in log.events if e["kind"] == "mission_started")
-    # the log's clock starts 0.5 s before mission_started; the cut came 9 s after the daemon
-    # task started, which is before mission_started + 9 s: detection within 3.5 s of it
-    assert lost[0]["t_s"] - (start + 9.0 - 1.0) <= 3.5
-    assert summary["lost_vehicles"] == [2] and summary["collisions"] == 0
-    pos = log.fields["pos_ned_m"][..., :2]
-    after = log.t_s > lost[0]["t_s"]
-    for i in (0, 2):   # vehicles 1 and 3 finished their goto past vehicle 2's position
-        assert np.linalg.norm(pos[after][-1, i] - pos[0, i]) > 5.0
-        sep = np.linalg.norm(pos[after, i] - pos[after, 1], axis=1)
-        assert sep.min() > 1.0
-    assert summary["failed"] is None or "lost" not in summary["failed"]
-
-
 async def test_stale_mocap_falls_back_to_telemetry(tmp_path):
     async def cut_mocap(proxies):
         await asyncio.sleep(8.0)
@@ -173,15 +153,6 @@ async def test_absent_vehicle_fails_start_with_one_line_and_nothing_flies(tmp_pa
     assert proc.returncode == 2 and len(err) == 1, err
     assert out == b""
     assert "vehicle 1: no heartbeat" in err[0] and str(port) in err[0]
-
-
-async def test_arming_refused_fails_start_and_nothing_else_flies(tmp_path):
-    text = ("vehicle 1, start => (0, 0);\nvehicle 2, start => (8, 0);\n"
-            "takeoff 1, alt => 1;\ntakeoff 2, alt => 1;\nbarrier;\nland 1;\nland 2;\n")
-    with pytest.raises(MissionStartError, match=r"vehicle 2: .*ARM_DISARM rejected"):
-        await _fly_with_proxies(tmp_path, text, sitl_args=["--sensor-fault", "2:gyro"])
-    log = read_log(tmp_path / "r.mcap")
-    assert log.fields["pos_ned_m"].size == 0 or np.all(log.fields["pos_ned_m"][..., 2] > -0.05)
 
 
 async def test_sigint_holds_then_lands_and_closes_the_log(tmp_path):

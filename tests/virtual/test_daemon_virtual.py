@@ -29,7 +29,7 @@ pytestmark = [pytest.mark.timeout(60)]
 
 TICK_S = 0.02
 #: PX4's start-up is realistic in the first test; the others shorten it to ready-to-arm in 1 s.
-FAST_START = ("--ekf-warmup-s", "1")
+FAST_START = ("--ekf-warmup-s", "1", "--tick-hz", "50")
 
 SHORT = """\
 vehicle 1, start => (0, 0);
