@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-import time
 from collections.abc import Callable
 
 import numpy as np
@@ -154,7 +153,9 @@ class MocapPublisher:
 
     def _publish(self, loop: asyncio.AbstractEventLoop) -> None:
         pos, roll, pitch, yaw = self._snapshot()
-        data = self.emulator.frame(time.monotonic_ns() // 1000, pos, roll, pitch, yaw)
+        # the loop's clock (time.monotonic in production): frames keep the simulation's time
+        # when the loop's is virtual (tests/virtual)
+        data = self.emulator.frame(round(loop.time() * 1e6), pos, roll, pitch, yaw)
         if data is None:
             return
         if self.cfg.latency_s <= 0:

@@ -2,7 +2,8 @@
 
 What only tests the daemon's logic runs in virtual time on in-memory links instead
 (tests/virtual/test_daemon_virtual.py: link loss and rejoin, a refused arming, a frozen loop,
-the mission's timing); what stays here needs real sockets, processes, signals or the mocap feed.
+stale mocap, the velocity monitor, the mission's timing); what stays here needs real sockets,
+processes or signals, or measures the networked path against the lockstep one.
 """
 
 from __future__ import annotations
@@ -20,8 +21,7 @@ from gcs.log.flightlog import read_log
 from gcs.mission import load_mission
 from gcs.settings import FleetSettings, MocapSettings, Settings, VehicleSettings
 from gcs.sim.lockstep import run_lockstep
-from gcs.sim.networked import free_udp_port, run_networked, sim_fleet, sitl_mock
-from tests.integration.udp_proxy import UdpProxy
+from gcs.sim.networked import free_udp_port, run_networked, sitl_mock
 
 pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(180)]
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
@@ -62,79 +62,6 @@ async def test_networked_scenario_matches_lockstep(name, mock, tmp_path):
         dev = _hausdorff_m(_airborne_path(net_log, i), _airborne_path(lock_log, i))
         assert dev < PATH_TOLERANCE_M[mock], f"vehicle {i + 1}: {dev:.3f} m from lockstep"
     assert lock.completed, lock
-
-
-TWO_PASS = """\
-vehicle 1, start => (-6, 0);
-vehicle 2, start => (0, -6);
-vehicle 3, start => (6, 0.5);
-for my $v (1..3) { takeoff $v, alt => 1.0; }
-barrier;
-goto 2, (0, 0), speed => 1.0;
-arrive 2, timeout => 30;
-goto 1, (6, 0), speed => 1.0;
-goto 3, (-6, 0.5), speed => 1.0;
-arrive 1, timeout => 40;
-arrive 3, timeout => 40;
-barrier;
-for my $v (1..3) { land $v; }
-"""
-
-
-async def _fly_with_proxies(tmp_path: Path, text: str, sitl_args=(), on_flight=None):
-    """Fly through a cuttable proxy per vehicle link, and one in front of the mocap feed."""
-    path = tmp_path / "m.mission"
-    path.write_text(text)
-    mission = load_mission(path)
-    mocap_listen = free_udp_port()
-    async with UdpProxy(mocap_listen) as mocap_proxy, \
-            sitl_mock(path, mocap_proxy.port, sitl_args) as ports:
-        proxies = {s: await UdpProxy(p).__aenter__() for s, p in ports.items()}
-        proxies["mocap"] = mocap_proxy
-        try:
-            settings = Settings(
-                vehicles=tuple(VehicleSettings(s, f"udpout:127.0.0.1:{proxies[s].port}")
-                               for s in sorted(ports)),
-                mocap=MocapSettings(listen=f"127.0.0.1:{mocap_listen}"), log_dir=tmp_path,
-                fleet=sim_fleet())
-            task = asyncio.create_task(run_daemon(settings, mission, log_path=tmp_path / "r.mcap"))
-            if on_flight is not None:
-                await on_flight(proxies)
-            summary = await task
-        finally:
-            for key, proxy in proxies.items():
-                if key != "mocap":
-                    await proxy.__aexit__()
-    return summary, read_log(tmp_path / "r.mcap")
-
-
-async def test_stale_mocap_falls_back_to_telemetry(tmp_path):
-    async def cut_mocap(proxies):
-        await asyncio.sleep(8.0)
-        proxies["mocap"].cut()
-
-    summary, log = await _fly_with_proxies(tmp_path, TWO_PASS, on_flight=cut_mocap)
-    sources = log.labels["source"]
-    assert set(sources[10]) == {"mocap"}
-    assert set(sources[-1]) == {"telemetry"}
-    first_tel = int(np.argmax((sources == "telemetry").all(axis=1)))
-    first_stale = (log.t_s[first_tel] - log.t_s[first_tel - 1])
-    assert first_stale < 0.1                    # switched over with no gap of ticks
-    assert summary["completed"] and summary["collisions"] == 0
-
-
-async def test_self_velocity_bug_is_caught_by_the_monitor(tmp_path):
-    text = TWO_PASS
-    summary, log = await _fly_with_proxies(tmp_path, text,
-                                           sitl_args=["--velocity-bug", "1:negate"])
-    alarms = [e for e in log.events if e["kind"] == "velocity_monitor_alarm"]
-    assert [e["vehicle"] for e in alarms] == [1]
-    assert summary["velocity_alarms"] == [1] and not summary["completed"]
-    # caught within a second of vehicle 1 starting to move
-    speed = np.linalg.norm(log.fields["vel_ned_m_s"][:, 0, :2], axis=1)
-    moving_t = log.t_s[np.argmax(speed > 0.3)]
-    assert alarms[0]["t_s"] - moving_t < 1.0
-    assert summary["collisions"] == 0
 
 
 async def test_absent_vehicle_fails_start_with_one_line_and_nothing_flies(tmp_path):

@@ -90,18 +90,29 @@ def sitl_config(mission_path: Path, flags: Sequence[str] = ()) -> ServerConfig:
     return config_from_args(args)
 
 
-def daemon_settings(mission: Mission, log_dir: Path, **overrides: Any) -> Settings:
-    """The daemon's settings for the mission's vehicles on memory endpoints, telemetry only
-    (no mocap: sitl_mock's mocap emulator stamps frames with the wall clock)."""
+def daemon_settings(mission: Mission, log_dir: Path, mocap_port: int | None = None,
+                    **overrides: Any) -> Settings:
+    """The daemon's settings for the mission's vehicles on memory endpoints; mocap from
+    ``mocap_port`` (sitl_mock's emulator, ``memory_fleet(mocap_port=...)``) or none."""
     vehicles = tuple(VehicleSettings(v.sys_id, endpoint_of(v.sys_id)) for v in mission.vehicles)
-    return Settings(vehicles=vehicles, mocap=MocapSettings(source="none"), log_dir=log_dir,
-                    fleet=sim_fleet(), **overrides)
+    mocap = (MocapSettings(source="none") if mocap_port is None
+             else MocapSettings(listen=f"127.0.0.1:{mocap_port}"))
+    return Settings(vehicles=vehicles, mocap=mocap, log_dir=log_dir, fleet=sim_fleet(),
+                    **overrides)
 
 
 @contextlib.asynccontextmanager
-async def memory_fleet(mission_path: Path, flags: Sequence[str] = ()
+async def memory_fleet(mission_path: Path, flags: Sequence[str] = (),
+                       mocap_port: int | None = None
                        ) -> AsyncIterator[tuple[MemorySitl, MemoryNetwork, Mission]]:
-    """sitl_mock's vehicles for the mission on a fresh memory network, running until exit."""
+    """sitl_mock's vehicles for the mission on a fresh memory network, running until exit.
+
+    With ``mocap_port``, its mocap emulator publishes there: real loopback UDP, which the
+    virtual loop polls on every turn (a loopback datagram is readable as soon as it is sent),
+    stamped with the loop's clock.
+    """
     network = MemoryNetwork()
+    if mocap_port is not None:
+        flags = (*flags, "--mocap", f"127.0.0.1:{mocap_port}")
     async with MemorySitl(sitl_config(mission_path, flags), network) as sitl:
         yield sitl, network, load_mission(mission_path)

@@ -22,6 +22,7 @@ from gcs.app import MissionStartError, run_daemon
 from gcs.clock import LoopClock
 from gcs.daemon import ControlLoop
 from gcs.log.flightlog import read_log
+from gcs.sim.networked import free_udp_port
 from tests.virtual.memory_sitl import MemorySitl, daemon_settings, endpoint_of, memory_fleet
 from tests.virtual.virtual_loop import VirtualTimeLoop, virtual_time
 
@@ -82,14 +83,16 @@ class Flight:
 
 async def _fly(tmp_path: Path, text: str, *, flags: tuple[str, ...] = FAST_START,
                during: Callable[[MemorySitl, Flight], Awaitable[None]] | None = None,
-               **kwargs: Any) -> tuple[Flight, MemorySitl]:
-    """Fly ``text`` in virtual time; ``during`` runs beside the daemon (faults)."""
+               mocap: bool = False, **kwargs: Any) -> tuple[Flight, MemorySitl]:
+    """Fly ``text`` in virtual time; ``during`` runs beside the daemon (faults); with
+    ``mocap``, sitl_mock's mocap emulator feeds the daemon."""
     flight, loop = Flight(), asyncio.get_running_loop()
     assert isinstance(loop, VirtualTimeLoop), type(loop)
     t0, wall0, cpu0 = loop.time(), time.perf_counter(), time.process_time()
-    settings = kwargs.pop("settings", None)
-    async with memory_fleet(_mission(tmp_path, text), flags) as (sitl, network, mission):
-        run = run_daemon(settings or daemon_settings(mission, tmp_path), mission,
+    mocap_port = free_udp_port() if mocap else None
+    async with memory_fleet(_mission(tmp_path, text), flags, mocap_port) as (sitl, network,
+                                                                            mission):
+        run = run_daemon(daemon_settings(mission, tmp_path, mocap_port), mission,
                          log_path=tmp_path / "r.mcap", make_transport=network,
                          on_loop=flight.on_loop, **kwargs)
         side = None if during is None else asyncio.create_task(during(sitl, flight))
@@ -267,3 +270,40 @@ async def test_frozen_daemon_is_reported_as_a_setpoint_gap(tmp_path):
     steps = np.diff(log.t_s)
     assert int(np.sum(steps > 1.5 * TICK_S)) == 1
     np.testing.assert_allclose(steps.max(), 76 * TICK_S)        # the tick after it is on time
+
+
+@virtual_time
+async def test_stale_mocap_falls_back_to_telemetry_without_a_gap(tmp_path):
+    cut: dict[str, float] = {}
+
+    async def cut_mocap(sitl: MemorySitl, flight: Flight) -> None:
+        await _until(lambda: flight.control is not None and flight.control.state.t_s > 8.0)
+        assert sitl.mocap is not None and flight.control is not None
+        sitl.mocap._send = lambda data: None             # the mocap feed goes silent
+        cut["t_s"] = flight.control.state.t_s            # the last tick before it
+
+    flight, _ = await _fly(tmp_path, TWO_PASS, mocap=True, during=cut_mocap)
+    s = flight.summary
+    assert s["completed"] and s["collisions"] == 0 and s["overruns"] == 0, s
+    log = read_log(tmp_path / "r.mcap")
+    sources = log.labels["source"]
+    assert set(sources[10]) == {"mocap"} and set(sources[-1]) == {"telemetry"}
+    first_tel = int(np.argmax((sources == "telemetry").all(axis=1)))
+    # mocap.timeout_s (0.1 s) after the last frame, and no tick without a source in between
+    assert cut["t_s"] + 0.1 < log.t_s[first_tel] <= cut["t_s"] + 0.1 + 2 * TICK_S + 1e-9, \
+        (log.t_s[first_tel], cut)
+    assert not (sources[first_tel - 1] == "last_known").any()
+
+
+@virtual_time
+async def test_self_velocity_bug_is_caught_by_the_monitor_within_a_second(tmp_path):
+    flight, _ = await _fly(tmp_path, SHORT, mocap=True,
+                           flags=(*FAST_START, "--velocity-bug", "1:negate"))
+    s = flight.summary
+    log = read_log(tmp_path / "r.mcap")
+    alarms = _events(log, "velocity_monitor_alarm")
+    assert [e["vehicle"] for e in alarms] == [1]
+    assert s["velocity_alarms"] == [1] and not s["completed"] and s["collisions"] == 0, s
+    speed = np.linalg.norm(log.fields["vel_ned_m_s"][:, 0, :2], axis=1)
+    moving_t = log.t_s[np.argmax(speed > 0.3)]
+    assert 0.0 < alarms[0]["t_s"] - moving_t < 1.0
