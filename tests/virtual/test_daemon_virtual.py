@@ -307,3 +307,33 @@ async def test_self_velocity_bug_is_caught_by_the_monitor_within_a_second(tmp_pa
     speed = np.linalg.norm(log.fields["vel_ned_m_s"][:, 0, :2], axis=1)
     moving_t = log.t_s[np.argmax(speed > 0.3)]
     assert 0.0 < alarms[0]["t_s"] - moving_t < 1.0
+
+
+@virtual_time
+async def test_stop_holds_one_second_then_lands_everyone(tmp_path):
+    """What SIGINT/SIGTERM do (the signal itself: tests/integration): hold 1 s, land, summary."""
+    stop, at = asyncio.Event(), {}
+
+    async def stop_while_moving(sitl: MemorySitl, flight: Flight) -> None:
+        await _until(lambda: flight.control is not None and flight.control.snapshot is not None
+                     and float(np.abs(flight.control.snapshot.vel_ned_m_s[0, :2]).max()) > 0.5)
+        assert flight.control is not None
+        at["t_s"] = flight.control.state.t_s
+        stop.set()
+
+    flight, _ = await _fly(tmp_path, SHORT, stop=stop, during=stop_while_moving)
+    s = flight.summary
+    assert s["failed"] == "stopped by signal" and not s["completed"], s
+    assert s["overruns"] == 0 and s["collisions"] == 0
+    log = read_log(tmp_path / "r.mcap")
+    stop_t = _events(log, "stopped_by_signal")[0]["t_s"]
+    assert at["t_s"] <= stop_t <= at["t_s"] + TICK_S + 1e-9
+    lands = [e for e in _events(log, "mode_changed") if e["mode"] == "AUTO.LAND"]
+    assert sorted(e["vehicle"] for e in lands) == [1, 2]
+    # hold first: AUTO.LAND only after HOLD_BEFORE_LAND_S (1 s), and moving less by then
+    assert all(stop_t + 1.0 <= e["t_s"] < stop_t + 3.0 for e in lands), (stop_t, lands)
+    speed = np.linalg.norm(log.fields["vel_ned_m_s"][:, 0, :2], axis=1)
+    at_stop = speed[log.t_s <= stop_t][-1]
+    assert speed[np.searchsorted(log.t_s, stop_t + 1.0)] < 0.5 * at_stop
+    pos = log.fields["pos_ned_m"]
+    assert np.all(-pos[-1, :, 2] < 0.1)                 # both down when the daemon returned
