@@ -337,3 +337,21 @@ async def test_stop_holds_one_second_then_lands_everyone(tmp_path):
     assert speed[np.searchsorted(log.t_s, stop_t + 1.0)] < 0.5 * at_stop
     pos = log.fields["pos_ned_m"]
     assert np.all(-pos[-1, :, 2] < 0.1)                 # both down when the daemon returned
+
+
+@virtual_time
+async def test_arducopter_takes_off_and_lands_on_its_own_commands(tmp_path):
+    """ArduCopter's path (docs/autopilots.md): GUIDED, MAV_CMD_NAV_TAKEOFF with no setpoints
+    until IN_AIR, MAV_CMD_NAV_LAND, disarm after touchdown."""
+    flight, sitl = await _fly(tmp_path, SHORT,
+                              flags=("--autopilot", "ardupilot", "--ekf-warmup-s", "1",
+                                     "--tick-hz", "50"))
+    s = flight.summary
+    assert s["completed"] and s["overruns"] == 0 and s["collisions"] == 0, s
+    log = read_log(tmp_path / "r.mcap")
+    assert sorted(e["vehicle"] for e in _events(log, "airborne")) == [1, 2]
+    modes = {e["mode"] for e in _events(log, "mode_changed")}
+    assert {"GUIDED", "LAND"} <= modes, modes
+    # LAND is commanded on arrival, still moving: ArduCopter brakes in LAND (0.8 m measured)
+    np.testing.assert_allclose(log.fields["pos_ned_m"][-1, 0, :2], [0.0, 2.0], atol=1.0)
+    assert not any(v.flight.armed for v in sitl.vehicles)
