@@ -352,6 +352,7 @@ async def test_arducopter_takes_off_and_lands_on_its_own_commands(tmp_path):
     assert sorted(e["vehicle"] for e in _events(log, "airborne")) == [1, 2]
     modes = {e["mode"] for e in _events(log, "mode_changed")}
     assert {"GUIDED", "LAND"} <= modes, modes
-    # LAND is commanded on arrival, still moving: ArduCopter brakes in LAND (0.8 m measured)
+    # measured: LAND is commanded on 'arrive' 0.28 m short of the goal at 1.04 m/s, and
+    # ArduCopter brakes from there in LAND: it touches down 0.82 m past the goal
     np.testing.assert_allclose(log.fields["pos_ned_m"][-1, 0, :2], [0.0, 2.0], atol=1.0)
     assert not any(v.flight.armed for v in sitl.vehicles)
