@@ -17,6 +17,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mav
 
 from gcs.app import MissionStartError, run_daemon
 from gcs.clock import LoopClock
@@ -356,3 +358,48 @@ async def test_arducopter_takes_off_and_lands_on_its_own_commands(tmp_path):
     # ArduCopter brakes from there in LAND: it touches down 0.82 m past the goal
     np.testing.assert_allclose(log.fields["pos_ned_m"][-1, 0, :2], [0.0, 2.0], atol=1.0)
     assert not any(v.flight.armed for v in sitl.vehicles)
+
+
+@virtual_time
+async def test_unanswered_command_fails_the_start_after_its_retries_and_disarms_the_others(
+        tmp_path):
+    """Vehicle 2 goes silent as the daemon starts its setpoint stream: its OFFBOARD switch is
+    never acknowledged (0.5 s x 4 tries); vehicle 1, armed meanwhile, is disarmed again."""
+    text = ("vehicle 1, start => (0, 0);\nvehicle 2, start => (8, 0);\n"
+            "takeoff 1, alt => 1;\ntakeoff 2, alt => 1;\nbarrier;\nland 1;\nland 2;\n")
+    cut: dict[str, float] = {}
+    sitls: list[MemorySitl] = []
+
+    async def silence_vehicle_2(sitl: MemorySitl, flight: Flight) -> None:
+        await _until(lambda: flight.control is not None and flight.control.stats.ticks > 0,
+                     step_s=0.001)
+        sitl.wire(2).cut = True
+        cut["t_s"] = asyncio.get_running_loop().time()
+        sitls.append(sitl)
+
+    loop = asyncio.get_running_loop()
+    with pytest.raises(MissionStartError,
+                       match=r"^mission cannot start: vehicle 2: MAV_CMD_\w+ not acknowledged "
+                             r"after 4 tries$"):
+        await _fly(tmp_path, text, during=silence_vehicle_2)
+    failed_after_s = loop.time() - cut["t_s"]
+    # cut within 1 ms of the first tick; 0.5 s of setpoint stream, then 4 tries 0.5 s apart
+    assert 0.5 + 2.0 - 0.002 <= failed_after_s <= 0.5 + 2.0 + TICK_S, failed_after_s
+    # the .tlog: vehicle 1 was armed (accepted), then disarmed (accepted); it is disarmed now
+    tlog = mavutil.mavlink_connection(str(tmp_path / "r.tlog"))
+    arming: list[tuple[str, float]] = []
+    try:
+        while (m := tlog.recv_match(type=["COMMAND_LONG", "COMMAND_ACK"])) is not None:
+            if m.command != mav.MAV_CMD_COMPONENT_ARM_DISARM:
+                continue
+            if m.get_type() == "COMMAND_LONG" and m.target_system == 1 and m.confirmation == 0:
+                arming.append(("arm" if m.param1 == 1.0 else "disarm", -1))
+            elif m.get_type() == "COMMAND_ACK" and m.get_srcSystem() == 1:
+                arming.append(("ack", m.result))
+    finally:
+        tlog.close()
+    accepted = mav.MAV_RESULT_ACCEPTED
+    assert arming == [("arm", -1), ("ack", accepted), ("disarm", -1), ("ack", accepted)], arming
+    assert not sitls[0].vehicle(1).flight.armed
+    log = read_log(tmp_path / "r.mcap")
+    assert np.all(log.fields["pos_ned_m"][..., 2] > -0.05)          # nothing left the ground
