@@ -279,12 +279,12 @@ async def test_stale_mocap_falls_back_to_telemetry_without_a_gap(tmp_path):
     cut: dict[str, float] = {}
 
     async def cut_mocap(sitl: MemorySitl, flight: Flight) -> None:
-        await _until(lambda: flight.control is not None and flight.control.state.t_s > 8.0)
+        await _until(lambda: flight.control is not None and flight.control.state.t_s > 4.0)
         assert sitl.mocap is not None and flight.control is not None
         sitl.mocap._send = lambda data: None             # the mocap feed goes silent
         cut["t_s"] = flight.control.state.t_s            # the last tick before it
 
-    flight, _ = await _fly(tmp_path, TWO_PASS, mocap=True, during=cut_mocap)
+    flight, _ = await _fly(tmp_path, SHORT, mocap=True, during=cut_mocap)
     s = flight.summary
     assert s["completed"] and s["collisions"] == 0 and s["overruns"] == 0, s
     log = read_log(tmp_path / "r.mcap")
