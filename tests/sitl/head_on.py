@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.core.params import DrcaParams
 from gcs.io.geo import geodetic_of
+from gcs.log.flightlog import read_log
 from gcs.mission.model import Mission
 from tests.sitl.ardupilot import REPO, Truth
 
@@ -51,9 +51,10 @@ def left_offsets_m(track_ne: np.ndarray, start: np.ndarray, goal: np.ndarray) ->
 
 def check_head_on(result: subprocess.CompletedProcess[str], mission: Mission,
                   truths: list[Truth], origin: tuple[float, float, float],
-                  min_alt_m: float, save_to: Path, d_sep_m: float | None = None) -> str:
+                  min_alt_m: float, save_to: Path) -> str:
     """Exit 0, ``completed``; they passed each on its own left, each reached the other's start,
-    landed and is disarmed; true separation >= ``d_sep_m`` (default: the thesis's d_sep).
+    landed and is disarmed; true separation >= the d_sep the daemon flew (read from its flight
+    log, so the check cannot hold the truth to a smaller number than the one configured).
     Returns a one-line measurement. The true
     tracks are saved to ``save_to`` (npz: t_s_<k>, ned_m_<k> in the fleet frame)."""
     np.savez(save_to, **{f"t_s_{k}": np.array(t.t_s) for k, t in enumerate(truths)},
@@ -79,7 +80,7 @@ def check_head_on(result: subprocess.CompletedProcess[str], mission: Mission,
     h1 = tracks[1][0, 2] - other[:, 2]
     flying = (h0 > 0.3) & (h1 > 0.3)
     sep = np.linalg.norm(tracks[0][both][flying, :2] - other[flying, :2], axis=1)
-    d_sep_m = DrcaParams().d_sep_m if d_sep_m is None else d_sep_m
+    d_sep_m = read_log(summary["log"]).d_sep_m
     assert sep.size > 100 and sep.min() >= d_sep_m, f"true separation {sep.min():.3f} m"
     # Passing on their own left = starboard to starboard: at the closest approach vehicle 2 is
     # on vehicle 1's right (and so 1 on 2's right). Relative, so a GPS vehicle's position error
@@ -89,6 +90,6 @@ def check_head_on(result: subprocess.CompletedProcess[str], mission: Mission,
     starts = [np.asarray(v.start_ne_m, float) for v in mission.vehicles]
     side_m = float(left_offsets_m((p2 - p1 + starts[0])[None], starts[0], starts[1])[0])
     assert side_m < -0.5, f"vehicle 2 was {side_m:.2f} m to vehicle 1's left at the closest pass"
-    return (f"true min separation {sep.min():.3f} m (vehicle 2 {-side_m:.2f} m to vehicle 1's "
-            f"right); daemon's {summary['min_separation_m']:.3f} m; mission "
-            f"{summary['duration_s']} s")
+    return (f"true min separation {sep.min():.3f} m for d_sep {d_sep_m:g} m (vehicle 2 "
+            f"{-side_m:.2f} m to vehicle 1's right); daemon's {summary['min_separation_m']:.3f} m; "
+            f"mission {summary['duration_s']} s")

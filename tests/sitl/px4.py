@@ -14,9 +14,10 @@ import socket
 import subprocess
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from pymavlink import mavutil
 
@@ -46,6 +47,8 @@ class SihTruth:
 
     def __init__(self, port: int, sys_id: int) -> None:
         self.sys_id, self.truth = sys_id, Truth()
+        self.on_state: Callable[[Any], None] | None = None
+        """Called on the link's thread with every HIL_STATE_QUATERNION (e.g. to make mocap)."""
         self._conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}",
                                                 source_system=TRUTH_SYSID)
         self._stop = threading.Event()
@@ -67,6 +70,8 @@ class SihTruth:
             if kind == "HIL_STATE_QUATERNION":
                 truth.t_s.append(now)
                 truth.geo.append((msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3))
+                if self.on_state is not None:
+                    self.on_state(msg)
             elif kind == "HEARTBEAT" and msg.get_srcComponent() == 1:
                 armed = bool(msg.base_mode & 128)
                 if not truth.armed_t_s or truth.armed_t_s[-1][1] != armed:

@@ -9,19 +9,15 @@ forwards VISION_POSITION_ESTIMATE and gives the vehicle its EKF origin.
 from __future__ import annotations
 
 import json
-import math
-import socket
 import time
 
 import numpy as np
 import pytest
 
-from drca_common.mocap_wire import encode_frame
 from gcs.io.geo import fleet_ned_of
-from gcs.io.mocap_forward import matrix_to_quat
-from gcs.settings import ENU_TO_NED
 from tests.sitl.ardupilot import ARDUPILOT_SITL, arducopters, free_udp_port
 from tests.sitl.head_on import run_daemon
+from tests.sitl.mocap import MocapFromTruth, rot_ned_frd_of_euler
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(600)]
 HOME = (-35.363261, 149.165230, 584.0)
@@ -34,44 +30,17 @@ land 1;
 """
 
 
-def _rot_ned_frd(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array([[cp * cy, sr * sp * cy - cr * sy, cr * sp * cy + sr * sy],
-                     [cp * sy, sr * sp * sy + cr * cy, cr * sp * sy - sr * cy],
-                     [-sp, sr * cp, cr * cp]])
-
-
-class MocapFromTruth:
-    """SIM_STATE -> one mocap frame (ENU position, body-FLU quaternion) to the daemon."""
-
-    def __init__(self, port: int) -> None:
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.addr, self.frames = ("127.0.0.1", port), 0
-        self.enu_from_ned = np.array(ENU_TO_NED)       # its own inverse
-
-    def __call__(self, msg) -> None:
-        n, e, d = fleet_ned_of(msg.lat_int * 1e-7, msg.lon_int * 1e-7, msg.alt, HOME)
-        r_mocap_flu = self.enu_from_ned @ _rot_ned_frd(msg.roll, msg.pitch, msg.yaw) \
-            @ np.diag([1.0, -1.0, -1.0])
-        self.frames += 1
-        self.sock.sendto(encode_frame(self.frames, time.monotonic_ns() // 1000, np.array([1]),
-                                      np.array([[e, n, -d]]), matrix_to_quat(r_mocap_flu[None])),
-                         self.addr)
-
-    def close(self) -> None:
-        self.sock.close()
-
-
 def test_gps_less_arducopter_flies_a_leg_on_forwarded_mocap_alone(tmp_path):
     mission = tmp_path / "leg.mission"
     mission.write_text(LEG)
     mocap_port = free_udp_port()
-    mocap = MocapFromTruth(mocap_port)
+    mocap = MocapFromTruth(mocap_port, HOME)
     extnav = str(ARDUPILOT_SITL.parent / "extnav.parm")
     try:
         with arducopters([HOME], tmp_path, extra_defaults=(extnav,)) as (ap,):
-            ap.link.on_sim_state = mocap
+            ap.link.on_sim_state = lambda m: mocap.send(
+                m.lat_int * 1e-7, m.lon_int * 1e-7, m.alt,
+                rot_ned_frd_of_euler(m.roll, m.pitch, m.yaw))
             ap.link.set_param("SIM_SPEEDUP", 1.0)
             config = tmp_path / "lab.toml"
             config.write_text(
