@@ -203,7 +203,8 @@ class Realism:
 
     texts: dict[str, str]
     """STATUSTEXT per event ('' = none): armed, disarmed, disarmed_land, disarmed_idle,
-    deny_disarm, deny_takeoff, takeoff_detected, landing_detected, failsafe, ready, origin, gps."""
+    deny_disarm, deny_takeoff, takeoff_detected, landing_detected, failsafe, ready, origin, gps,
+    land (entering the land mode)."""
     telemetry_from_s: float
     """Nothing at all is sent (or answered) before this, after boot [s]."""
     first_heartbeat_s: float
@@ -272,7 +273,8 @@ ARDUPILOT_REAL = Realism(
            "disarmed_land": "Disarming motors", "disarmed_idle": "Disarming motors",
            "deny_disarm": "", "deny_takeoff": "",  # "disarm" / "takeoff" rows: FAILED, no text
            "takeoff_detected": "", "landing_detected": "", "failsafe": "",
-           "ready": "", "origin": "EKF3 IMU0 origin set", "gps": "EKF3 IMU0 is using GPS"},
+           "ready": "", "origin": "EKF3 IMU0 origin set", "gps": "EKF3 IMU0 is using GPS",
+           "land": ""},
     telemetry_from_s=0.0,
     first_heartbeat_s=0.0,
     origin_s=28.0,                  # "start-up": local position ≈28 s after boot (EKF origin)
@@ -325,7 +327,7 @@ PX4_REAL = Realism(
            "deny_disarm": "Disarming denied: not landed", "deny_takeoff": "",
            "takeoff_detected": "Takeoff detected", "landing_detected": "Landing detected",
            "failsafe": "Failsafe activated", "ready": "Ready for takeoff!", "origin": "",
-           "gps": ""},
+           "gps": "", "land": "Landing at current position"},
     telemetry_from_s=0.5,           # "start-up": LOCAL_POSITION_NED and GPS fix after 0.5 s,
     first_heartbeat_s=1.3,          # before the first HEARTBEAT (1.3 s); GPS_GLOBAL_ORIGIN 1.3 s
     origin_s=0.5,
@@ -336,8 +338,8 @@ PX4_REAL = Realism(
                 M.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0, M.MAVLINK_MSG_ID_VFR_HUD: 4.0,
                 M.MAVLINK_MSG_ID_HEARTBEAT: 1.0, M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
                 M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
-                M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5, M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
-                M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 0.5},  # "GPS_GLOBAL_ORIGIN streamed"
+                M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5, M.MAVLINK_MSG_ID_HOME_POSITION: 0.5},
+                # GPS_GLOBAL_ORIGIN: once, when set (vehicle.py; bench/autopilot_table.py)
     land_detect_s=Span(3.8, 5.4),   # "ON_GROUND after touchdown" 1.2–5.4 s and "GCS disarm
                                     # after touchdown" accepted 3.8–6.8 s: both in 3.8–5.4
     land_mode_detect_s=Span(5.4, 5.5),  # "MAV_CMD_NAV_LAND from 2 m": ON_GROUND 5.4 s after
@@ -374,6 +376,7 @@ PX4_REAL = Realism(
         ("RTL_RETURN_ALT", 60.0, F32),   # "setpoints stop": RTL climbs to the return altitude
         ("RTL_DESCEND_ALT", 30.0, F32),
         ("RTL_CONE_ANG", 45.0, I32),
+        ("RTL_MIN_DIST", 10.0, F32),     # within it the cone caps the return altitude
         ("NAV_ACC_RAD", 2.0, F32),       # RTL lands directly within this of home
         ("SYS_HAS_GPS", 1.0, I32),       # 0: no origin until SET_GPS_GLOBAL_ORIGIN
         ("EKF2_GPS_CTRL", 7.0, I32),

@@ -196,6 +196,8 @@ class Flight:
             self._takeoff_down = self.home_ned[2] - self._p("MIS_TAKEOFF_ALT", 2.5)
         if mode.behaviour is Behaviour.RTL and self.flavour.name == "px4":
             self._start_px4_rtl()
+        if mode.behaviour is Behaviour.LAND and self.armed:
+            self._text("land", "")
         self.guidance = self._compute_guidance()
 
     def request_mode(self, mode: Mode | None, t_s: float) -> tuple[int, str | None]:

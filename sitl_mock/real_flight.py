@@ -16,20 +16,24 @@ class RealFlight(Flight):
     """Flight with the measured behaviour of ``self.real`` (never None here)."""
 
     def _start_px4_rtl(self) -> None:
-        """PX4 RTL: climb to the return altitude (RTL_RETURN_ALT, RTL_CONE_ANG), fly home, land;
-        within NAV_ACC_RAD of home it lands at once."""
+        """PX4 RTL: climb to the return altitude, fly home, land; within NAV_ACC_RAD of home it
+        lands at once. The return altitude is PX4's (navigator RTL
+        calculate_return_alt_from_cone_half_angle): RTL_RETURN_ALT, or within RTL_MIN_DIST of
+        home the cone height dist / tan(RTL_CONE_ANG) if lower; at least 2 NAV_ACC_RAD and the
+        current height (measured: "RTL: start return at 497 m (7 m above destination)" 7 m
+        from home, bench/autopilot_table.py)."""
         dn, de = self.home_ned[0] - self.pos[0], self.home_ned[1] - self.pos[1]
         dist = math.hypot(dn, de)
-        if dist < self._p("NAV_ACC_RAD", 2.0):
+        acc_rad = self._p("NAV_ACC_RAD", 2.0)
+        if dist < acc_rad:
             self._rtl_phase, self._rtl_landing = "land", True
             self._say(SEV_INFO, "RTL: land at destination")
             return
-        ret, desc = self._p("RTL_RETURN_ALT", 60.0), self._p("RTL_DESCEND_ALT", 30.0)
+        alt = self._p("RTL_RETURN_ALT", 60.0)
         cone = self._p("RTL_CONE_ANG", 45.0)
-        alt = ret
-        if 0.0 < cone < 90.0:
-            alt = min(max(dist / math.tan(math.radians(cone)), min(ret, desc)), ret)
-        alt = max(alt, self.home_ned[2] - self.pos[2])
+        if cone > 0.0 and dist <= self._p("RTL_MIN_DIST", 10.0):
+            alt = min(dist / math.tan(math.radians(min(max(cone, 1.0), 89.0))), alt)
+        alt = max(alt, 2.0 * acc_rad, self.home_ned[2] - self.pos[2])
         self._rtl_down = self.home_ned[2] - alt
         self._rtl_phase = "climb"
         amsl = self.home_amsl_m + alt

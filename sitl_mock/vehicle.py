@@ -137,6 +137,7 @@ class Vehicle:
         self.estimator = Estimator(self.real, self.flavour.name, self.home_geo, boot_ned_m, t_s,
                                    self.rng, self.ekf_warmup_s, self.noise_rng)
         self._since_boot_s = -1.0
+        self._origin_told: tuple[int, int, int] | None = None
         self.flight.has_position = False
         self.flight.not_ready = self.estimator.not_ready(t_s)
 
@@ -233,6 +234,9 @@ class Vehicle:
         if f.mode_version != self._mode_seen:  # tell clients at once, not at the next 1 Hz
             self._mode_seen = f.mode_version
             out.append(tm.heartbeat(self, t_s))
+        if self._origin_due(t_s):     # PX4: once when the EKF gets its origin, not streamed
+            self._origin_told = self.origin_geo
+            out.append(tm.gps_global_origin(self, t_s))
         if f.home_version != self._home_seen:
             self._home_seen = f.home_version
             if est is None or est.available(mav.MAVLINK_MSG_ID_HOME_POSITION, t_s):
@@ -375,6 +379,16 @@ class Vehicle:
         else:  # the controller sees it after the measured transport delay
             self._pending_sp.append((t_s + self.real.setpoint_delay_s, (vel, acc, yaw, yaw_rate)))
         return []
+
+    def _origin_due(self, t_s: float) -> bool:
+        """Realistic PX4 sends GPS_GLOBAL_ORIGIN once, when its origin is (re)set, from its first
+        HEARTBEAT on (measured by bench/autopilot_table.py: one message unasked, at 1.5-1.6 s;
+        echoed at once after SET_GPS_GLOBAL_ORIGIN)."""
+        est = self.estimator
+        if est is None or self.flavour.name != "px4" or self.origin_geo is None:
+            return False
+        return self.origin_geo != self._origin_told \
+            and est.since_boot(t_s) >= est.real.first_heartbeat_s
 
     def _on_set_origin(self, msg: Msg, t_s: float) -> list[Msg]:
         """SET_GPS_GLOBAL_ORIGIN: PX4 uses it without GPS; ArduPilot until it has an origin."""

@@ -96,7 +96,7 @@ class Px4:
         return f"udpout:127.0.0.1:{18570 + self.instance}"
 
 
-def _package(run_dir: Path) -> Path:
+def px4_package(run_dir: Path) -> Path:
     """run.sh of a PX4 package whose ``bin/px4-*`` module links work.
 
     PX4 runs its modules as ``bin/px4-<module>`` links to ``bin/px4``; a copy that turned the
@@ -124,7 +124,7 @@ def px4s(homes: list[tuple[float, float, float]], run_dir: Path,
         raise AssertionError(f"PX4_SITL={PX4_SITL}: no such file")
     started: list[Px4] = []
     used: set[int] = set()
-    run_sh = _package(run_dir)
+    run_sh = px4_package(run_dir)
     try:
         for k, (lat, lon, alt) in enumerate(homes):
             n = _free_instance(used)
