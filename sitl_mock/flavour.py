@@ -249,6 +249,9 @@ class Realism:
     """Mode of a vehicle started in the air ('' = the flavour's hold mode)."""
     land_mode_detect_s: Span | None = None
     """Touchdown -> land detector in the land mode, if it differs (ArduCopter LAND)."""
+    land_mode_disarm_s: Span | None = None
+    """Touchdown -> a GCS disarm is accepted in the land mode before the land detector's
+    ON_GROUND (PX4: at "maybe landed") [s]; None: only once ON_GROUND."""
     disarm_on_land_mode: bool = False
     """Disarm as soon as the land detector triggers in the land mode (ArduCopter LAND)."""
     needs_rc: tuple[str, ...] = ()
@@ -344,6 +347,9 @@ PX4_REAL = Realism(
                                     # after touchdown" accepted 3.8–6.8 s: both in 3.8–5.4
     land_mode_detect_s=Span(5.4, 5.5),  # "MAV_CMD_NAV_LAND from 2 m": ON_GROUND 5.4 s after
                                         # touchdown, auto-disarm 7.4–7.5 s (COM_DISARM_LAND 2)
+    land_mode_disarm_s=Span(1.8, 2.5),  # bench/autopilot_table.py: GCS disarm accepted 6.4–7.1 s
+                                        # after NAV_LAND from 2 m (touchdown 4.3–4.75 s), before
+                                        # ON_GROUND
     loss_from_receipt=False,        # "setpoints stop": AUTO.RTL 1.1–1.5 s after the last one
     setpoint_delay_s=0.125,         # "1 m/s OFFBOARD velocity step": dead 0.22–0.27 s,
     quad=QuadParams(                # t63 0.97–1.37 s, t90 3.4–4.9 s, peak 1.33–1.45 m/s²

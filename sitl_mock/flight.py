@@ -70,6 +70,7 @@ class Flight:
         """Realistic: the land detector's verdict (lags touchdown by Realism.land_detect_s)."""
         self.touchdown_s: float | None = None
         self._detect_after_s = 0.0
+        self._disarm_after_s = math.inf
         self.not_ready: str | None = None
         """Realistic: why the estimator / prearm checks do not allow arming yet (vehicle.py)."""
         self.has_position = True
@@ -249,7 +250,7 @@ class Flight:
         self._last_t = t_s
         if not self.armed:
             return ACCEPTED, None
-        if not self.grounded and not force:
+        if not self.grounded and not force and not self._may_disarm(t_s):
             return self._reject("Disarming denied: not landed", "deny_disarm")
         self.armed = False
         self.failsafe = None
@@ -355,6 +356,10 @@ class Flight:
 
     def _land_detector(self, t_s: float) -> bool:
         """Realistic land detector (RealFlight); True when its verdict changed."""
+        return False
+
+    def _may_disarm(self, t_s: float) -> bool:
+        """Realistic: a GCS disarm accepted before the land detector's verdict (RealFlight)."""
         return False
 
     def _update_climb_limit(self, t_s: float) -> bool:

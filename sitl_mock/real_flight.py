@@ -58,6 +58,8 @@ class RealFlight(Flight):
             span = real.land_mode_detect_s if (real.land_mode_detect_s and self.behaviour
                                                is Behaviour.LAND) else real.land_detect_s
             self._detect_after_s = span.draw(self.rng)
+            if real.land_mode_disarm_s is not None:
+                self._disarm_after_s = real.land_mode_disarm_s.draw(self.rng)
             return False
         if t_s - self.touchdown_s < self._detect_after_s:
             return False
@@ -65,6 +67,14 @@ class RealFlight(Flight):
         self._rtl_phase = ""
         self._text("landing_detected", "")
         return True
+
+    def _may_disarm(self, t_s: float) -> bool:
+        """PX4 in its land mode accepts a GCS disarm at "maybe landed", before ON_GROUND
+        (Realism.land_mode_disarm_s after touchdown)."""
+        real = self.real
+        return real is not None and real.land_mode_disarm_s is not None \
+            and self.behaviour is Behaviour.LAND and self.touchdown_s is not None \
+            and t_s - self.touchdown_s >= self._disarm_after_s
 
     def _update_climb_limit(self, t_s: float) -> bool:
         """Realistic PX4 takeoff from the ground: no lift for spool_s after arming; from the

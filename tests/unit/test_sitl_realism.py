@@ -16,6 +16,7 @@ from tests.unit.sitl_probe import (
     ACCEPTED,
     ARM,
     ESS,
+    LAND,
     LPN,
     PX4_HOLD,
     REQUEST,
@@ -401,3 +402,20 @@ def test_ap_home_position_comes_with_a_shortened_origin():
     ack, home = p.ls.command(REQUEST, mav.MAVLINK_MSG_ID_HOME_POSITION)
     assert ack.result == ACCEPTED and home.get_type() == "HOME_POSITION"
     assert (home.x, home.y) == (0.0, 0.0)  # its own frame: home is where it booted
+
+
+def test_px4_nav_land_gcs_disarm_accepted_at_maybe_landed_before_on_ground():
+    # bench/autopilot_table.py on real PX4: a GCS disarm tried every 0.3 s from touchdown was
+    # accepted 6.4-7.1 s after NAV_LAND from 2 m (touchdown 4.3-4.75 s), before ON_GROUND
+    p = px4()
+    p.boot()
+    p.airborne(2.0)
+    assert p.result(LAND) == ACCEPTED
+    t_td = p.until(lambda: bool(p.ls.fleet.state.on_ground[0]), 30.0)
+    answers = []
+    while p.ls.v.flight.armed and p.ls.t_s - t_td < 10.0:
+        answers.append((p.ls.t_s - t_td, p.result(ARM, 0)))
+        p.ls.run(0.3)
+    accepted = [t for t, r in answers if r == ACCEPTED]
+    assert accepted and 1.8 <= accepted[0] <= 2.5 + 0.35, answers
+    assert {r for t, r in answers if t < 1.8} == {TEMP_REJECTED}
