@@ -43,7 +43,7 @@ class Estimator:
         self.origin_ned_m: list[float] | None = None
         self.origin_geo: tuple[int, int, int] | None = None
         """GPS_GLOBAL_ORIGIN (lat degE7, lon degE7, alt mm AMSL)."""
-        self.announced_ready = self.announced_gps = False
+        self.announced_ready = self.announced_gps = self.announced_preflight = False
         self._noise_rng = noise_rng if noise_rng is not None else rng
 
     def since_boot(self, t_s: float) -> float:
@@ -59,24 +59,30 @@ class Estimator:
         self.origin_geo = geo or tm.ned_to_geodetic(h.lat_deg, h.lon_deg, h.alt_amsl_m,
                                                     origin_ned_m)
 
-    def update(self, t_s: float, has_gps: bool) -> list[str]:
-        """Advance the timeline; returns the status texts due (origin set, ready)."""
-        texts = []
+    def update(self, t_s: float, has_gps: bool) -> list[tuple[int, str]]:
+        """Advance the timeline; returns the status texts due (severity, text): the pre-flight
+        failure at the first HEARTBEAT while not ready, origin set, GPS in use, ready."""
+        texts: list[tuple[int, str]] = []
         since = self.since_boot(t_s)
+        if not self.announced_preflight and since >= self.real.first_heartbeat_s \
+                and self.not_ready(t_s) is not None:
+            self.announced_preflight = True
+            if self.real.texts["preflight"]:
+                texts.append((mav.MAV_SEVERITY_CRITICAL, self.real.texts["preflight"]))
         if self.origin_ned_m is None and has_gps and since >= self.origin_at_s:
             n, e, _ = self.boot_ned_m
             self.set_origin([n, e, -self.z_offset_m])
             if self.real.texts["origin"]:
-                texts.append(self.real.texts["origin"])
+                texts.append((mav.MAV_SEVERITY_INFO, self.real.texts["origin"]))
         gps_s = self.origin_at_s + self.real.gps_after_origin_s
         if not self.announced_gps and has_gps and since >= gps_s:
             self.announced_gps = True
             if self.real.texts["gps"]:
-                texts.append(self.real.texts["gps"])
+                texts.append((mav.MAV_SEVERITY_INFO, self.real.texts["gps"]))
         if self.not_ready(t_s) is None and not self.announced_ready:
             self.announced_ready = True
             if self.real.texts["ready"]:
-                texts.append(self.real.texts["ready"])
+                texts.append((mav.MAV_SEVERITY_INFO, self.real.texts["ready"]))
         return texts
 
     def not_ready(self, t_s: float) -> str | None:

@@ -204,7 +204,7 @@ class Realism:
     texts: dict[str, str]
     """STATUSTEXT per event ('' = none): armed, disarmed, disarmed_land, disarmed_idle,
     deny_disarm, deny_takeoff, takeoff_detected, landing_detected, failsafe, ready, origin, gps,
-    land (entering the land mode)."""
+    land (entering the land mode), preflight (at the first HEARTBEAT while not ready)."""
     telemetry_from_s: float
     """Nothing at all is sent (or answered) before this, after boot [s]."""
     first_heartbeat_s: float
@@ -277,7 +277,7 @@ ARDUPILOT_REAL = Realism(
            "deny_disarm": "", "deny_takeoff": "",  # "disarm" / "takeoff" rows: FAILED, no text
            "takeoff_detected": "", "landing_detected": "", "failsafe": "",
            "ready": "", "origin": "EKF3 IMU0 origin set", "gps": "EKF3 IMU0 is using GPS",
-           "land": ""},
+           "land": "", "preflight": ""},
     telemetry_from_s=0.0,
     first_heartbeat_s=0.0,
     origin_s=28.0,                  # "start-up": local position ≈28 s after boot (EKF origin)
@@ -329,8 +329,11 @@ PX4_REAL = Realism(
            "disarmed_idle": "Disarmed by auto preflight disarming",
            "deny_disarm": "Disarming denied: not landed", "deny_takeoff": "",
            "takeoff_detected": "Takeoff detected", "landing_detected": "Landing detected",
-           "failsafe": "Failsafe activated", "ready": "Ready for takeoff!", "origin": "",
-           "gps": "", "land": "Landing at current position"},
+           "failsafe": "Failsafe activated", "origin": "", "gps": "",
+           "land": "Landing at current position",
+           # bench/autopilot_table.py, 3 runs: never "Ready for takeoff!" as a STATUSTEXT; this
+           # (CRITICAL) at start-up, before the pre-arm bit
+           "ready": "", "preflight": "Preflight Fail: heading estimate not stable"},
     telemetry_from_s=0.5,           # "start-up": LOCAL_POSITION_NED and GPS fix after 0.5 s,
     first_heartbeat_s=1.3,          # before the first HEARTBEAT (1.3 s); GPS_GLOBAL_ORIGIN 1.3 s
     origin_s=0.5,

@@ -212,8 +212,7 @@ class Vehicle:
             self._pending_fault = None
         est = self.estimator
         if est is not None:
-            for text in est.update(t_s, self.has_gps):
-                f.events.append((mav.MAV_SEVERITY_INFO, text))
+            f.events.extend(est.update(t_s, self.has_gps))
             f.has_position = est.origin_ned_m is not None
             f.not_ready = est.not_ready(t_s)
             since, before = est.since_boot(t_s), self._since_boot_s

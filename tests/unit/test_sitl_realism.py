@@ -169,7 +169,9 @@ def test_px4_startup_timeline(seed):
     assert p.first("HOME_POSITION") == pytest.approx(2.3, abs=0.03)
     assert 5.4 <= t_ready <= 7.5 + 1.0  # SYS_STATUS at 1 Hz
     standby = p.first("HEARTBEAT", lambda m: m.system_status == mav.MAV_STATE_STANDBY)
-    assert 4.4 <= standby <= 5.4 + 1.0 and "Ready for takeoff!" in p.texts()
+    assert 4.4 <= standby <= 5.4 + 1.0
+    # bench/autopilot_table.py on real PX4 (3 runs): no "Ready for takeoff!" STATUSTEXT, this
+    assert p.texts()[:1] == ["Preflight Fail: heading estimate not stable"], p.texts()
 
 
 def test_px4_seeded_draws_are_deterministic():
