@@ -288,7 +288,7 @@ def landing(p: Probe, t_land: float, ground_z: float) -> dict[str, Any]:
     return out
 
 
-def boot(target: str, run_dir: Path) -> tuple[subprocess.Popen[bytes], str]:
+def boot(target: str, run_dir: Path, seed: int = 1) -> tuple[subprocess.Popen[bytes], str]:
     """Start the target; its process and the GCS endpoint."""
     env = {**os.environ, "PX4_PARAM_SDLOG_MODE": "-1", "PX4_PARAM_MAV_SYS_ID": "1",
            "PX4_RUN_DIR": str(run_dir)}
@@ -301,17 +301,17 @@ def boot(target: str, run_dir: Path) -> tuple[subprocess.Popen[bytes], str]:
     else:
         port = free_udp_ports(1)
         cmd = [sys.executable, "-m", "sitl_mock", "--autopilot", "px4", "--gcs", "none",
-               "--base-port", str(port), "--seed", "1"]
+               "--base-port", str(port), "--seed", str(seed)]
         endpoint = f"udpout:127.0.0.1:{port}"
     proc = subprocess.Popen(cmd, env=env, cwd=run_dir, stdout=out, stderr=subprocess.STDOUT,
                             start_new_session=True)
     return proc, endpoint
 
 
-def measure(target: str) -> dict[str, Any]:
+def measure(target: str, seed: int = 1) -> dict[str, Any]:
     with tempfile.TemporaryDirectory(prefix="autopilot_table_") as tmp:
         t0 = time.monotonic()
-        proc, endpoint = boot(target, Path(tmp))
+        proc, endpoint = boot(target, Path(tmp), seed)
         p = Probe(endpoint, t0)
         try:
             result: dict[str, Any] = {"target": target, **startup(p)}
@@ -388,12 +388,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--target", choices=("px4-sitl", "mock"))
     ap.add_argument("--out", type=Path)
+    ap.add_argument("--seed", type=int, default=1, help="sitl-mock's --seed (its draws)")
     ap.add_argument("--compare", nargs="+", type=Path, metavar="RUN.json")
     args = ap.parse_args()
     if args.compare:
         print(compare(args.compare))
         return
-    result = measure(args.target)
+    result = measure(args.target, args.seed)
     text = json.dumps(result, indent=1)
     if args.out:
         args.out.write_text(text)

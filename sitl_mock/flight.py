@@ -253,6 +253,8 @@ class Flight:
         if not self.grounded and not force and not self._may_disarm(t_s):
             return self._reject("Disarming denied: not landed", "deny_disarm")
         self.armed = False
+        if self.real and self.on_ground:
+            self.landed = True  # disarmed on the ground: the land detector says landed at once
         self.failsafe = None
         self._guided_takeoff = False
         self._rtl_phase = ""

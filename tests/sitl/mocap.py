@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import socket
+import threading
 import time
 
 import numpy as np
@@ -36,20 +37,24 @@ def rot_ned_frd_of_quat(q_wxyz: list[float]) -> np.ndarray:
 
 
 class MocapFromTruth:
-    """One rigid body (id 1): true state -> one mocap frame to the daemon per call."""
+    """True state of one body -> one mocap frame (that body alone) to the daemon per call;
+    callable from several truth threads (one per vehicle)."""
 
     def __init__(self, port: int, origin: tuple[float, float, float]) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.addr, self.origin, self.frames = ("127.0.0.1", port), origin, 0
         self.enu_from_ned = np.array(ENU_TO_NED)       # its own inverse
+        self._lock = threading.Lock()
 
-    def send(self, lat_deg: float, lon_deg: float, alt_m: float, r_ned_frd: np.ndarray) -> None:
+    def send(self, lat_deg: float, lon_deg: float, alt_m: float, r_ned_frd: np.ndarray,
+             body_id: int = 1) -> None:
         n, e, d = fleet_ned_of(lat_deg, lon_deg, alt_m, self.origin)
         r_mocap_flu = self.enu_from_ned @ r_ned_frd @ FRD_TO_FLU
-        self.frames += 1
-        self.sock.sendto(encode_frame(self.frames, time.monotonic_ns() // 1000, np.array([1]),
-                                      np.array([[e, n, -d]]), matrix_to_quat(r_mocap_flu[None])),
-                         self.addr)
+        with self._lock:
+            self.frames += 1
+            self.sock.sendto(encode_frame(self.frames, time.monotonic_ns() // 1000,
+                                          np.array([body_id]), np.array([[e, n, -d]]),
+                                          matrix_to_quat(r_mocap_flu[None])), self.addr)
 
     def close(self) -> None:
         self.sock.close()

@@ -23,6 +23,11 @@ from pymavlink import mavutil
 
 from tests.sitl.ardupilot import REPO, TRUTH_SYSID, Truth
 
+#: PX4 on external vision only (its README, "Mocap instead of GPS"): no GPS, no magnetometer, no
+#: baro height; EKF2 fuses vision position and yaw.
+EV_ONLY = {"SENS_EN_GPSSIM": 0, "SYS_HAS_GPS": 0, "EKF2_GPS_CTRL": 0, "SENS_EN_MAGSIM": 0,
+           "SYS_HAS_MAG": 0, "EKF2_MAG_TYPE": 5, "EKF2_EV_CTRL": 11, "EKF2_HGT_REF": 3,
+           "EKF2_BARO_CTRL": 0, "EKF2_EV_DELAY": 0}
 PX4_SITL = Path(os.environ.get("PX4_SITL", REPO.parent / "shared/tools/px4/run.sh"))
 MSG_HIL_STATE_QUATERNION = 115
 

@@ -24,9 +24,10 @@ from tests.sitl.px4 import px4s
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(600)]
 FLEET_ORIGIN = (47.397742, 8.545594, 489.4)
 ALT_M = 2.5
-#: PX4's GPS estimate is 0.3-1.2 m off the truth (its README; measured here at d_sep 1.0: 0.80 m
-#: true for 1.07 m believed in a pair, 0.88 m for 1.07 m PX4 + ArduCopter): on GPS the daemon
-#: keeps 1.5 m so that the thesis's 1.0 m (check_head_on's default) holds for real.
+#: On GPS the PX4 tests fly d_sep 1.5 m, and check_head_on holds the truth to those 1.5 m (the
+#: d_sep flown, read from the log). At the thesis's 1.0 m, PX4's GPS estimate error (0.3-1.2 m,
+#: its README) gave 0.80 m true for 1.07 m believed; at 1.5 m the PX4 + ArduCopter pair is still
+#: 0.05-0.2 m short of it in 2 of 4 runs (docs/autopilots.md).
 GPS_MARGIN = "[drca]\nd_sep_m = 1.5\n"
 
 

@@ -21,14 +21,10 @@ from gcs.log.flightlog import read_log
 from tests.sitl.ardupilot import free_udp_port
 from tests.sitl.head_on import run_daemon
 from tests.sitl.mocap import MocapFromTruth, rot_ned_frd_of_quat
-from tests.sitl.px4 import px4s
+from tests.sitl.px4 import EV_ONLY, px4s
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(600)]
 HOME = (47.397742, 8.545594, 489.4)
-#: PX4 on external vision only (tools/px4/README.md): no GPS, no magnetometer, no baro height.
-EV_ONLY = {"SENS_EN_GPSSIM": 0, "SYS_HAS_GPS": 0, "EKF2_GPS_CTRL": 0, "SENS_EN_MAGSIM": 0,
-           "SYS_HAS_MAG": 0, "EKF2_MAG_TYPE": 5, "EKF2_EV_CTRL": 11, "EKF2_HGT_REF": 3,
-           "EKF2_BARO_CTRL": 0, "EKF2_EV_DELAY": 0}
 GOAL_NE_M = (3.0, 0.0)
 LEG = f"""vehicle 1, start => (0, 0);
 takeoff 1, alt => 1.0;

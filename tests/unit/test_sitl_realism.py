@@ -421,3 +421,5 @@ def test_px4_nav_land_gcs_disarm_accepted_at_maybe_landed_before_on_ground():
     accepted = [t for t, r in answers if r == ACCEPTED]
     assert accepted and 1.8 <= accepted[0] <= 2.5 + 0.35, answers
     assert {r for t, r in answers if t < 1.8} == {TEMP_REJECTED}
+    p.ls.run(1.1)  # ON_GROUND follows the disarm (real: 0.1-0.4 s later)
+    assert p.landed_states(t_td)[-1] == mav.MAV_LANDED_STATE_ON_GROUND
