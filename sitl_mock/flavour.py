@@ -203,7 +203,8 @@ class Realism:
 
     texts: dict[str, str]
     """STATUSTEXT per event ('' = none): armed, disarmed, disarmed_land, disarmed_idle,
-    deny_disarm, deny_takeoff, takeoff_detected, landing_detected, failsafe, ready, origin, gps."""
+    deny_disarm, deny_takeoff, takeoff_detected, landing_detected, failsafe, ready, origin, gps,
+    land (entering the land mode), preflight (at the first HEARTBEAT while not ready)."""
     telemetry_from_s: float
     """Nothing at all is sent (or answered) before this, after boot [s]."""
     first_heartbeat_s: float
@@ -248,6 +249,9 @@ class Realism:
     """Mode of a vehicle started in the air ('' = the flavour's hold mode)."""
     land_mode_detect_s: Span | None = None
     """Touchdown -> land detector in the land mode, if it differs (ArduCopter LAND)."""
+    land_mode_disarm_s: Span | None = None
+    """Touchdown -> a GCS disarm is accepted in the land mode before the land detector's
+    ON_GROUND (PX4: at "maybe landed") [s]; None: only once ON_GROUND."""
     disarm_on_land_mode: bool = False
     """Disarm as soon as the land detector triggers in the land mode (ArduCopter LAND)."""
     needs_rc: tuple[str, ...] = ()
@@ -272,7 +276,8 @@ ARDUPILOT_REAL = Realism(
            "disarmed_land": "Disarming motors", "disarmed_idle": "Disarming motors",
            "deny_disarm": "", "deny_takeoff": "",  # "disarm" / "takeoff" rows: FAILED, no text
            "takeoff_detected": "", "landing_detected": "", "failsafe": "",
-           "ready": "", "origin": "EKF3 IMU0 origin set", "gps": "EKF3 IMU0 is using GPS"},
+           "ready": "", "origin": "EKF3 IMU0 origin set", "gps": "EKF3 IMU0 is using GPS",
+           "land": "", "preflight": ""},
     telemetry_from_s=0.0,
     first_heartbeat_s=0.0,
     origin_s=28.0,                  # "start-up": local position ≈28 s after boot (EKF origin)
@@ -324,8 +329,11 @@ PX4_REAL = Realism(
            "disarmed_idle": "Disarmed by auto preflight disarming",
            "deny_disarm": "Disarming denied: not landed", "deny_takeoff": "",
            "takeoff_detected": "Takeoff detected", "landing_detected": "Landing detected",
-           "failsafe": "Failsafe activated", "ready": "Ready for takeoff!", "origin": "",
-           "gps": ""},
+           "failsafe": "Failsafe activated", "origin": "", "gps": "",
+           "land": "Landing at current position",
+           # bench/autopilot_table.py, 3 runs: never "Ready for takeoff!" as a STATUSTEXT; this
+           # (CRITICAL) at start-up, before the pre-arm bit
+           "ready": "", "preflight": "Preflight Fail: heading estimate not stable"},
     telemetry_from_s=0.5,           # "start-up": LOCAL_POSITION_NED and GPS fix after 0.5 s,
     first_heartbeat_s=1.3,          # before the first HEARTBEAT (1.3 s); GPS_GLOBAL_ORIGIN 1.3 s
     origin_s=0.5,
@@ -336,12 +344,15 @@ PX4_REAL = Realism(
                 M.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0, M.MAVLINK_MSG_ID_VFR_HUD: 4.0,
                 M.MAVLINK_MSG_ID_HEARTBEAT: 1.0, M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
                 M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
-                M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5, M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
-                M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 0.5},  # "GPS_GLOBAL_ORIGIN streamed"
+                M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5, M.MAVLINK_MSG_ID_HOME_POSITION: 0.5},
+                # GPS_GLOBAL_ORIGIN: once, when set (vehicle.py; bench/autopilot_table.py)
     land_detect_s=Span(3.8, 5.4),   # "ON_GROUND after touchdown" 1.2–5.4 s and "GCS disarm
                                     # after touchdown" accepted 3.8–6.8 s: both in 3.8–5.4
     land_mode_detect_s=Span(5.4, 5.5),  # "MAV_CMD_NAV_LAND from 2 m": ON_GROUND 5.4 s after
                                         # touchdown, auto-disarm 7.4–7.5 s (COM_DISARM_LAND 2)
+    land_mode_disarm_s=Span(1.8, 2.5),  # bench/autopilot_table.py: GCS disarm accepted 6.4–7.1 s
+                                        # after NAV_LAND from 2 m (touchdown 4.3–4.75 s), before
+                                        # ON_GROUND
     loss_from_receipt=False,        # "setpoints stop": AUTO.RTL 1.1–1.5 s after the last one
     setpoint_delay_s=0.125,         # "1 m/s OFFBOARD velocity step": dead 0.22–0.27 s,
     quad=QuadParams(                # t63 0.97–1.37 s, t90 3.4–4.9 s, peak 1.33–1.45 m/s²
@@ -374,6 +385,7 @@ PX4_REAL = Realism(
         ("RTL_RETURN_ALT", 60.0, F32),   # "setpoints stop": RTL climbs to the return altitude
         ("RTL_DESCEND_ALT", 30.0, F32),
         ("RTL_CONE_ANG", 45.0, I32),
+        ("RTL_MIN_DIST", 10.0, F32),     # within it the cone caps the return altitude
         ("NAV_ACC_RAD", 2.0, F32),       # RTL lands directly within this of home
         ("SYS_HAS_GPS", 1.0, I32),       # 0: no origin until SET_GPS_GLOBAL_ORIGIN
         ("EKF2_GPS_CTRL", 7.0, I32),

@@ -70,6 +70,7 @@ class Flight:
         """Realistic: the land detector's verdict (lags touchdown by Realism.land_detect_s)."""
         self.touchdown_s: float | None = None
         self._detect_after_s = 0.0
+        self._disarm_after_s = math.inf
         self.not_ready: str | None = None
         """Realistic: why the estimator / prearm checks do not allow arming yet (vehicle.py)."""
         self.has_position = True
@@ -196,6 +197,8 @@ class Flight:
             self._takeoff_down = self.home_ned[2] - self._p("MIS_TAKEOFF_ALT", 2.5)
         if mode.behaviour is Behaviour.RTL and self.flavour.name == "px4":
             self._start_px4_rtl()
+        if mode.behaviour is Behaviour.LAND and self.armed:
+            self._text("land", "")
         self.guidance = self._compute_guidance()
 
     def request_mode(self, mode: Mode | None, t_s: float) -> tuple[int, str | None]:
@@ -247,9 +250,11 @@ class Flight:
         self._last_t = t_s
         if not self.armed:
             return ACCEPTED, None
-        if not self.grounded and not force:
+        if not self.grounded and not force and not self._may_disarm(t_s):
             return self._reject("Disarming denied: not landed", "deny_disarm")
         self.armed = False
+        if self.real and self.on_ground:
+            self.landed = True  # disarmed on the ground: the land detector says landed at once
         self.failsafe = None
         self._guided_takeoff = False
         self._rtl_phase = ""
@@ -353,6 +358,10 @@ class Flight:
 
     def _land_detector(self, t_s: float) -> bool:
         """Realistic land detector (RealFlight); True when its verdict changed."""
+        return False
+
+    def _may_disarm(self, t_s: float) -> bool:
+        """Realistic: a GCS disarm accepted before the land detector's verdict (RealFlight)."""
         return False
 
     def _update_climb_limit(self, t_s: float) -> bool:

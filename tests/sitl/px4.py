@@ -14,14 +14,20 @@ import socket
 import subprocess
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from pymavlink import mavutil
 
 from tests.sitl.ardupilot import REPO, TRUTH_SYSID, Truth
 
+#: PX4 on external vision only (its README, "Mocap instead of GPS"): no GPS, no magnetometer, no
+#: baro height; EKF2 fuses vision position and yaw.
+EV_ONLY = {"SENS_EN_GPSSIM": 0, "SYS_HAS_GPS": 0, "EKF2_GPS_CTRL": 0, "SENS_EN_MAGSIM": 0,
+           "SYS_HAS_MAG": 0, "EKF2_MAG_TYPE": 5, "EKF2_EV_CTRL": 11, "EKF2_HGT_REF": 3,
+           "EKF2_BARO_CTRL": 0, "EKF2_EV_DELAY": 0}
 PX4_SITL = Path(os.environ.get("PX4_SITL", REPO.parent / "shared/tools/px4/run.sh"))
 MSG_HIL_STATE_QUATERNION = 115
 
@@ -46,6 +52,8 @@ class SihTruth:
 
     def __init__(self, port: int, sys_id: int) -> None:
         self.sys_id, self.truth = sys_id, Truth()
+        self.on_state: Callable[[Any], None] | None = None
+        """Called on the link's thread with every HIL_STATE_QUATERNION (e.g. to make mocap)."""
         self._conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}",
                                                 source_system=TRUTH_SYSID)
         self._stop = threading.Event()
@@ -67,6 +75,8 @@ class SihTruth:
             if kind == "HIL_STATE_QUATERNION":
                 truth.t_s.append(now)
                 truth.geo.append((msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3))
+                if self.on_state is not None:
+                    self.on_state(msg)
             elif kind == "HEARTBEAT" and msg.get_srcComponent() == 1:
                 armed = bool(msg.base_mode & 128)
                 if not truth.armed_t_s or truth.armed_t_s[-1][1] != armed:
@@ -91,7 +101,7 @@ class Px4:
         return f"udpout:127.0.0.1:{18570 + self.instance}"
 
 
-def _package(run_dir: Path) -> Path:
+def px4_package(run_dir: Path) -> Path:
     """run.sh of a PX4 package whose ``bin/px4-*`` module links work.
 
     PX4 runs its modules as ``bin/px4-<module>`` links to ``bin/px4``; a copy that turned the
@@ -119,7 +129,7 @@ def px4s(homes: list[tuple[float, float, float]], run_dir: Path,
         raise AssertionError(f"PX4_SITL={PX4_SITL}: no such file")
     started: list[Px4] = []
     used: set[int] = set()
-    run_sh = _package(run_dir)
+    run_sh = px4_package(run_dir)
     try:
         for k, (lat, lon, alt) in enumerate(homes):
             n = _free_instance(used)

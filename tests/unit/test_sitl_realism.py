@@ -16,6 +16,7 @@ from tests.unit.sitl_probe import (
     ACCEPTED,
     ARM,
     ESS,
+    LAND,
     LPN,
     PX4_HOLD,
     REQUEST,
@@ -168,7 +169,9 @@ def test_px4_startup_timeline(seed):
     assert p.first("HOME_POSITION") == pytest.approx(2.3, abs=0.03)
     assert 5.4 <= t_ready <= 7.5 + 1.0  # SYS_STATUS at 1 Hz
     standby = p.first("HEARTBEAT", lambda m: m.system_status == mav.MAV_STATE_STANDBY)
-    assert 4.4 <= standby <= 5.4 + 1.0 and "Ready for takeoff!" in p.texts()
+    assert 4.4 <= standby <= 5.4 + 1.0
+    # bench/autopilot_table.py on real PX4 (3 runs): no "Ready for takeoff!" STATUSTEXT, this
+    assert p.texts()[:1] == ["Preflight Fail: heading estimate not stable"], p.texts()
 
 
 def test_px4_seeded_draws_are_deterministic():
@@ -401,3 +404,22 @@ def test_ap_home_position_comes_with_a_shortened_origin():
     ack, home = p.ls.command(REQUEST, mav.MAVLINK_MSG_ID_HOME_POSITION)
     assert ack.result == ACCEPTED and home.get_type() == "HOME_POSITION"
     assert (home.x, home.y) == (0.0, 0.0)  # its own frame: home is where it booted
+
+
+def test_px4_nav_land_gcs_disarm_accepted_at_maybe_landed_before_on_ground():
+    # bench/autopilot_table.py on real PX4: a GCS disarm tried every 0.3 s from touchdown was
+    # accepted 6.4-7.1 s after NAV_LAND from 2 m (touchdown 4.3-4.75 s), before ON_GROUND
+    p = px4()
+    p.boot()
+    p.airborne(2.0)
+    assert p.result(LAND) == ACCEPTED
+    t_td = p.until(lambda: bool(p.ls.fleet.state.on_ground[0]), 30.0)
+    answers = []
+    while p.ls.v.flight.armed and p.ls.t_s - t_td < 10.0:
+        answers.append((p.ls.t_s - t_td, p.result(ARM, 0)))
+        p.ls.run(0.3)
+    accepted = [t for t, r in answers if r == ACCEPTED]
+    assert accepted and 1.8 <= accepted[0] <= 2.5 + 0.35, answers
+    assert {r for t, r in answers if t < 1.8} == {TEMP_REJECTED}
+    p.ls.run(1.1)  # ON_GROUND follows the disarm (real: 0.1-0.4 s later)
+    assert p.landed_states(t_td)[-1] == mav.MAV_LANDED_STATE_ON_GROUND
