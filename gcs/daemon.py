@@ -144,7 +144,8 @@ class ControlLoop:
         kernel is compiled now, not in a tick."""
         self.executor = self.controller.executor
         self.metrics = self.controller.metrics
-        self.fusion = StateFusion(n, params.d_sep_m)
+        self.fusion = StateFusion(n, params.d_sep_m,
+                                  telemetry_error_m=settings.fleet.telemetry_error_m)
         self.monitor = VelocityMonitor(n)
         self.stats = LoopStats()
         self.state = RunState()

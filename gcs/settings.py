@@ -230,6 +230,10 @@ class FleetSettings:
     origin (sitl-mock, a mocap lab)."""
     start_tolerance_m: float = 1.0
     """Before arming, every vehicle must be this close (horizontally) to its mission start [m]."""
+    telemetry_error_m: float = 0.0
+    """How far a position from a vehicle's own telemetry (its GPS/EKF estimate, not mocap) may
+    be from the truth [m]. DRCA keeps each pair apart by d_sep plus both vehicles' errors, so
+    the *true* separation stays >= d_sep (docs/autopilots.md: 0.25 for PX4 SITL on GPS)."""
 
     def __post_init__(self) -> None:
         if self.origin is not None:
@@ -327,6 +331,7 @@ RANGES: dict[str, Range] = {
     "gcs.realtime_priority": Range(0, 99),
     "gcs.ready_timeout_s": Range(0, 3600, lo_open=True),
     "fleet.start_tolerance_m": Range(0, 1000, lo_open=True),
+    "fleet.telemetry_error_m": Range(0, 10),
     "vehicle.system_id": Range(1, 254),
     "vehicle.mocap_id": Range(1, 65535),
     "mocap.body_names": Range(1, 65535),

@@ -9,6 +9,8 @@ limit, no jump the speed limit forbids); rejected samples are counted per vehicl
    d_sep + 2 min(s_last * age, cap) that grows with the time it has been unseen, so the others
    keep clear of everywhere it may have gone; it is "stale" and gets no setpoints;
 4. never seen: source "none", position NaN.
+A vehicle flown on its telemetry also gets d_sep + 2 telemetry_error_m: a pair uses the mean of
+its two separations, so the pair keeps d_sep plus both estimates' errors between them.
 Pure numpy; arrays are (N, 3) NED, rows are vehicles.
 """
 
@@ -51,8 +53,10 @@ class StateFusion:
     """Keeps the last fresh state of N vehicles between ticks."""
 
     def __init__(self, n: int, d_sep_m: float, uncertainty_cap_m: float = 2.0,
-                 plausibility: Plausibility | None = None) -> None:
+                 plausibility: Plausibility | None = None,
+                 telemetry_error_m: float = 0.0) -> None:
         self.d_sep_m = d_sep_m
+        self.telemetry_error_m = telemetry_error_m
         self.cap_m = uncertainty_cap_m
         self.plausibility = plausibility or Plausibility()
         self.last_pos = np.full((n, 3), np.nan)
@@ -102,6 +106,7 @@ class StateFusion:
         vel = np.where(fresh[:, None], vel, 0.0)
         age = np.where(fresh, age, np.where(known, unseen_s, np.inf))
         growth = np.where(stale, 2.0 * np.minimum(self.last_speed * unseen_s, self.cap_m), 0.0)
+        growth += np.where(use_tel, 2.0 * self.telemetry_error_m, 0.0)
         source = tuple(SOURCES[k] for k in np.select(
             [use_mocap, use_tel, stale], [0, 1, 2], 3))
         return FleetSnapshot(pos, vel, source, age, fresh, self.d_sep_m + growth)

@@ -16,14 +16,17 @@ from tests.sitl.ardupilot import REPO, Truth
 
 
 def fleet_config(tmp_path: Path, endpoints: list[str], origin: tuple[float, float, float],
-                 extra: str = "", failsafe: str = "set") -> Path:
+                 extra: str = "", failsafe: str = "set", telemetry_error_m: float = 0.25) -> Path:
+    """Vehicles flown on their own GPS telemetry: DRCA keeps ``telemetry_error_m`` per vehicle
+    on top of d_sep (fleet.telemetry_error_m; PX4 SITL's GPS estimate was 0.15-0.2 m off)."""
     vehicles = "".join(f'[[vehicle]]\nsystem_id = {k + 1}\nendpoint = "{e}"\n'
                        for k, e in enumerate(endpoints))
     path = tmp_path / "fleet.toml"
     path.write_text(f'[gcs]\nlog_dir = "{tmp_path}"\nconnect_timeout_s = 30\n'
                     f'ready_timeout_s = 120\nfailsafe = "{failsafe}"\n[mocap]\nsource = "none"\n'
                     f'[zenoh]\nenabled = false\n'
-                    f'[fleet]\norigin = {list(origin)}\nstart_tolerance_m = 1.0\n{extra}'
+                    f'[fleet]\norigin = {list(origin)}\nstart_tolerance_m = 1.0\n'
+                    f'telemetry_error_m = {telemetry_error_m}\n{extra}'
                     f'{vehicles}')
     return path
 

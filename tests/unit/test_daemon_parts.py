@@ -111,6 +111,15 @@ def test_state_fusion_prefers_mocap_then_telemetry_then_last_known():
     assert never.source == ("none",) and np.isnan(never.pos_ned_m).all()
 
 
+def test_telemetry_positions_carry_their_error_into_the_pair_separation():
+    f = StateFusion(1, d_sep_m=1.0, telemetry_error_m=0.25)
+    assert _fuse(f, 0.0, 0.01, 0.05).d_sep_m[0] == pytest.approx(1.0)       # mocap: exact
+    assert _fuse(f, 1.0, 0.5, 0.05).d_sep_m[0] == pytest.approx(1.5)        # own estimate
+    # a pair uses the mean of its two: d_sep plus both vehicles' errors between them
+    s = _fuse(f, 2.0, 5.0, 5.0)                                              # stale: growth only
+    assert s.d_sep_m[0] == pytest.approx(1.0 + 2 * 0.9 * 1.0)
+
+
 @pytest.mark.parametrize(("bug", "trips"), [
     (lambda v: -v, True), (lambda v: v[:, ::-1], True), (lambda v: v * 0.0, True),
     (lambda v: v + 0.05, False), (lambda v: v, False)])
