@@ -35,11 +35,14 @@ browser-deps:
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; \
 	fi
 
+# pytest-xdist: most networked tests sleep in real time, so 4 workers pay off on 2 cores;
+# --dist loadgroup keeps a module's shared fixture on one worker (tests/conftest.py).
+PYTEST_WORKERS ?= 4
 test: $(STAMP) browser-deps
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 	$(BIN)/lint-imports
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
 
 # Real autopilots (docs/autopilots.md): tests/sitl cold-starts ArduCopter SITL instances and flies
 # them through `drca-gcs run --config`. Not part of `make test` (pytest deselects marker sitl).
