@@ -24,6 +24,11 @@ MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 #: against sitl-mock's realistic PX4 (its measured velocity response, t63 ≈ 1 s, against the
 #: lockstep quadrotor's 0.3 s; measured 0.70-1.19 m), and against --ideal (measured 0.05 m).
 PATH_TOLERANCE_M = {"realistic": 1.5, "ideal": 0.5}
+#: gcs.realtime_priority of the daemons flown here: SCHED_FIFO for the loop thread (docs/daemon.md
+#: "Real-time scheduling"), so the loop keeps its deadline while other tests (make test runs 4
+#: at once) and other jobs load the 2 cores. Measured on scenario 1 --ideal at load average 10:
+#: 376 overruns in 596 ticks on the default scheduler, 1 in 961 with SCHED_FIFO 10.
+REALTIME_PRIORITY = 10
 
 
 def _hausdorff_m(a: np.ndarray, b: np.ndarray) -> float:
@@ -43,7 +48,8 @@ async def test_networked_scenario_matches_lockstep(name, mock, tmp_path):
     mission = load_mission(MISSIONS / f"{name}.mission")
     summary = await run_networked(mission, log_path=tmp_path / "net.mcap",
                                   sitl_args=["--ideal"] if mock == "ideal" else [],
-                                  fleet=FleetSettings() if mock == "ideal" else None)
+                                  fleet=FleetSettings() if mock == "ideal" else None,
+                                  realtime_priority=REALTIME_PRIORITY)
     assert summary["completed"], summary
     assert summary["collisions"] == 0, summary
     # The loop keeps its deadline: a test shares 2 cores with whatever else runs (a fresh CI
@@ -91,7 +97,7 @@ async def _fly_with_proxies(tmp_path: Path, text: str, sitl_args=(), on_flight=N
                 vehicles=tuple(VehicleSettings(s, f"udpout:127.0.0.1:{proxies[s].port}")
                                for s in sorted(ports)),
                 mocap=MocapSettings(listen=f"127.0.0.1:{mocap_listen}"), log_dir=tmp_path,
-                fleet=sim_fleet())
+                fleet=sim_fleet(), realtime_priority=REALTIME_PRIORITY)
             task = asyncio.create_task(run_daemon(settings, mission, log_path=tmp_path / "r.mcap"))
             if on_flight is not None:
                 await on_flight(proxies)

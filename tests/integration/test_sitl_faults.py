@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import functools
 import socket
 import time
@@ -123,7 +124,7 @@ async def test_fuzz_random_datagrams_never_crash_a_vehicle():
                 for port in server.ports:
                     sock.sendto(data, (LOCALHOST, port))
                 if k % 50 == 0:
-                    await asyncio.sleep(0.005)  # let the vehicles read (and the kernel keep up)
+                    await _read_by_every_vehicle(server, k + 1)
             await asyncio.sleep(0.3)
             sock.sendto(frame, (LOCALHOST, server.ports[0]))
             sock.settimeout(2.0)
@@ -136,6 +137,16 @@ async def test_fuzz_random_datagrams_never_crash_a_vehicle():
             assert stats["bad_datagrams"] >= stats["datagrams"] - 2, sys_id  # all but the arm
             assert stats["handler_errors"] == 0
         assert server.vehicles[0].flight.armed and server.ticks > 50
+
+
+async def _read_by_every_vehicle(server, sent: int, timeout_s: float = 2.0) -> None:
+    """Wait until each vehicle has read the ``sent`` datagrams (or ``timeout_s``): the kernel
+    drops what a full socket buffer cannot hold, and on a loaded machine the vehicles read
+    slowly (a fixed 5 ms pause let 40 % of them go at load average 10)."""
+    with contextlib.suppress(TimeoutError):
+        async with asyncio.timeout(timeout_s):
+            while min(st["datagrams"] for st in server.stats().values()) < sent:
+                await asyncio.sleep(0.002)
 
 
 def _recv_until_ack(sock: socket.socket) -> int:
