@@ -1,10 +1,14 @@
 """Suite-wide pytest hooks for running the tests in parallel (``make test`` uses pytest-xdist
 with ``--dist loadgroup``; docs/testing.md).
 
-A module- or class-scoped fixture is built once per worker that runs a test needing it: a test
-module whose tests share one (the README run, the comparison flights) is kept on one worker
-here, so the expensive fixture runs once as it does in a serial run. Every other test is
-scheduled on its own.
+* A module- or class-scoped fixture is built once per worker that runs a test needing it: a test
+  module whose tests share one (the README run, the comparison flights) is kept on one worker
+  here, so the expensive fixture runs once as it does in a serial run. Every other test is
+  scheduled on its own.
+* CPU-bound tests (lockstep flights, Hypothesis, the input fuzz) get a longer default timeout:
+  pytest's 120 s is there to catch hangs, and these run 2-5 times slower than alone when make
+  test's workers and other jobs share the 2 cores (theorem 2's property test: 193 s alone at
+  load average 10). A timeout marked on the test or its module wins.
 """
 
 from __future__ import annotations
@@ -12,6 +16,8 @@ from __future__ import annotations
 import pytest
 
 SHARED_SCOPES = {"module", "class", "package"}
+CPU_BOUND = ("tests/property/", "tests/scenarios/", "tests/unit/test_input_fuzz.py")
+CPU_BOUND_TIMEOUT_S = 600
 
 
 def _uses_shared_fixture(item: pytest.Item) -> bool:
@@ -23,5 +29,8 @@ def _uses_shared_fixture(item: pytest.Item) -> bool:
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
+        path = item.nodeid.split("::", 1)[0]
         if _uses_shared_fixture(item) and item.get_closest_marker("xdist_group") is None:
-            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::", 1)[0]))
+            item.add_marker(pytest.mark.xdist_group(path))
+        if path.startswith(CPU_BOUND) and item.get_closest_marker("timeout") is None:
+            item.add_marker(pytest.mark.timeout(CPU_BOUND_TIMEOUT_S))

@@ -55,7 +55,9 @@ async def test_networked_scenario_matches_lockstep(name, mock, tmp_path):
     # The loop keeps its deadline: a test shares 2 cores with whatever else runs (a fresh CI
     # clone compiles every module on first import), so allow 1 % skipped ticks here; the strict
     # no-overrun target is bench/loop_latency.py's.
-    assert summary["overruns"] <= 0.01 * summary["ticks"], summary
+    assert summary["overruns"] <= 0.01 * summary["ticks"], \
+        f"{summary['overruns']} overruns in {summary['ticks']} ticks, max tick " \
+        f"{summary['max_tick_ms']} ms, jitter p99 {summary.get('jitter_p99_ms')} ms"
     lock = run_lockstep(mission, params_for_mission(mission), log_path=tmp_path / "lock.mcap")
     net_log, lock_log = read_log(tmp_path / "net.mcap"), read_log(tmp_path / "lock.mcap")
     assert set(net_log.labels["source"][-1]) == {"mocap"}, net_log.labels["source"][-1]
