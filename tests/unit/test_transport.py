@@ -129,8 +129,13 @@ def _udp() -> socket.socket:
     return s
 
 
-async def _settle() -> None:
-    await asyncio.sleep(0.05)
+async def _settle(t, datagrams: int, timeout_s: float = 5.0) -> None:
+    """Until transport ``t`` has decoded ``datagrams`` datagrams in all (a fixed 50 ms pause
+    was too short on a loaded machine), then one more turn of the loop for their handlers."""
+    async with asyncio.timeout(timeout_s):
+        while t.codec_stats.datagrams < datagrams:
+            await asyncio.sleep(0.005)
+    await asyncio.sleep(0)
 
 
 @pytest.mark.asyncio
@@ -148,12 +153,12 @@ async def test_shared_udpin_routes_by_address_and_system_id_and_locks_peers(tmp_
         a.sendto(_vehicle_bytes(1, _pos(9.0)), gcs)          # before any heartbeat: dropped
         a.sendto(_vehicle_bytes(1, HB, _pos(1.0)), gcs)      # vehicle 1 locks to a
         b.sendto(_vehicle_bytes(2, HB, _pos(2.0)), gcs)      # vehicle 2 to b
-        await _settle()
+        await _settle(t, 3)
         spoofer.sendto(_vehicle_bytes(1, HB, _pos(50.0), _ack(2, (255, 190))), gcs)
         spoofer.sendto(_vehicle_bytes(7, HB), gcs)           # nobody's system id
         a.sendto(_vehicle_bytes(1, _ack(2, (254, 190)), _ack(2, (255, 1)), _ack(0, (255, 190)),
                                 _ack(0, (0, 0))), gcs)
-        await _settle()
+        await _settle(t, 6)
         kinds = [(m.get_type(), getattr(m, "x", None)) for m in sinks[1].messages]
         assert kinds == [("HEARTBEAT", None), ("LOCAL_POSITION_NED", 1.0), ("COMMAND_ACK", None),
                          ("COMMAND_ACK", None)]
@@ -163,7 +168,7 @@ async def test_shared_udpin_routes_by_address_and_system_id_and_locks_peers(tmp_
         assert (s1.before_lock, s1.wrong_peer, s1.not_for_us) == (1, 3, 2)
         assert t.stats.unrouted == 1
         spoofer.sendto(_vehicle_bytes(1, HB), gcs)          # the same spoofer: no second line
-        await _settle()
+        await _settle(t, 7)
         warned = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
         assert len(warned) == 1 and f"from 127.0.0.1:{spoofer.getsockname()[1]}" in warned[0]
         assert t.peer_text(routes[1]) == f"127.0.0.1:{a.getsockname()[1]}"
@@ -193,9 +198,9 @@ async def test_a_configured_peer_ignores_an_earlier_heartbeat_from_elsewhere():
         assert t.send(route, HB)                 # a configured peer is known before it speaks
         assert Codec(1).decode(real.recv(300))[0].get_type() == "HEARTBEAT"
         spoofer.sendto(_vehicle_bytes(1, HB, _pos(50.0)), gcs)     # first, but not the peer
-        await _settle()
+        await _settle(t, 1)
         real.sendto(_vehicle_bytes(1, HB, _pos(1.0)), gcs)
-        await _settle()
+        await _settle(t, 2)
         assert [getattr(m, "x", None) for m in sink.messages] == [None, 1.0]
         assert sink.stats.wrong_peer == 2 and sink.stats.before_lock == 0
     for s in (real, spoofer):
