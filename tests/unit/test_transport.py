@@ -234,8 +234,10 @@ async def test_tcp_client_waits_for_the_server_then_reconnects_after_a_drop():
         sink = _Sink()
         route = t.attach(1, sink.messages.append, sink.stats)
         assert not t.send(route, HB) and sink.stats.send_dropped == 1
-        await asyncio.sleep(0.5)
-        assert t.stats.connect_failures >= 2 and t.stats.connects == 0
+        async with asyncio.timeout(5):                   # it keeps retrying (0.5 s was a
+            while t.stats.connect_failures < 2:          # fixed wait: too short under load)
+                await asyncio.sleep(0.02)
+        assert t.stats.connects == 0
         server = await asyncio.start_server(serve, "127.0.0.1", port)
         async with asyncio.timeout(5):
             while len(sink.messages) < 2:
