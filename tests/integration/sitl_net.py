@@ -13,6 +13,10 @@ from sitl_mock.server import SitlServer
 
 T = TypeVar("T")
 LOCALHOST = "127.0.0.1"
+#: sitl-mock flags for tests whose point is not PX4's start-up: the realistic PX4 is ready to arm
+#: after 1.5 s instead of 5.4-7.5 s; everything else (streams, frames, velocity response, land
+#: detector) stays realistic. test_daemon.py and test_sitl_realism.py keep the measured start-up.
+FAST_READY = ("--ekf-warmup-s", "1.5")
 
 
 @contextlib.asynccontextmanager

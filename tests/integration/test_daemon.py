@@ -16,6 +16,7 @@ from gcs.mission import load_mission
 from gcs.settings import FleetSettings, MocapSettings, Settings, VehicleSettings
 from gcs.sim.lockstep import run_lockstep
 from gcs.sim.networked import free_udp_port, run_networked, sim_fleet, sitl_mock
+from tests.integration.sitl_net import FAST_READY
 from tests.integration.udp_proxy import UdpProxy
 
 pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(180)]
@@ -236,7 +237,7 @@ async def _fly_signed(tmp_path, daemon_key):
     path = tmp_path / "m.mission"
     path.write_text(SHORT)
     mocap_port = free_udp_port()
-    async with sitl_mock(path, mocap_port, ["--signing-key", KEY]) as ports:
+    async with sitl_mock(path, mocap_port, [*FAST_READY, "--signing-key", KEY]) as ports:
         settings = Settings(vehicles=(VehicleSettings(1, f"udpout:127.0.0.1:{ports[1]}"),),
                             mocap=MocapSettings(listen=f"127.0.0.1:{mocap_port}"),
                             log_dir=tmp_path, signing_key=daemon_key, connect_timeout_s=3.0)

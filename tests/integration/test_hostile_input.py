@@ -26,6 +26,7 @@ from gcs.settings import MocapSettings, Settings, VehicleSettings
 from gcs.sim.networked import free_udp_port, sim_fleet, sitl_mock
 from gcs.sim.truth import grade_truth
 from tests.integration.fuzz_proxy import MavlinkFuzzProxy, MocapFuzzProxy
+from tests.integration.sitl_net import FAST_READY
 
 pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(180)]
 MISSION = Path(__file__).resolve().parents[2] / "missions" / "scenario1_head_on.mission"
@@ -37,7 +38,8 @@ async def test_fuzzed_links_and_mocap_cost_samples_never_the_mission(tmp_path):
     truth_path = tmp_path / "run.truth"
     mocap_listen = free_udp_port()
     async with MocapFuzzProxy(mocap_listen, seed=7) as mocap_proxy, \
-            sitl_mock(MISSION, mocap_proxy.port, ["--truth-log", str(truth_path)]) as ports:
+            sitl_mock(MISSION, mocap_proxy.port,
+                      [*FAST_READY, "--truth-log", str(truth_path)]) as ports:
         proxies = {s: await MavlinkFuzzProxy(p, s, seed=s).__aenter__()
                    for s, p in ports.items()}
         try:

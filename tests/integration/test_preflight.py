@@ -7,11 +7,9 @@ import pytest
 from gcs.commands.preflight import _run
 from gcs.settings import MocapSettings, Settings, VehicleSettings
 from gcs.sim.networked import free_udp_port, sitl_mock
+from tests.integration.sitl_net import FAST_READY
 
 pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(90)]
-#: The realistic PX4 (its velocity response is what the legs are judged on), ready to arm after
-#: 1.5 s instead of 5.4-7.5 s: waiting for it is tests/integration/test_daemon.py's business.
-SITL_ARGS = ("--ekf-warmup-s", "1.5")
 
 
 async def _preflight(tmp_path, sitl_args=(), rotation=None):
@@ -21,7 +19,7 @@ async def _preflight(tmp_path, sitl_args=(), rotation=None):
     mocap = MocapSettings(listen=f"127.0.0.1:{port}")
     if rotation is not None:
         mocap = MocapSettings(listen=f"127.0.0.1:{port}", rotation=rotation)
-    async with sitl_mock(mission, port, (*SITL_ARGS, *sitl_args)) as ports:
+    async with sitl_mock(mission, port, (*FAST_READY, *sitl_args)) as ports:
         settings = Settings(vehicles=(VehicleSettings(1, f"udpout:127.0.0.1:{ports[1]}"),),
                             mocap=mocap, log_dir=tmp_path)
         return await _run(settings, list(settings.vehicles))

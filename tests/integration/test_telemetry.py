@@ -21,6 +21,7 @@ from gcs.io.zenoh_session import Keys
 from gcs.log.flightlog import read_log
 from gcs.mission import load_mission
 from gcs.sim.networked import free_udp_port, run_networked, sitl_mock
+from tests.integration.sitl_net import FAST_READY
 from tests.integration.zenoh_helpers import (
     FLEET,
     daemon_zenoh,
@@ -61,7 +62,7 @@ async def test_head_on_mission_publishes_state_events_status(tmp_path):
     daemon_ep = endpoint()
     settings = daemon_zenoh(listen=daemon_ep, rate_hz=RATE_HZ)
     daemon = asyncio.create_task(run_networked(mission, log_path=tmp_path / "r.mcap",
-                                               zenoh=settings))
+                                               zenoh=settings, sitl_args=FAST_READY))
     await asyncio.sleep(0.5)               # the daemon's session listens before sitl-mock is up
     with listener("peer", connect=daemon_ep) as (session, rec):
         await _wait_for(lambda: rec.alive(KEYS.daemon_token), 15, "the daemon's token")
@@ -117,7 +118,7 @@ async def test_sigkill_mid_flight_drops_the_token_and_keeps_the_log(tmp_path):
     daemon_ep = endpoint()
     mocap_port = free_udp_port()
     log_path = tmp_path / "killed.mcap"
-    async with sitl_mock(HEAD_ON, mocap_port) as ports:
+    async with sitl_mock(HEAD_ON, mocap_port, FAST_READY) as ports:
         config = _kill_config(tmp_path, ports, mocap_port, daemon_zenoh(listen=daemon_ep))
         proc = await _spawn_daemon(config, HEAD_ON, log_path)
         try:

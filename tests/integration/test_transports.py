@@ -26,6 +26,7 @@ from gcs.procs import terminate
 from gcs.settings import MocapSettings, Settings, VehicleSettings
 from gcs.sim.networked import free_udp_port, sim_fleet, sitl_mock
 from gcs.sim.truth import grade_truth
+from tests.integration.sitl_net import FAST_READY
 from tests.integration.spoofer import COMMANDS as SPOOFED_COMMANDS
 from tests.integration.stream_hub import Hub, pty_radio, tcp_client, tcp_server
 
@@ -203,7 +204,7 @@ async def test_serial_radio_and_tcpin_links_ignore_acks_meant_for_another_gcs(tm
     path = _mission(tmp_path)
     mocap_port = free_udp_port()
     tcpin_port = _free_tcp_port()
-    async with sitl_mock(path, mocap_port) as ports, \
+    async with sitl_mock(path, mocap_port, FAST_READY) as ports, \
             Hub({1: ports[1]}, deny_acks=True) as radio_hub, \
             Hub({2: ports[2]}, deny_acks=True, seed=2) as tcp_hub, \
             pty_radio(radio_hub) as device, tcp_client(tcp_hub, tcpin_port):
