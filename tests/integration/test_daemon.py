@@ -22,6 +22,7 @@ from gcs.mission import load_mission
 from gcs.settings import FleetSettings, MocapSettings, Settings, VehicleSettings
 from gcs.sim.lockstep import run_lockstep
 from gcs.sim.networked import free_udp_port, run_networked, sitl_mock
+from tests.integration.sitl_net import FAST_READY
 from tests.integration.zenoh_helpers import NO_ZENOH
 
 pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(180)]
@@ -30,6 +31,11 @@ MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 #: against sitl-mock's realistic PX4 (its measured velocity response, t63 ≈ 1 s, against the
 #: lockstep quadrotor's 0.3 s; measured 0.70-1.19 m), and against --ideal (measured 0.05 m).
 PATH_TOLERANCE_M = {"realistic": 1.5, "ideal": 0.5}
+#: gcs.realtime_priority of the daemons flown here: SCHED_FIFO for the loop thread (docs/daemon.md
+#: "Real-time scheduling"), so the loop keeps its deadline while other tests (make test runs 4
+#: at once) and other jobs load the 2 cores. Measured on scenario 1 --ideal at load average 10:
+#: 376 overruns in 596 ticks on the default scheduler, 1 in 961 with SCHED_FIFO 10.
+REALTIME_PRIORITY = 10
 
 
 def _hausdorff_m(a: np.ndarray, b: np.ndarray) -> float:
@@ -50,13 +56,16 @@ async def test_networked_scenario_matches_lockstep(name, mock, tmp_path):
     summary = await run_networked(mission, log_path=tmp_path / "net.mcap",
                                   sitl_args=["--ideal"] if mock == "ideal" else [],
                                   fleet=FleetSettings() if mock == "ideal" else None,
-                                  zenoh=NO_ZENOH)
+                                  zenoh=NO_ZENOH,
+                                  realtime_priority=REALTIME_PRIORITY)
     assert summary["completed"], summary
     assert summary["collisions"] == 0, summary
     # The loop keeps its deadline: a test shares 2 cores with whatever else runs (a fresh CI
     # clone compiles every module on first import), so allow 1 % skipped ticks here; the strict
     # no-overrun target is bench/loop_latency.py's.
-    assert summary["overruns"] <= 0.01 * summary["ticks"], summary
+    assert summary["overruns"] <= 0.01 * summary["ticks"], \
+        f"{summary['overruns']} overruns in {summary['ticks']} ticks, max tick " \
+        f"{summary['max_tick_ms']} ms, jitter p99 {summary.get('jitter_p99_ms')} ms"
     lock = run_lockstep(mission, params_for_mission(mission), log_path=tmp_path / "lock.mcap")
     net_log, lock_log = read_log(tmp_path / "net.mcap"), read_log(tmp_path / "lock.mcap")
     assert set(net_log.labels["source"][-1]) == {"mocap"}, net_log.labels["source"][-1]
@@ -129,7 +138,7 @@ async def _fly_signed(tmp_path, daemon_key):
     path = tmp_path / "m.mission"
     path.write_text(SHORT)
     mocap_port = free_udp_port()
-    async with sitl_mock(path, mocap_port, ["--signing-key", KEY]) as ports:
+    async with sitl_mock(path, mocap_port, [*FAST_READY, "--signing-key", KEY]) as ports:
         settings = Settings(vehicles=(VehicleSettings(1, f"udpout:127.0.0.1:{ports[1]}"),),
                             mocap=MocapSettings(listen=f"127.0.0.1:{mocap_port}"),
                             log_dir=tmp_path, signing_key=daemon_key, connect_timeout_s=3.0,
