@@ -87,7 +87,9 @@ async def test_two_vehicles_share_one_tcp_connection_that_drops_and_the_tlog_is_
     path = _mission(tmp_path)
     mocap_port = free_udp_port()
     t_start = time.time()
-    async with sitl_mock(path, mocap_port) as ports, Hub(ports) as hub, \
+    # the drop must come mid-flight, not during the realistic start-up (5.4-7.5 s, longer under
+    # load): this test is about the TCP transport, so the mock's PX4 is ready in 1.5 s
+    async with sitl_mock(path, mocap_port, FAST_READY) as ports, Hub(ports) as hub, \
             tcp_server(hub) as (port, drop):
         endpoint = f"tcp:127.0.0.1:{port}"
         settings = _settings(tmp_path, [VehicleSettings(s, endpoint) for s in (1, 2)], mocap_port)
