@@ -18,7 +18,8 @@ from gcs.errors import GcsError
 
 COMMAND_MODULES = ("gcs.commands.check", "gcs.commands.sim", "gcs.commands.run",
                    "gcs.commands.preflight", "gcs.commands.logs", "gcs.commands.compare",
-                   "gcs.commands.sweep", "gcs.commands.dashboard", "gcs.commands.watch")
+                   "gcs.commands.sweep", "gcs.commands.dashboard", "gcs.commands.watch",
+                   "gcs.commands.serve", "gcs.commands.fleet")
 EXAMPLES = """\
 examples:
   drca-gcs check missions/scenario1_head_on.mission

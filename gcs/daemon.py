@@ -114,19 +114,24 @@ class RunState:
 class ControlLoop:
     """The 50 Hz loop and its mission-command worker, for one mission on N vehicles."""
 
-    def __init__(self, settings: Settings, params: DrcaParams, mission: Mission,
+    def __init__(self, settings: Settings, params: DrcaParams, mission: Mission | None,
                  links: list[VehicleLink], tracker: MocapTracker | None, clock: Clock,
                  writer: FlightLogWriter | BackgroundFlightLog | None,
-                 tlog: TlogWriter | None = None, drca_step: DrcaStep | None = None) -> None:
+                 tlog: TlogWriter | None = None, drca_step: DrcaStep | None = None,
+                 controller: Any = None) -> None:
         self.settings, self.params, self.mission = settings, params, mission
         self.links, self.tracker, self.clock, self.writer = links, tracker, clock, writer
         self.tlog = tlog
         n = len(links)
         self.ids = [link.sys_id for link in links]
-        self.controller = Controller(mission, params, command_path=settings.command_path,
-                                     drca_step=drca_step or drca_step_for(params))
+        if controller is None:
+            assert mission is not None
+            controller = Controller(mission, params, command_path=settings.command_path,
+                                    drca_step=drca_step or drca_step_for(params))
+        self.controller = controller
         """The per-tick logic shared with the lockstep simulation (gcs/control); the DRCA
-        kernel is compiled now, not in a tick."""
+        kernel is compiled now, not in a tick. ``serve`` passes its fleet controller
+        (gcs.control.fleet: the same interface over every configured vehicle)."""
         self.executor = self.controller.executor
         self.metrics = self.controller.metrics
         self.fusion = StateFusion(n, params.d_sep_m)
@@ -561,6 +566,16 @@ class ControlLoop:
                 index, action, alt_m = await self.commands.get()
                 self._vehicle_queues[index].put_nowait((action, alt_m))
 
+    async def carry_out(self, index: int, action: str) -> None:
+        """An action the mission loop does not know (``serve`` adds its own)."""
+        raise GcsError(f"vehicle {self.ids[index]}: unknown action {action!r}")
+
+    def command_failed(self, index: int, error: str) -> None:
+        """A refused action fails the run, unless the vehicle is already given up."""
+        if self.ids[index] not in self.state.lost | self.state.alarms:
+            self.state.failure = self.state.failure or error
+            self.state.done.set()
+
     async def _vehicle_worker(self, index: int) -> None:
         """Carry out one vehicle's actions through its autopilot adapter; a refusal fails the
         mission (unless the vehicle is already given up)."""
@@ -581,13 +596,13 @@ class ControlLoop:
                 elif action == "hold":
                     self.flying.discard(link.sys_id)
                     await link.set_hold()
+                else:
+                    await self.carry_out(index, action)
             except GcsError as exc:
                 self.taking_off.discard(link.sys_id)
                 self._event(self.state.t_s, "command_failed", vehicle=link.sys_id,
                             action=action, error=str(exc))
                 log.error("vehicle %d: %s failed: %s", link.sys_id, action, exc)
-                if link.sys_id not in self.state.lost | self.state.alarms:
-                    self.state.failure = self.state.failure or str(exc)
-                    self.state.done.set()
+                self.command_failed(index, str(exc))
             finally:
                 self._busy[index] = False

@@ -152,6 +152,12 @@ class TelemetryPublisher:
         self._pubs.clear()
         await self._stack.aclose()
 
+    @property
+    def session(self) -> zenoh.Session:
+        """The open session (``serve`` declares its command queryables on it)."""
+        assert self._session is not None, "not entered"
+        return self._session
+
     def _publisher(self, key: str) -> zenoh.Publisher:
         assert self._session is not None
         return self._session.declare_publisher(

@@ -1,0 +1,50 @@
+"""``drca-gcs serve --config FILE``: the long-running fleet service (docs/daemon.md).
+
+It connects to the configured vehicles as they appear and takes missions and operator commands
+over Zenoh (``drca-gcs fly``, ``hold``, ``land``, ...). SIGINT/SIGTERM: every run ends, every
+airborne vehicle lands, then it exits 0 (130 on a second Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import sys
+from pathlib import Path
+
+from gcs.commands.common import EXIT_OK, add_command, run_log_path
+
+EXAMPLES = """\
+drca-gcs serve --config config/lab.toml -v
+drca-gcs fly missions/scenario1_head_on.mission --config config/lab.toml   # from elsewhere
+"""
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    parser = add_command(sub, "serve", "run the fleet service: missions and commands over Zenoh",
+                         EXAMPLES, "Stays up; vehicles connect as they appear and rejoin "
+                         "holding after a lost link; Ctrl-C lands every airborne vehicle.")
+    parser.add_argument("--config", type=Path, required=True, help="TOML config (docs/config.md)")
+    parser.add_argument("--log", type=Path, metavar="FILE",
+                        help="service log path (default: LOG_DIR/serve_serve_UTC.mcap)")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from gcs.settings import load_settings
+
+    settings = load_settings(args.config)
+    log_path = args.log or run_log_path(settings.log_dir, "serve", "serve")
+    status = asyncio.run(_serve(settings, log_path))
+    print(json.dumps({"log": str(log_path), "metrics": status["metrics"],
+                      "runs": status["service"]["finished"]}), file=sys.stdout)
+    return EXIT_OK
+
+
+async def _serve(settings, log_path: Path) -> dict:
+    from gcs.commands.run import stop_on_signals
+    from gcs.service.app import run_service
+
+    async with stop_on_signals() as stop:
+        return await run_service(settings, log_path=log_path, stop=stop)

@@ -1,0 +1,246 @@
+"""The fleet controller of ``drca-gcs serve``: every configured vehicle, any number of runs.
+
+Pure like :class:`gcs.control.controller.Controller` (no clock, no I/O) and built from the same
+parts (the mission executor, ``run_path``, the separation tracker). Rows are the configured
+vehicles in config order. Each tick, from one frozen snapshot:
+
+* a vehicle in a run gets v_d from that run's executor (one executor per run, on its rows);
+* an airborne vehicle in no run holds the position it had when it became idle (a run ended, it
+  rejoined after a lost link, an operator's ``hold``), or descends on an operator's ``land``;
+* DRCA runs over the whole fleet, so vehicles of different runs and idle hoverers avoid each
+  other; each run's metrics are taken over the whole fleet while it runs.
+
+Carrying out the actions (takeoff, land, disarm) and arming is the caller's (gcs/service).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gcs.control.controller import Event, RunOutcome, Snapshot, TickOutput
+from gcs.core import drca
+from gcs.core.command import DrcaStep, run_path, setpoints_sane
+from gcs.core.fleet_state import airborne
+from gcs.core.params import DrcaParams
+from gcs.core.separation import SeparationTracker
+from gcs.mission.executor import MissionExecutor
+from gcs.mission.model import Command, Mission
+
+#: Gain of the idle hold on its position error [1/s], and its climb/descent limit [m/s] (the
+#: mission executor's defaults: an idle vehicle is guided like a hovering one).
+HOLD_K_P_1_S, HOLD_CLIMB_M_S = 1.0, 0.5
+#: Descent speed of an operator's ``land`` [m/s] (the mission language's default land speed).
+LAND_SPEED_M_S = 0.5
+
+IDLE, HOLD, LAND = "idle", "hold", "land"
+
+
+@dataclass
+class FleetRun:
+    """One mission running on some of the fleet's rows."""
+
+    run_id: str
+    mission: Mission
+    rows: np.ndarray
+    """(M,) fleet rows of the mission's vehicles, in the mission's order."""
+    executor: MissionExecutor
+    metrics: SeparationTracker
+    outcome: RunOutcome = field(default_factory=RunOutcome)
+    t0_s: float = 0.0
+    t_s: float = 0.0
+    max_speed_m_s: float = 0.0
+    phase: tuple[str, ...] = ()
+
+    @property
+    def sys_ids(self) -> list[int]:
+        return list(self.executor.sys_ids)
+
+
+class FleetController:
+    """The per-tick logic of the whole fleet; see the module docstring."""
+
+    def __init__(self, ids: list[int], params: DrcaParams, *, command_path: str = "velocity",
+                 drca_step: DrcaStep = drca.step) -> None:
+        n = len(ids)
+        self.ids, self.params, self.command_path = list(ids), params, command_path
+        self._drca_step = drca_step
+        self.runs: dict[str, FleetRun] = {}
+        """Runs not yet finished, by id."""
+        self.run_of: dict[int, str] = {}
+        """sys_id -> the id of the run it belongs to."""
+        self.mode = [IDLE] * n
+        """Per row, when in no run: "idle" (no target), "hold" (its target) or "land"."""
+        self.target_ned_m = np.full((n, 3), np.nan)
+        """(N, 3) idle rows' hold target [m; NED]; NaN: take the position at the next tick."""
+        self.metrics = SeparationTracker(n, params.d_sep_m, radius_m=params.gamma_m)
+        """Fleet-wide metrics since the service started."""
+        self.outcome = RunOutcome(started=True)
+        """For the daemon's loop; the fleet itself never finishes."""
+        self.hold_all = False
+        self.max_speed_m_s = 0.0
+        self._conflict = np.zeros(n, bool)
+        self.last: TickOutput | None = None
+
+    # ---- runs ----------------------------------------------------------------------------
+    def start_run(self, run_id: str, mission: Mission) -> FleetRun:
+        """Add a run on the mission's vehicles (every one configured and in no run: the caller
+        checked; a ValueError otherwise). It starts at the next tick."""
+        rows = np.array([self.ids.index(v.sys_id) for v in mission.vehicles], dtype=int)
+        busy = [s for s in mission.sys_ids if s in self.run_of]
+        if busy or run_id in self.runs:
+            raise ValueError(f"run {run_id}: vehicle(s) {busy} are in another run")
+        run = FleetRun(run_id, mission, rows,
+                       MissionExecutor(mission, s_max_m_s=self.params.s_max_m_s),
+                       SeparationTracker(len(self.ids), self.params.d_sep_m,
+                                         radius_m=self.params.gamma_m))
+        self.runs[run_id] = run
+        for r in rows:
+            self.run_of[self.ids[r]] = run_id
+            self.mode[r] = IDLE
+        return run
+
+    def finish_run(self, run_id: str, failure: str | None) -> FleetRun:
+        """End a run (``failure`` None: as the executor says); its airborne vehicles hold."""
+        run = self.runs.pop(run_id)
+        if not run.outcome.done:
+            run.outcome.done, run.outcome.failure = True, failure
+            run.outcome.completed = False
+        for r in run.rows:
+            self.run_of.pop(self.ids[r], None)
+            self.mode[r], self.target_ned_m[r] = HOLD, np.nan
+        return run
+
+    def abandon(self, sys_id: int, reason: str) -> None:
+        """Give up on one vehicle in its run (link lost, alarm, autopilot): the run goes on
+        without it and will not be completed; the vehicle holds when it can."""
+        run_id = self.run_of.get(sys_id)
+        if run_id is not None:
+            run = self.runs[run_id]
+            if sys_id not in run.outcome.abandoned:
+                run.outcome.abandoned[sys_id] = reason
+                run.executor.abandon(sys_id)
+            del self.run_of[sys_id]
+        row = self.ids.index(sys_id)
+        self.mode[row], self.target_ned_m[row] = HOLD, np.nan
+
+    def hold(self, row: int) -> None:
+        """The row holds where it is at the next tick (it must be in no run)."""
+        self.mode[row], self.target_ned_m[row] = HOLD, np.nan
+
+    def land(self, row: int) -> None:
+        """The row descends where it is at the next tick (it must be in no run)."""
+        self.mode[row], self.target_ned_m[row] = LAND, np.nan
+
+    @property
+    def current_commands(self) -> tuple[Command | None, ...]:
+        """Per fleet row, the mission command it executes (None: in no run, or idle)."""
+        cmds: list[Command | None] = [None] * len(self.ids)
+        for run in self.runs.values():
+            for r, cmd in zip(run.rows, run.executor.current_commands, strict=True):
+                cmds[r] = cmd
+        return tuple(cmds)
+
+    # ---- one tick ------------------------------------------------------------------------
+    def sanitize(self, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(pos, vel, known): a row never seen is put at the origin on the ground, at rest (it
+        is not present, so nobody avoids it); ``known`` marks the finite rows."""
+        known = np.isfinite(pos_ned_m).all(axis=1) & np.isfinite(vel_ned_m_s).all(axis=1)
+        pos = np.where(known[:, None], pos_ned_m, 0.0)
+        vel = np.where(known[:, None], vel_ned_m_s, 0.0)
+        return pos, vel, known
+
+    def step(self, snap: Snapshot) -> TickOutput:
+        n = len(self.ids)
+        pos, vel, known = self.sanitize(snap.pos_ned_m, snap.vel_ned_m_s)
+        ground = np.asarray(snap.on_ground, bool)
+        v_d = np.zeros_like(pos)
+        phase = ["ground" if ground[r] else "idle" for r in range(n)]
+        actions: list[tuple[int, str]] = []
+        events: list[Event] = []
+        in_run = np.isin(self.ids, list(self.run_of))
+        for run in list(self.runs.values()):
+            self._step_run(run, snap.t_s, pos, vel, ground, v_d, phase, actions, events)
+        idle_actions = self._step_idle(~in_run & known, pos, ground, v_d, phase)
+        actions += idle_actions
+        present = airborne(pos) & known
+        out = run_path(self.command_path, pos, vel, v_d, self.params, present=present,
+                       d_sep_m=snap.d_sep_m, drca_step=self._drca_step)
+        res = out.drca
+        for run in self.runs.values():
+            run.metrics.update(pos[:, :2], present, res.in_bound, res.conflict)
+        for i, j in self.metrics.update(pos[:, :2], present, res.in_bound, res.conflict):
+            events.append(("separation_below_d_sep", {"vehicles": [self.ids[i], self.ids[j]]}))
+        conflict = np.asarray(res.conflict, bool)
+        for row in np.flatnonzero(conflict != self._conflict):
+            events.append(("conflict_entered" if conflict[row] else "conflict_left",
+                           {"vehicle": self.ids[row]}))
+        self._conflict = conflict.copy()
+        speed = float(np.linalg.norm(vel[:, :2], axis=1).max(initial=0.0))
+        self.max_speed_m_s = max(self.max_speed_m_s, speed)
+        excluded = np.zeros(n, bool) if snap.excluded is None else np.asarray(snap.excluded)
+        send = np.asarray(snap.fresh, bool) & ~excluded
+        self.last = TickOutput(snap.t_s, out, pos, vel, present, tuple(phase), tuple(actions),
+                               send, setpoints_sane(out, self.params), tuple(events), False)
+        return self.last
+
+    def _step_run(self, run: FleetRun, t_s: float, pos: np.ndarray, vel: np.ndarray,
+                  ground: np.ndarray, v_d: np.ndarray, phase: list[str],
+                  actions: list[tuple[int, str]], events: list[Event]) -> None:
+        rows = run.rows
+        if not run.outcome.started:
+            run.outcome.started, run.t0_s = True, t_s
+        g = run.executor.tick(t_s, pos[rows], vel[rows], ground[rows])
+        run.t_s = t_s
+        for k, r in enumerate(rows):
+            if self.run_of.get(self.ids[r]) == run.run_id:    # not abandoned: it flies the run
+                v_d[r], phase[r] = g.vel_des_ned_m_s[k], g.phase[k]
+        run.phase = g.phase
+        for k, action in g.actions:
+            actions.append((int(rows[k]), action))
+            events.append((action, {"vehicle": self.ids[rows[k]], "run": run.run_id}))
+        run.max_speed_m_s = max(run.max_speed_m_s, float(
+            np.linalg.norm(vel[rows, :2], axis=1).max(initial=0.0)))
+        if (g.completed or g.failed) and not run.outcome.done:
+            run.outcome.done = True
+            run.outcome.failure = g.failed
+            run.outcome.completed = g.completed and g.failed is None \
+                and not run.outcome.abandoned
+
+    def _step_idle(self, idle: np.ndarray, pos: np.ndarray, ground: np.ndarray,
+                   v_d: np.ndarray, phase: list[str]) -> list[tuple[int, str]]:
+        """Guidance of the rows in no run (and known): hold, land, or nothing on the ground."""
+        actions: list[tuple[int, str]] = []
+        if self.hold_all:
+            for r in np.flatnonzero(idle & ~ground):
+                if self.mode[r] != LAND:
+                    self.mode[r] = HOLD
+        for r in np.flatnonzero(idle):
+            mode = self.mode[r]
+            if mode == LAND and ground[r]:
+                actions.append((int(r), "disarm"))
+                self.mode[r], self.target_ned_m[r] = IDLE, np.nan
+                continue
+            if ground[r] and mode == HOLD:
+                self.mode[r], self.target_ned_m[r] = IDLE, np.nan
+            if self.mode[r] == IDLE:
+                if not ground[r]:         # airborne with no orders (e.g. rejoined): hold
+                    self.mode[r] = HOLD
+                else:
+                    continue
+            if not np.isfinite(self.target_ned_m[r]).all():
+                self.target_ned_m[r] = pos[r]
+            err = self.target_ned_m[r] - pos[r]
+            h = HOLD_K_P_1_S * err[:2]
+            norm = float(np.linalg.norm(h))
+            if norm > self.params.s_max_m_s:
+                h *= self.params.s_max_m_s / norm
+            v_d[r, :2] = h
+            if self.mode[r] == LAND:
+                v_d[r, 2], phase[r] = LAND_SPEED_M_S, "land"
+            else:
+                v_d[r, 2] = np.clip(HOLD_K_P_1_S * err[2], -HOLD_CLIMB_M_S, HOLD_CLIMB_M_S)
+                phase[r] = "hover"
+        return actions

@@ -1,0 +1,91 @@
+"""The command-line side of the fleet service: one Zenoh session, a query, replies as JSON.
+
+Used by ``drca-gcs fly/status/abort/hold/land/estop`` (gcs/commands/fleet.py). The session is
+a peer with multicast scouting off that connects to the service's endpoint: ``--zenoh-connect``,
+else the config's ``[zenoh] connect`` or ``listen`` endpoints, else ``tcp/127.0.0.1:7447``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import threading
+from collections.abc import AsyncIterator
+from typing import Any
+
+import zenoh
+
+from gcs.errors import GcsError
+from gcs.io.zenoh_session import Keys, ThreadBridge, open_session
+from gcs.settings import ZenohSettings
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+
+
+class NoService(GcsError):
+    """No fleet service answered within the timeout."""
+
+
+def client_settings(fleet: str, endpoints: tuple[str, ...]) -> ZenohSettings:
+    return ZenohSettings(enabled=True, fleet=fleet, mode="peer",
+                         connect=endpoints or (DEFAULT_ENDPOINT,), multicast_scouting=False)
+
+
+def _query(session: zenoh.Session, key: str, payload: bytes | None,
+           timeout_s: float) -> dict[str, Any] | None:
+    """The first OK reply's JSON (blocking: run it in a thread), None when nobody answered."""
+    for reply in session.get(key, payload=payload, timeout=timeout_s):
+        if reply.ok is None:
+            continue
+        try:
+            decoded = json.loads(reply.ok.payload.to_bytes())
+        except ValueError:
+            continue
+        if isinstance(decoded, dict):
+            return decoded
+    return None
+
+
+class ServiceClient:
+    """Requests to one fleet's service, and a subscription to its run progress."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys) -> None:
+        self.session, self.keys = session, keys
+
+    async def request(self, command: str, body: dict[str, Any], timeout_s: float
+                      ) -> dict[str, Any]:
+        reply = await asyncio.to_thread(_query, self.session, f"{self.keys.root}/cmd/{command}",
+                                        json.dumps(body).encode(), timeout_s)
+        if reply is None:
+            raise NoService(f"no fleet service on drca/{self.keys.fleet}/ answered "
+                            f"cmd/{command} within {timeout_s:g} s")
+        return reply
+
+    async def status(self, timeout_s: float) -> dict[str, Any] | None:
+        return await asyncio.to_thread(_query, self.session, self.keys.status, None, timeout_s)
+
+    @contextlib.asynccontextmanager
+    async def runs(self) -> AsyncIterator[ThreadBridge[dict[str, Any]]]:
+        """Every message put on ``run/*`` from now on (decoded JSON objects)."""
+        bridge: ThreadBridge[dict[str, Any]] = ThreadBridge(asyncio.get_running_loop())
+        lock = threading.Lock()
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            with lock, contextlib.suppress(ValueError):
+                message = json.loads(sample.payload.to_bytes())
+                if isinstance(message, dict):
+                    bridge.push(message)
+
+        sub = self.session.declare_subscriber(f"{self.keys.root}/run/*", on_sample)
+        try:
+            yield bridge
+        finally:
+            with contextlib.suppress(zenoh.ZError):
+                sub.undeclare()
+
+
+@contextlib.asynccontextmanager
+async def service_client(settings: ZenohSettings) -> AsyncIterator[ServiceClient]:
+    async with open_session(settings) as session:
+        yield ServiceClient(session, Keys(settings.fleet))
