@@ -567,7 +567,10 @@ class ControlLoop:
                 self._vehicle_queues[index].put_nowait((action, alt_m))
 
     async def carry_out(self, index: int, action: str) -> None:
-        """An action the mission loop does not know (``serve`` adds its own)."""
+        """Actions beyond the mission's commands (``serve`` adds its own). "arm" (every vehicle
+        is armed before the start) and a "land" flown by setpoints need nothing here."""
+        if action in ("arm", "land"):
+            return
         raise GcsError(f"vehicle {self.ids[index]}: unknown action {action!r}")
 
     def command_failed(self, index: int, error: str) -> None:

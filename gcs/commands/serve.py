@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import json
 import sys
 from pathlib import Path
 
@@ -32,12 +31,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from gcs.io.zenoh_session import dumps
     from gcs.settings import load_settings
 
     settings = load_settings(args.config)
     log_path = args.log or run_log_path(settings.log_dir, "serve", "serve")
     status = asyncio.run(_serve(settings, log_path))
-    print(json.dumps({"log": str(log_path), "metrics": status["metrics"],
+    print(dumps({"log": str(log_path), "metrics": status["metrics"],
                       "runs": status["service"]["finished"]}), file=sys.stdout)
     return EXIT_OK
 

@@ -134,6 +134,11 @@ class FleetController:
         self.mode[row], self.target_ned_m[row] = LAND, np.nan
 
     @property
+    def executor(self) -> FleetController:
+        """What the daemon's loop reads ``current_commands`` from (one executor's place)."""
+        return self
+
+    @property
     def current_commands(self) -> tuple[Command | None, ...]:
         """Per fleet row, the mission command it executes (None: in no run, or idle)."""
         cmds: list[Command | None] = [None] * len(self.ids)

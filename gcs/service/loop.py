@@ -52,7 +52,6 @@ class ServiceLoop(ControlLoop):
         super().__init__(settings, params, None, links, tracker, clock, writer,
                          controller=fleet)
         self.fleet = fleet
-        self.executor = fleet        # current_commands per fleet row (takeoff altitude)
         self.state.started = True
         self.ready = np.zeros(len(links), bool)
         """(N,) connected: heartbeat, streams, ready to arm once, frame known."""
@@ -99,7 +98,8 @@ class ServiceLoop(ControlLoop):
         """The run the vehicle is in (if any) fails; all of its vehicles hold."""
         run_id = self.fleet.run_of.get(sys_id)
         if run_id is not None:
-            self.end_run(run_id, f"vehicle {sys_id}: {reason}")
+            prefix = f"vehicle {sys_id}: "
+            self.end_run(run_id, reason if reason.startswith(prefix) else prefix + reason)
 
     def command_failed(self, index: int, error: str) -> None:
         self.fail_vehicle_run(self.ids[index], error)

@@ -142,6 +142,7 @@ class FleetService:
             if self.loop.on_ground[i]:
                 continue
             self.loop.fleet.land(i)
+            self.loop.flying.discard(self.ids[i])   # its autopilot may disarm it on touchdown
             if self.links[i].autopilot.land_by_command:
                 self.loop._enqueue(i, "land_command")
                 self.loop.landing.add(self.ids[i])
