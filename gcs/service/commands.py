@@ -21,6 +21,7 @@ import asyncio
 import contextlib
 import json
 import logging
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -110,7 +111,7 @@ class CommandServer:
         """Hook for access control (engineer ops): refuse before parsing."""
         self.handled: dict[str, int] = dict.fromkeys(COMMANDS, 0)
         self.refused = 0
-        self._bridge: ThreadBridge[tuple[str, zenoh.Query]] | None = None
+        self._bridge: ThreadBridge[tuple[str, zenoh.Query, float]] | None = None
         self._queryables: list[Any] = []
 
     def key(self, command: str) -> str:
@@ -123,26 +124,27 @@ class CommandServer:
         try:
             for command in COMMANDS:
                 self._queryables.append(self.session.declare_queryable(
-                    self.key(command), lambda q, c=command: bridge.push((c, q))))
+                    self.key(command), lambda q, c=command: bridge.push((c, q, time.time()))))
             async with asyncio.TaskGroup() as group:
                 while True:
-                    for command, query in await bridge.batch():
+                    for command, query, rx_unix_s in await bridge.batch():
                         if command == "fly":       # arming takes seconds: its own task
-                            group.create_task(self._answer(command, query))
+                            group.create_task(self._answer(command, query, rx_unix_s))
                         else:
-                            await self._answer(command, query)
+                            await self._answer(command, query, rx_unix_s)
         finally:
             for q in self._queryables:
                 with contextlib.suppress(zenoh.ZError):
                     q.undeclare()
             self._queryables.clear()
 
-    async def _answer(self, command: str, query: zenoh.Query) -> None:
+    async def _answer(self, command: str, query: zenoh.Query, rx_unix_s: float) -> None:
         try:
-            reply = await self.handle(command, query)
+            reply = {**await self.handle(command, query), "received_unix_s": rx_unix_s}
         except Exception as exc:   # a bug here must never take the service down
             log.exception("command %s failed", command)
-            reply = {"ok": False, "error": f"internal error: {type(exc).__name__}: {exc}"}
+            reply = {"ok": False, "error": f"internal error: {type(exc).__name__}: {exc}",
+                     "received_unix_s": rx_unix_s}
         try:
             query.reply(query.key_expr, dumps(reply), encoding=zenoh.Encoding.APPLICATION_JSON)
         except zenoh.ZError as exc:        # the querier went away

@@ -13,6 +13,7 @@ never ends (docs/daemon.md, "The fleet service"):
 
 from __future__ import annotations
 
+import asyncio
 import collections
 import logging
 from collections.abc import Callable
@@ -24,6 +25,7 @@ from gcs.clock import Clock
 from gcs.control.fleet import FleetController, FleetRun
 from gcs.core.params import DrcaParams
 from gcs.daemon import ControlLoop
+from gcs.errors import GcsError
 from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mocap import MocapTracker
 from gcs.kernels import drca_step_for
@@ -34,6 +36,8 @@ log = logging.getLogger(__name__)
 
 #: Finished runs' summaries kept for ``status`` (oldest dropped first).
 FINISHED_RUNS_KEPT = 20
+#: A rejoining vehicle gets setpoints this long before each OFFBOARD request, this many times.
+REJOIN_STREAM_S, REJOIN_TRIES = 0.5, 5
 #: MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm in flight (PX4 and ArduPilot).
 FORCE_DISARM = 21196.0
 
@@ -131,15 +135,7 @@ class ServiceLoop(ControlLoop):
     async def carry_out(self, index: int, action: str) -> None:
         link, sys_id = self.links[index], self.ids[index]
         if action == "rejoin":
-            # holding, outside any run: OFFBOARD again if it flies (its autopilot's failsafe
-            # took it over while the link was down), then setpoints resume
-            if link.telemetry.armed and not self.on_ground[index]:
-                await link.set_offboard()
-                self.flying.add(sys_id)
-            self.state.lost.discard(sys_id)
-            self._event(self.state.t_s, "rejoined", vehicle=sys_id,
-                        armed=link.telemetry.armed)
-            log.warning("vehicle %d: rejoined, holding", sys_id)
+            await self._rejoin(index)
         elif action == "estop":
             self.flying.discard(sys_id)
             await link.command(_ARM_DISARM, 0.0, FORCE_DISARM)
@@ -147,6 +143,25 @@ class ServiceLoop(ControlLoop):
             await link.land()
         else:
             await super().carry_out(index, action)
+
+    async def _rejoin(self, index: int) -> None:
+        """Holding, outside any run: setpoints resume (hold where it is), then OFFBOARD again
+        if it flies (its autopilot's failsafe took it over while the link was down; PX4 takes
+        OFFBOARD only once setpoints stream, so it is retried)."""
+        link, sys_id = self.links[index], self.ids[index]
+        self.state.lost.discard(sys_id)
+        if link.telemetry.armed and not self.on_ground[index]:
+            for attempt in range(REJOIN_TRIES):
+                await asyncio.sleep(REJOIN_STREAM_S)
+                try:
+                    await link.set_offboard()
+                    break
+                except GcsError:
+                    if attempt == REJOIN_TRIES - 1:
+                        raise
+            self.flying.add(sys_id)
+        self._event(self.state.t_s, "rejoined", vehicle=sys_id, armed=link.telemetry.armed)
+        log.warning("vehicle %d: rejoined, holding", sys_id)
 
     def _enqueue(self, index: int, action: str) -> None:
         if action == "estop":
