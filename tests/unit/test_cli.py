@@ -222,7 +222,8 @@ def test_every_command_has_help_text_and_an_example(capsys):
     parser = build_parser()
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
     assert set(sub.choices) == {"check", "sim", "run", "preflight", "export", "plot", "compare",
-                                "sweep", "dashboard", "watch"}
+                                "sweep", "dashboard", "watch", "serve", "fly", "status",
+                                "abort", "hold", "land", "estop"}
     for name, command in sub.choices.items():
         assert command.epilog and f"drca-gcs {name} " in command.epilog, name
         undocumented = [a.option_strings or a.dest for a in command._actions
@@ -265,3 +266,14 @@ def test_verbose_gives_info_lines(tmp_path, capsys):
         assert code == 0 and logging.getLogger().level == logging.DEBUG
     finally:
         logging.getLogger().setLevel(logging.WARNING)
+
+
+def test_estop_refuses_without_yes_and_status_says_when_no_service_answers(capsys):
+    from gcs.io.zenoh_session import free_tcp_port
+
+    code, out, err = run_cli(capsys, "estop", "2")
+    assert code == 2 and out == "" and "add --yes" in err
+    nobody = f"tcp/127.0.0.1:{free_tcp_port()}"
+    code, out, err = run_cli(capsys, "status", "--zenoh-connect", nobody, "--fleet", "none",
+                             "--timeout-s", "0.5")
+    assert code == 1 and out == "" and "no service answered within 0.5 s" in err
