@@ -132,22 +132,30 @@ async def _fly(args: argparse.Namespace, body: dict[str, Any]) -> int:
             return EXIT_BAD_INPUT
         run_id = reply["run"]
         print(f"drca-gcs: run {run_id} accepted", file=sys.stderr, flush=True)
-        while True:
-            try:
-                async with asyncio.timeout(FLY_SILENCE_S):
-                    batch = await runs.batch()
-            except TimeoutError:
-                summary = await _finished_in_status(client, run_id, args.timeout_s)
-                if summary is None:
-                    continue
-                batch = [{"run": run_id, "state": "finished", "summary": summary}]
-            for message in batch:
-                if message.get("run") == run_id and message.get("state") == "finished":
-                    summary = message.get("summary") or {}
-                    _print(summary)
-                    ok = summary.get("completed") and summary.get("collisions") == 0
-                    return EXIT_OK if ok else EXIT_RUN_FAILED
-    raise NoService("unreachable")
+        try:
+            return await _follow(client, runs, run_id, args.timeout_s)
+        except NoService as exc:          # accepted, then lost: the outcome is not a success
+            print(f"drca-gcs: error: {exc}", file=sys.stderr)
+            return EXIT_RUN_FAILED
+
+
+async def _follow(client: Any, runs: Any, run_id: str, timeout_s: float) -> int:
+    """Until the run's final summary: print it; 0 completed without collision, else 1."""
+    while True:
+        try:
+            async with asyncio.timeout(FLY_SILENCE_S):
+                batch = await runs.batch()
+        except TimeoutError:
+            summary = await _finished_in_status(client, run_id, timeout_s)
+            if summary is None:
+                continue
+            batch = [{"run": run_id, "state": "finished", "summary": summary}]
+        for message in batch:
+            if message.get("run") == run_id and message.get("state") == "finished":
+                summary = message.get("summary") or {}
+                _print(summary)
+                ok = summary.get("completed") and summary.get("collisions") == 0
+                return EXIT_OK if ok else EXIT_RUN_FAILED
 
 
 async def _finished_in_status(client: Any, run_id: str, timeout_s: float

@@ -1,0 +1,143 @@
+"""The fleet service's rules in virtual time: refusals of ``fly``, a lost link and the rejoin,
+an operator's hold ending a run. Real ServiceLoop and FleetService on unopened VehicleLinks
+(their sends go nowhere) whose telemetry the test writes; a fake clock; no sockets."""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mav
+
+from gcs.core.params import DrcaParams
+from gcs.io.mavlink.autopilots import PREARM
+from gcs.io.mavlink.link import VehicleLink
+from gcs.mission import parse_mission
+from gcs.service.loop import ServiceLoop
+from gcs.service.service import FleetService, Refused
+from gcs.settings import MocapSettings, Settings, VehicleSettings
+
+HOP = """\
+vehicle 1, start => (0, 0);
+takeoff 1, alt => 1;
+goto 1, (3, 0), speed => 1;
+arrive 1, timeout => 30;
+land 1;
+"""
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.t_s = 100.0
+
+    def now_s(self) -> float:
+        return self.t_s
+
+    async def sleep_until(self, t_s: float) -> None:
+        self.t_s = max(self.t_s, t_s)
+
+
+def _service(pads_ned_m) -> tuple[FleetService, FakeClock]:
+    clock = FakeClock()
+    settings = Settings(vehicles=tuple(VehicleSettings(i + 1, f"udpout:127.0.0.1:{9000 + i}")
+                                       for i in range(len(pads_ned_m))),
+                        mocap=MocapSettings(source="none"))
+    links = [VehicleLink(v, None, now_s=clock.now_s) for v in settings.vehicles]  # type: ignore[arg-type]
+    loop = ServiceLoop(settings, DrcaParams(), links, None, clock, None)
+    for link, pad in zip(links, pads_ned_m, strict=True):
+        t = link.telemetry
+        t.autopilot, t.pos_ned_m, t.vel_ned_m_s = mav.MAV_AUTOPILOT_PX4, np.array(pad, float), \
+            np.zeros(3)
+        t.landed_state = 1 if pad[2] == 0 else 2
+        t.system_status = mav.MAV_STATE_STANDBY
+        t.sensors_present = t.sensors_health = PREARM
+    _hear(loop, clock, range(len(links)))
+    loop.ready[:] = True
+    return FleetService(settings, loop), clock
+
+
+def _hear(loop: ServiceLoop, clock: FakeClock, rows) -> None:
+    for i in rows:
+        t = loop.links[i].telemetry
+        t.heartbeat_t_s = t.position_t_s = t.sys_status_t_s = t.landed_state_t_s = clock.t_s
+
+
+def _tick(service: FleetService, clock: FakeClock, heard=None) -> None:
+    clock.t_s += 0.02
+    _hear(service.loop, clock, range(len(service.links)) if heard is None else heard)
+    service.loop.tick(clock.t_s)
+
+
+def test_fly_is_refused_for_each_reason_in_one_line_naming_the_vehicle():
+    service, clock = _service([[0, 0, 0], [5, 5, -1.0]])
+    _tick(service, clock)
+    hop = parse_mission(HOP, "hop.mission")
+    far = parse_mission(HOP.replace("(0, 0)", "(2, 0)"), "far.mission")
+    up = parse_mission("vehicle 2, start => (5, 5);\ntakeoff 2, alt => 1;\nland 2;\n",
+                       "up.mission")
+    alien = parse_mission("vehicle 7, start => (0, 0);\ntakeoff 7, alt => 1;\nland 7;\n",
+                          "x.mission")
+    params = parse_mission("param d_sep_m => 0.5;\n" + HOP, "p.mission")
+    for mission, match in ((far, r"^vehicle 1: 2\.00 m from its mission start"),
+                           (up, r"^vehicle 2: airborne, and mission up starts it on the ground"),
+                           (alien, r"vehicle\(s\) \[7\] are not configured"),
+                           (params, r"param lines differ")):
+        with pytest.raises(Refused, match=match):
+            service.check_mission(mission)
+    service.loop.ready[0] = False
+    with pytest.raises(Refused, match=r"^vehicle 1: not connected or not ready$"):
+        service.check_mission(hop)
+    service.loop.ready[0] = True
+    assert service.check_mission(hop) == [0]
+    service.loop.fleet.start_run("r1", hop)
+    with pytest.raises(Refused, match=r"^vehicle 1: busy in run r1$"):
+        service.check_mission(hop)
+
+
+def test_a_lost_vehicle_leaves_its_run_and_rejoins_holding_when_heard_again():
+    service, clock = _service([[0, 0, -1.0], [5, 5, -1.0]])
+    loop = service.loop
+    loop.fleet.start_run("r1", parse_mission(HOP.replace("(0, 0)", "(0, 0), alt => 1")
+                                             .replace("takeoff 1, alt => 1;\n", ""),
+                                             "air.mission"))
+    _tick(service, clock)
+    for _ in range(int(3.5 / 0.02)):                  # vehicle 1 silent for 3.5 s
+        _tick(service, clock, heard=[1])
+    # its run gave up on it: r1 (vehicle 1 alone) ended, not completed
+    assert 1 in loop.state.lost and not loop.fleet.runs and not loop.fleet.run_of
+    (summary,) = loop.finished
+    assert summary["abandoned"] == {"1": "link lost"} and not summary["completed"]
+    assert not loop.fleet.last.send[0]                    # and a lost vehicle gets nothing
+    _tick(service, clock)                                 # heard again
+    assert loop.fleet.mode[0] == "hold"
+    index, action, _ = loop.commands.get_nowait()
+    assert (index, action) == (0, "rejoin")
+    # the rejoin (OFFBOARD only if armed and airborne; this one reports disarmed) clears it
+    asyncio.run(loop.carry_out(0, "rejoin"))
+    assert 1 not in loop.state.lost
+    _tick(service, clock)
+    assert loop.fleet.last.send[0] and loop.phase[0] == "hover"
+
+
+def test_an_operator_hold_ends_the_run_failed_and_its_vehicle_holds_where_it_is():
+    service, clock = _service([[0, 0, -1.0]])
+    loop = service.loop
+    finished = []
+    loop.run_sinks.append(lambda run_id, summary: finished.append(summary))
+    loop.fleet.start_run("r1", parse_mission(HOP.replace("(0, 0)", "(0, 0), alt => 1")
+                                             .replace("takeoff 1, alt => 1;\n", ""),
+                                             "air.mission"))
+    for _ in range(10):
+        _tick(service, clock)
+    assert loop.phase[0] == "goto"
+    assert service.hold([]) == [1]
+    assert [s["failed"] for s in finished] == ["vehicle 1: held by operator"]
+    assert not finished[0]["completed"] and not loop.fleet.runs
+    _tick(service, clock)
+    assert loop.phase[0] == "hover"
+    np.testing.assert_allclose(loop.fleet.target_ned_m[0], [0, 0, -1.0])
+    with pytest.raises(Refused, match=r"^vehicles: \[4\] not configured"):
+        service.land([4])
+    with pytest.raises(Refused, match=r"^vehicles: estop names its vehicles"):
+        service.estop([])
