@@ -76,6 +76,13 @@ class ServiceLoop(ControlLoop):
         return np.isin(self.ids, list(excluded))
 
     def _check_done(self) -> None:
+        for sys_id in list(self.landing):     # landed on its own command, and disarmed
+            i = self.ids.index(sys_id)
+            if self.on_ground[i] and not self.links[i].telemetry.armed:
+                self.landing.discard(sys_id)
+                # ArduPilot cannot arm in LAND (its pre-arm bit is off there): back to GUIDED,
+                # so that the next run finds it ready
+                self._enqueue(i, "offboard_on_ground")
         for run in list(self.fleet.runs.values()):
             if not run.outcome.done:
                 continue
@@ -141,6 +148,8 @@ class ServiceLoop(ControlLoop):
             await link.command(_ARM_DISARM, 0.0, FORCE_DISARM)
         elif action == "land_command":
             await link.land()
+        elif action == "offboard_on_ground":
+            await link.set_offboard()
         else:
             await super().carry_out(index, action)
 

@@ -141,3 +141,19 @@ def test_an_operator_hold_ends_the_run_failed_and_its_vehicle_holds_where_it_is(
         service.land([4])
     with pytest.raises(Refused, match=r"^vehicles: estop names its vehicles"):
         service.estop([])
+
+
+def test_a_vehicle_landed_on_its_own_command_is_free_again_once_disarmed_on_the_ground():
+    service, clock = _service([[0, 0, 0]])
+    loop = service.loop
+    loop.landing.add(1)
+    loop.links[0].telemetry.base_mode = mav.MAV_MODE_FLAG_SAFETY_ARMED     # still armed
+    _tick(service, clock)
+    assert 1 in loop.landing and loop.commands.empty()
+    loop.links[0].telemetry.base_mode = 0
+    _tick(service, clock)
+    # free for the next run, and put back into its offboard mode (ArduPilot: not armable in
+    # LAND, so its pre-arm bit would keep it "not ready")
+    assert 1 not in loop.landing
+    assert loop.commands.get_nowait()[:2] == (0, "offboard_on_ground")
+    assert service.check_mission(parse_mission(HOP, "hop.mission")) == [0]
