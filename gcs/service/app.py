@@ -102,18 +102,22 @@ class RunPublisher:
 
 
 async def _shutdown(service: FleetService) -> None:
-    """Every run ends, every airborne vehicle lands (bounded wait)."""
+    """Every run ends, every airborne vehicle lands and is disarmed (bounded wait)."""
     loop = service.loop
     for run_id in list(loop.fleet.runs):
         loop.end_run(run_id, "service stopping")
-    landing = service.land([])
+    landing = [service.ids.index(s) for s in service.land([])]
     if not landing:
         return
-    log.info("shutdown: landing %s", landing)
+    log.info("shutdown: landing %s", [service.ids[i] for i in landing])
+
+    def down(i: int) -> bool:
+        link = loop.links[i]
+        return not link.link_up() or (bool(loop.on_ground[i]) and not link.telemetry.armed)
+
     with contextlib.suppress(TimeoutError):
         async with asyncio.timeout(LAND_TIMEOUT_S):
-            while not all(loop.on_ground[service.ids.index(s)] or not loop.link_up[
-                    service.ids.index(s)] for s in landing):
+            while not all(down(i) for i in landing):
                 await asyncio.sleep(0.1)
 
 
