@@ -72,6 +72,8 @@ class FleetController:
         """sys_id -> the id of the run it belongs to."""
         self.mode = [IDLE] * n
         """Per row, when in no run: "idle" (no target), "hold" (its target) or "land"."""
+        self.active = np.ones(n, bool)
+        """(N,) runs DRCA: a run's ``drca => 0`` vehicles do not (they are still obstacles)."""
         self.target_ned_m = np.full((n, 3), np.nan)
         """(N, 3) idle rows' hold target [m; NED]; NaN: take the position at the next tick."""
         self.metrics = SeparationTracker(n, params.d_sep_m, radius_m=params.gamma_m)
@@ -96,9 +98,9 @@ class FleetController:
                        SeparationTracker(len(self.ids), self.params.d_sep_m,
                                          radius_m=self.params.gamma_m))
         self.runs[run_id] = run
-        for r in rows:
+        for r, v in zip(rows, mission.vehicles, strict=True):
             self.run_of[self.ids[r]] = run_id
-            self.mode[r] = IDLE
+            self.mode[r], self.active[r] = IDLE, bool(v.drca)
         return run
 
     def finish_run(self, run_id: str, failure: str | None) -> FleetRun:
@@ -108,8 +110,10 @@ class FleetController:
             run.outcome.done, run.outcome.failure = True, failure
             run.outcome.completed = False
         for r in run.rows:
-            self.run_of.pop(self.ids[r], None)
-            self.mode[r], self.target_ned_m[r] = HOLD, np.nan
+            if self.run_of.get(self.ids[r]) == run_id:
+                del self.run_of[self.ids[r]]
+            if self.ids[r] not in self.run_of:       # (an abandoned one may be in a new run)
+                self.mode[r], self.target_ned_m[r], self.active[r] = HOLD, np.nan, True
         return run
 
     def abandon(self, sys_id: int, reason: str) -> None:
@@ -123,7 +127,7 @@ class FleetController:
                 run.executor.abandon(sys_id)
             del self.run_of[sys_id]
         row = self.ids.index(sys_id)
-        self.mode[row], self.target_ned_m[row] = HOLD, np.nan
+        self.mode[row], self.target_ned_m[row], self.active[row] = HOLD, np.nan, True
 
     def hold(self, row: int) -> None:
         """The row holds where it is at the next tick (it must be in no run)."""
@@ -171,8 +175,8 @@ class FleetController:
         idle_actions = self._step_idle(~in_run & known, pos, ground, v_d, phase)
         actions += idle_actions
         present = airborne(pos) & known
-        out = run_path(self.command_path, pos, vel, v_d, self.params, present=present,
-                       d_sep_m=snap.d_sep_m, drca_step=self._drca_step)
+        out = run_path(self.command_path, pos, vel, v_d, self.params, active=self.active,
+                       present=present, d_sep_m=snap.d_sep_m, drca_step=self._drca_step)
         res = out.drca
         for run in self.runs.values():
             run.metrics.update(pos[:, :2], present, res.in_bound, res.conflict)

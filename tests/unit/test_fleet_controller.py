@@ -121,3 +121,12 @@ def test_a_vehicle_abandoned_by_its_run_holds_and_the_run_cannot_complete():
     _fly(fleet, world, t, 3.0)
     np.testing.assert_allclose(world.pos[0], where, atol=0.1)
     assert run.outcome.abandoned == {1: "link lost"}
+
+
+def test_a_drca_0_vehicle_of_a_run_does_not_avoid_while_in_it_and_does_again_after():
+    fleet = FleetController([1, 2], DrcaParams())
+    blind = THROUGH.replace("start => (-5, 0);", "start => (-5, 0), drca => 0;")
+    fleet.start_run("a", parse_mission(blind, "blind.mission"))
+    assert fleet.active.tolist() == [False, True]
+    fleet.finish_run("a", "aborted")
+    assert fleet.active.tolist() == [True, True] and fleet.mode[0] == HOLD
