@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 import pytest
+import zenoh
 
 from drca_common.truth_log import read_truth
 from gcs.core.params import DrcaParams
@@ -26,6 +27,7 @@ from gcs.settings import FleetSettings, MocapSettings, Settings, VehicleSettings
 from gcs.sim.networked import free_udp_port, sitl_mock
 from gcs.sim.truth import grade_truth
 from tests.integration.udp_proxy import UdpProxy
+from tests.integration.zenoh_helpers import session_config
 
 pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(240)]
 
@@ -80,6 +82,16 @@ async def _client(endpoint: str, *args: str, timeout_s: float = 90.0
             await proc.wait()
     lines = out.decode().strip().splitlines()
     return proc.returncode or 0, json.loads(lines[-1]) if lines else {}, err.decode()
+
+
+def _raw_get(endpoint: str, command: str, payload: bytes) -> dict:
+    """A query with any payload, from a plain Zenoh session (not through the CLI)."""
+    with zenoh.open(session_config("peer", connect=endpoint)) as session:
+        time.sleep(0.5)                              # let the peers meet
+        for reply in session.get(f"drca/test/cmd/{command}", payload=payload, timeout=5.0):
+            if reply.ok is not None:
+                return json.loads(reply.ok.payload.to_bytes())
+    raise AssertionError(f"no reply to cmd/{command}")
 
 
 class Sampler:
@@ -145,6 +157,13 @@ async def test_serve_flies_missions_one_after_another_around_a_hoverer_and_obeys
             sampler = Sampler(service)
             sampler_task = asyncio.create_task(sampler.run())
             await _until(lambda: service.loop.ready.all(), 20, "every vehicle connected")
+            # hostile requests are refused in one line and the service flies on
+            for payload, match in ((b"\xff", "not UTF-8 JSON"), (b'{"vehicles": [0]}',
+                                   "each must be an integer 1..255, got 0")):
+                reply = await asyncio.to_thread(_raw_get, endpoint, "hold", payload)
+                assert reply["ok"] is False and match in reply["error"], reply
+            rc, refused, _ = await _client(endpoint, "hold", "9")
+            assert rc == 2 and "[9] not configured" in refused["error"], refused
             rc, summary, err = await _client(endpoint, "fly", str(tmp_path / "hover3.mission"))
             assert rc == 0, (summary, err)
 
