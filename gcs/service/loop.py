@@ -82,7 +82,11 @@ class ServiceLoop(ControlLoop):
                 self.landing.discard(sys_id)
                 # ArduPilot cannot arm in LAND (its pre-arm bit is off there): back to GUIDED,
                 # so that the next run finds it ready
-                self._enqueue(i, "offboard_on_ground")
+                self._enqueue(i, "offboard")
+        for sys_id in list(self.estopped):    # disarmed and down: it may fly a run again
+            i = self.ids.index(sys_id)
+            if self.on_ground[i] and not self.links[i].telemetry.armed:
+                self.estopped.discard(sys_id)
         for run in list(self.fleet.runs.values()):
             if not run.outcome.done:
                 continue
@@ -148,7 +152,7 @@ class ServiceLoop(ControlLoop):
             await link.command(_ARM_DISARM, 0.0, FORCE_DISARM)
         elif action == "land_command":
             await link.land()
-        elif action == "offboard_on_ground":
+        elif action == "offboard":
             await link.set_offboard()
         else:
             await super().carry_out(index, action)

@@ -128,6 +128,9 @@ class FleetService:
             if not self.loop.on_ground[i]:
                 self.loop.fleet.hold(i)
                 held.append(self.ids[i])
+                if self.ids[i] in self.loop.landing:     # on its own LAND: back to setpoints
+                    self.loop.landing.discard(self.ids[i])
+                    self.loop._enqueue(i, "offboard")
         self.loop._event(self.loop.state.t_s, "operator_hold", vehicles=held)
         return held
 

@@ -155,5 +155,21 @@ def test_a_vehicle_landed_on_its_own_command_is_free_again_once_disarmed_on_the_
     # free for the next run, and put back into its offboard mode (ArduPilot: not armable in
     # LAND, so its pre-arm bit would keep it "not ready")
     assert 1 not in loop.landing
-    assert loop.commands.get_nowait()[:2] == (0, "offboard_on_ground")
+    assert loop.commands.get_nowait()[:2] == (0, "offboard")
     assert service.check_mission(parse_mission(HOP, "hop.mission")) == [0]
+
+
+def test_an_estopped_vehicle_gets_no_setpoints_until_it_is_down_and_disarmed():
+    service, clock = _service([[0, 0, -1.0]])
+    loop = service.loop
+    loop.links[0].telemetry.base_mode = mav.MAV_MODE_FLAG_SAFETY_ARMED
+    _tick(service, clock)
+    assert service.estop([1]) == [1]
+    assert loop.commands.get_nowait()[:2] == (0, "estop")
+    _tick(service, clock)
+    assert not loop.fleet.last.send[0]
+    t = loop.links[0].telemetry
+    t.base_mode, t.pos_ned_m, t.landed_state = 0, np.zeros(3), 1      # fell, disarmed
+    _tick(service, clock)
+    _tick(service, clock)
+    assert 1 not in loop.estopped and loop.fleet.last.send[0]
