@@ -69,11 +69,12 @@ def _settings(args: argparse.Namespace):
     from gcs.settings import load_settings
 
     fleet, endpoints = "lab", tuple(check_endpoint(e) for e in args.zenoh_connect)
+    base = None
     if args.config is not None:
-        zs = load_settings(args.config).zenoh
-        fleet = zs.fleet
-        endpoints = endpoints or zs.connect or zs.listen
-    return client_settings(args.fleet or fleet, endpoints)
+        base = load_settings(args.config).zenoh
+        fleet = base.fleet
+        endpoints = endpoints or base.connect or base.listen
+    return client_settings(args.fleet or fleet, endpoints, base)
 
 
 def _print(reply: dict[str, Any]) -> None:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import json
 import threading
 from collections.abc import AsyncIterator
@@ -27,9 +28,13 @@ class NoService(GcsError):
     """No fleet service answered within the timeout."""
 
 
-def client_settings(fleet: str, endpoints: tuple[str, ...]) -> ZenohSettings:
-    return ZenohSettings(enabled=True, fleet=fleet, mode="peer",
-                         connect=endpoints or (DEFAULT_ENDPOINT,), multicast_scouting=False)
+def client_settings(fleet: str, endpoints: tuple[str, ...],
+                    base: ZenohSettings | None = None) -> ZenohSettings:
+    """A peer that connects to ``endpoints`` and never listens (the service may listen on this
+    host); everything else (e.g. authentication) from ``base``, the config's ``[zenoh]``."""
+    return dataclasses.replace(base or ZenohSettings(), enabled=True, fleet=fleet, mode="peer",
+                               connect=endpoints or (DEFAULT_ENDPOINT,), listen=(),
+                               multicast_scouting=False)
 
 
 def _query(session: zenoh.Session, key: str, payload: bytes | None,
