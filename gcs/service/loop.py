@@ -131,6 +131,7 @@ class ServiceLoop(ControlLoop):
         for i in np.flatnonzero(self._was_up & ~up):
             sys_id = self.ids[i]
             self.state.lost.add(sys_id)
+            self.flying.discard(sys_id)   # what its autopilot does meanwhile is its own
             self._event(t_s, "link_lost", vehicle=sys_id, run=self.fleet.run_of.get(sys_id))
             log.warning("vehicle %d: link lost (no heartbeat for %.1f s)", sys_id,
                         self.settings.link_timeout_s)
