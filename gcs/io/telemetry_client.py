@@ -246,31 +246,39 @@ class TelemetryClient:
         self.updated.set()
 
 
-def send_command(session: zenoh.Session, keys: Keys, name: str, vehicles: list[int],
-                 timeout_s: float) -> tuple[bool, dict[str, Any]]:
-    """Query ``drca/<fleet>/cmd/<name>`` with ``{"vehicles": [ids]}`` (blocking; empty list:
-    all). Returns (replied, the first reply ``{"ok": bool, "error": str | None}``); a Zenoh
-    error reply or a malformed one is ``ok: false`` with an ``error`` saying which, and so is
-    no reply within ``timeout_s`` (then ``replied`` is False)."""
-    if name not in COMMANDS:
-        raise ValueError(f"command: must be one of {', '.join(COMMANDS)}, got {name!r}")
-    key = keys.command(name)
-    replies = session.get(key, payload=dumps({"vehicles": vehicles}),
-                          encoding=zenoh.Encoding.APPLICATION_JSON, timeout=timeout_s)
-    for reply in replies:
+def query_json(session: zenoh.Session, key: str, body: dict[str, Any] | None,
+               timeout_s: float) -> tuple[bool, dict[str, Any]]:
+    """Query ``key`` with ``body`` as JSON (blocking: run it in a thread). Returns (replied,
+    the first reply); a command reply must be an object with a bool ``ok``: a Zenoh error
+    reply or a malformed one is ``ok: false`` with an ``error`` saying which, and so is no
+    reply within ``timeout_s`` (then ``replied`` is False)."""
+    payload = None if body is None else dumps(body)
+    for reply in session.get(key, payload=payload, encoding=zenoh.Encoding.APPLICATION_JSON,
+                             timeout=timeout_s):
         if reply.ok is None:
             return True, {"ok": False, "error": f"{key}: {reply.err.payload.to_string()}"}
         try:
             answer = json.loads(reply.ok.payload.to_bytes())
         except ValueError:
             answer = None
-        if not (isinstance(answer, dict) and isinstance(answer.get("ok"), bool)):
+        if not isinstance(answer, dict) or (body is not None
+                                            and not isinstance(answer.get("ok"), bool)):
             return True, {"ok": False, "error": f"{key}: malformed reply (expected "
                                                 f'{{"ok": bool, "error": str|null}})'}
-        error = answer.get("error")
-        return True, {"ok": answer["ok"], "error": None if error is None else str(error)}
+        return True, answer
     return False, {"ok": False, "error": f"{key}: no reply within {timeout_s:g} s "
                                          f"(is the service, drca-gcs serve, running?)"}
+
+
+def send_command(session: zenoh.Session, keys: Keys, name: str, vehicles: list[int],
+                 timeout_s: float) -> tuple[bool, dict[str, Any]]:
+    """The dashboard's ``hold`` / ``land`` of ``vehicles`` (empty list: all): (replied,
+    ``{"ok": bool, "error": str | None}``), see :func:`query_json`."""
+    if name not in COMMANDS:
+        raise ValueError(f"command: must be one of {', '.join(COMMANDS)}, got {name!r}")
+    replied, answer = query_json(session, keys.command(name), {"vehicles": vehicles}, timeout_s)
+    error = answer.get("error")
+    return replied, {"ok": answer["ok"], "error": None if error is None else str(error)}
 
 
 @contextlib.asynccontextmanager
