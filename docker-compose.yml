@@ -38,8 +38,8 @@ services:
     <<: *drca-image
     # shares sitl's network namespace: MAVLink and mocap stay on 127.0.0.1 as in config/lab.toml
     network_mode: "service:sitl"
-    command: ["drca-gcs", "run", "--config", "config/compose.toml",
-              "--mission", "missions/scenario4_four_vehicle.mission", "--verbose",
+    # the fleet service: stays up, takes missions and operator commands over Zenoh
+    command: ["drca-gcs", "serve", "--config", "config/compose.toml", "--verbose",
               "--log-format", "json"]
     volumes:
       - ./logs:/app/logs
@@ -50,7 +50,7 @@ services:
         condition: service_started
     # `docker compose stop`: SIGINT, the daemon's Ctrl-C path (every vehicle holds, then lands);
     # Compose waits stop_grace_period (1 s hold + up to 30 s of landing, with margin) before
-    # SIGKILL. Exit 0 (mission done) is not restarted; a crash is, five times at most.
+    # SIGKILL. Exit 0 (stopped) is not restarted; a crash is, five times at most.
     stop_signal: SIGINT
     stop_grace_period: 90s
     restart: on-failure:5
@@ -61,6 +61,18 @@ services:
       timeout: 10s
       retries: 3
       start_period: 30s
+
+  # submits the thesis's four-vehicle scenario to the service once it answers, follows it to
+  # the end and exits (0 completed, 1 failed, 2 refused); `docker compose run mission` again
+  mission:
+    <<: *drca-image
+    network_mode: "service:sitl"
+    command: ["drca-gcs", "fly", "missions/scenario4_four_vehicle.mission",
+              "--config", "config/compose.toml"]
+    depends_on:
+      daemon:
+        condition: service_healthy
+    restart: "no"
 
   dashboard:
     <<: *drca-image

@@ -68,9 +68,11 @@ def test_every_command_parses_with_our_cli_and_its_files_load():
         assert command, f"{name}: no command"
         if command[0] == "drca-gcs":
             args = build_parser().parse_args(command[1:])
-            if args.command == "run":
-                settings = load_settings(ROOT / args.config)
+            if args.command == "fly":
                 load_mission(ROOT / args.mission)
+                assert load_settings(ROOT / args.config).zenoh.connect == ("tcp/router:7447",)
+            if args.command == "serve":
+                settings = load_settings(ROOT / args.config)
                 assert settings.zenoh.enabled and settings.zenoh.mode == "client"
                 assert settings.zenoh.connect == ("tcp/router:7447",)
                 assert service["network_mode"] == "service:sitl"
@@ -86,7 +88,7 @@ def test_every_command_parses_with_our_cli_and_its_files_load():
         else:
             pytest.fail(f"{name}: unknown command {command[0]}")
         checked.add(command[0] if command[0] != "drca-gcs" else args.command)
-    assert checked == {"sitl-mock", "run", "dashboard"}
+    assert checked == {"sitl-mock", "serve", "fly", "dashboard"}
     daemon, sitl = loaded["daemon"], loaded["sitl"]     # the two ends of each link agree
     assert daemon.mocap.listen == "{}:{}".format(*sitl.mocap.target)
     assert [v.endpoint for v in daemon.vehicles] == \
@@ -130,6 +132,7 @@ def test_healthchecks_ask_the_service_itself():
     daemon = services["daemon"]
     config = daemon["command"][daemon["command"].index("--config") + 1]
     assert daemon["healthcheck"]["test"] == ["CMD", "drca-gcs", "status", "--config", config]
+    assert build_parser().parse_args(daemon["healthcheck"]["test"][2:]).command == "status"
     assert _duration_s(daemon["healthcheck"]["start_period"]) >= 20   # connect_timeout_s
     dashboard = services["dashboard"]
     port = dashboard["command"][dashboard["command"].index("--port") + 1]

@@ -59,8 +59,8 @@ def test_exec_start_is_the_documented_command():
     argv = shlex.split(_unit()["Service"]["ExecStart"])
     assert argv == [INSTALLED_BINARY, "serve", "--config", "/etc/drca-gcs/lab.toml",
                     "--log-format", "json"]
-    assert build_parser().parse_args(["--log-format", "json", "check", "x.mission"]) \
-        .log_format == "json"
+    args = build_parser().parse_args(argv[1:])
+    assert (args.command, args.log_format) == ("serve", "json")
 
 
 def test_stop_is_hold_then_land_with_time_to_land():
