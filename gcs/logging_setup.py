@@ -12,11 +12,12 @@ from __future__ import annotations
 import datetime as dt
 import json
 import logging
-import math
 import sys
 from typing import Any
 
 from pythonjsonlogger.json import JsonFormatter
+
+from gcs.json_strict import finite
 
 LOG_FORMATS = ("text", "json")
 TEXT_FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"
@@ -42,15 +43,6 @@ def _default(value: Any) -> Any:
     return str(value)
 
 
-def _finite(obj: Any) -> Any:
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_finite(v) for v in obj]
-    return obj
-
 
 def _dumps(obj: Any, **kw: Any) -> str:
     """Strict JSON: NaN and infinities become null (``NaN`` is not JSON; jq and Loki refuse it)."""
@@ -58,7 +50,7 @@ def _dumps(obj: Any, **kw: Any) -> str:
     try:
         return json.dumps(obj, allow_nan=False, **kw)
     except ValueError:
-        return json.dumps(_finite(json.loads(json.dumps(obj, **kw))), allow_nan=False, **kw)
+        return json.dumps(finite(json.loads(json.dumps(obj, **kw))), allow_nan=False, **kw)
 
 
 def json_formatter() -> logging.Formatter:

@@ -12,7 +12,7 @@ one event set, one set of metrics (docs/daemon.md, "One controller").
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -91,6 +91,19 @@ class RunOutcome:
     """sys_id -> why the mission gave up on it (link lost, velocity alarm, autopilot)."""
 
 
+def separation_events(ids: list[int], pairs: Iterable[tuple[int, int]], conflict: np.ndarray,
+                      previous: np.ndarray) -> list[Event]:
+    """The events of one tick's separation check: each pair newly below d_sep, and each vehicle
+    entering or leaving conflict since ``previous`` (rows -> system ids by ``ids``)."""
+    events: list[Event] = [("separation_below_d_sep", {"vehicles": [ids[i], ids[j]]})
+                           for i, j in pairs]
+    conflict = np.asarray(conflict, bool)
+    for row in np.flatnonzero(conflict != previous):
+        events.append(("conflict_entered" if conflict[row] else "conflict_left",
+                       {"vehicle": ids[row]}))
+    return events
+
+
 class Controller:
     """The per-tick logic of one mission on N vehicles."""
 
@@ -154,13 +167,9 @@ class Controller:
         present = airborne(pos) & known
         out = self._avoid(pos, vel, v_d, present, snap.d_sep_m)
         res = out.drca
-        for i, j in self.metrics.update(pos[:, :2], present, res.in_bound, res.conflict):
-            events.append(("separation_below_d_sep", {"vehicles": [self.ids[i], self.ids[j]]}))
-        conflict = np.asarray(res.conflict, bool)
-        for row in np.flatnonzero(conflict != self._conflict):
-            events.append(("conflict_entered" if conflict[row] else "conflict_left",
-                           {"vehicle": self.ids[row]}))
-        self._conflict = conflict.copy()
+        pairs = self.metrics.update(pos[:, :2], present, res.in_bound, res.conflict)
+        events += separation_events(self.ids, pairs, res.conflict, self._conflict)
+        self._conflict = np.asarray(res.conflict, bool).copy()
         for i, action in actions:
             events.append((action, {"vehicle": self.ids[i]}))
         self.max_speed_m_s = max(self.max_speed_m_s,

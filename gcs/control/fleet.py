@@ -19,7 +19,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.control.controller import Event, RunOutcome, Snapshot, TickOutput
+from gcs.control.controller import (
+    Event,
+    RunOutcome,
+    Snapshot,
+    TickOutput,
+    separation_events,
+)
 from gcs.core import drca
 from gcs.core.command import DrcaStep, run_path, setpoints_sane
 from gcs.core.fleet_state import airborne
@@ -180,13 +186,9 @@ class FleetController:
         res = out.drca
         for run in self.runs.values():
             run.metrics.update(pos[:, :2], present, res.in_bound, res.conflict)
-        for i, j in self.metrics.update(pos[:, :2], present, res.in_bound, res.conflict):
-            events.append(("separation_below_d_sep", {"vehicles": [self.ids[i], self.ids[j]]}))
-        conflict = np.asarray(res.conflict, bool)
-        for row in np.flatnonzero(conflict != self._conflict):
-            events.append(("conflict_entered" if conflict[row] else "conflict_left",
-                           {"vehicle": self.ids[row]}))
-        self._conflict = conflict.copy()
+        pairs = self.metrics.update(pos[:, :2], present, res.in_bound, res.conflict)
+        events += separation_events(self.ids, pairs, res.conflict, self._conflict)
+        self._conflict = np.asarray(res.conflict, bool).copy()
         speed = float(np.linalg.norm(vel[:, :2], axis=1).max(initial=0.0))
         self.max_speed_m_s = max(self.max_speed_m_s, speed)
         excluded = np.zeros(n, bool) if snap.excluded is None else np.asarray(snap.excluded)

@@ -16,7 +16,6 @@ import collections
 import contextlib
 import json
 import logging
-import math
 import socket
 import threading
 from collections.abc import AsyncIterator
@@ -27,6 +26,7 @@ import zenoh
 
 from gcs.errors import GcsError
 from gcs.io.zenoh_auth import CMD_SEGMENT, apply_auth
+from gcs.json_strict import finite
 from gcs.settings import ZenohSettings
 
 T = TypeVar("T")
@@ -208,17 +208,8 @@ def dumps(obj: Any) -> str:
     try:
         return _ENCODER.encode(obj)
     except ValueError:                     # a NaN somewhere: the slow path replaces them all
-        return _ENCODER.encode(_finite(obj))
+        return _ENCODER.encode(finite(obj))
 
-
-def _finite(obj: Any) -> Any:
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_finite(v) for v in obj]
-    return obj
 
 
 def free_tcp_port(host: str = "127.0.0.1") -> int:
