@@ -76,7 +76,9 @@ def check_head_on(result: subprocess.CompletedProcess[str], mission: Mission,
         assert height.max() > min_alt_m, f"vehicle {k + 1} reached only {height.max():.2f} m"
         assert height[-1] < 0.3, f"vehicle {k + 1} ended {height[-1]:.2f} m up"
         goal = np.asarray(mission.vehicles[1 - k].start_ne_m, float)
-        assert np.linalg.norm(track[-1, :2] - goal) < 1.5, (k + 1, track[-1], goal)
+        # where it truly landed: the arrive radius (0.3 m), the GPS estimate's error (PX4 SIH:
+        # up to 1.2 m, docs/autopilots.md) and the drift of the landing, on a 14 m leg
+        assert np.linalg.norm(track[-1, :2] - goal) < 2.0, (k + 1, track[-1], goal)
     both = (times[0] >= times[1][0]) & (times[0] <= times[1][-1])
     other = np.column_stack([np.interp(times[0][both], times[1], tracks[1][:, j])
                              for j in range(3)])
