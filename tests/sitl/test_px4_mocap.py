@@ -48,7 +48,7 @@ def test_gps_less_px4_flies_a_leg_on_forwarded_mocap_alone(tmp_path):
             config = tmp_path / "lab.toml"
             config.write_text(
                 f'[gcs]\nlog_dir = "{tmp_path}"\nconnect_timeout_s = 30\nready_timeout_s = 90\n'
-                f'failsafe = "set"\n[fleet]\norigin = {list(HOME)}\n'
+                f'failsafe = "set"\n[fleet]\norigin = {list(HOME)}\n[zenoh]\nenabled = false\n'
                 f'[mocap]\nsource = "udp"\nlisten = "127.0.0.1:{mocap_port}"\n'
                 f'forward = "vision_position_estimate"\nforward_rate_hz = 50\n'
                 f'[[vehicle]]\nsystem_id = 1\nendpoint = "{px4.endpoint}"\n')
