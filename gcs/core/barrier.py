@@ -110,14 +110,16 @@ def segment_gaps_m(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, i_idx: np.ndarr
 
 def intent_conflict(pos: np.ndarray, vel: np.ndarray, intent: np.ndarray, d_veh: np.ndarray,
                     i_idx: np.ndarray, j_idx: np.ndarray, hover_speed_m_s: float,
-                    running: np.ndarray) -> np.ndarray:
-    """(N,) bool: i's desired velocity puts it in the collision cone of an in-bound j that
-    itself wants to move (|v_d,j| >= hover_speed) or does not run DRCA (an obstacle, which
-    will not make room): the liveness bias's trigger.
+                    running: np.ndarray, horizon_s: float) -> np.ndarray:
+    """(N,) bool: i's desired velocity would bring it within d of an in-bound j that itself
+    wants to move (|v_d,j| >= hover_speed) or does not run DRCA (an obstacle, which will not
+    make room) within horizon_s: the liveness bias's trigger.
 
     The cone test of DRCA, on v_d,i - v_j instead of v_i - v_j, so that vehicles jammed at rest
-    still see their conflict; cooperative vehicles that want to stay (hovering, arrived)
-    trigger nobody: one enters a slot among hovering vehicles straight.
+    still see their conflict, truncated at horizon_s (ORCA's truncated velocity obstacle): a
+    conflict further off in time leaves v_d alone, because the traffic changes before it comes
+    and the filter stops a vehicle in time anyway. Cooperative vehicles that want to stay
+    (hovering, arrived) trigger nobody: one enters a slot among hovering vehicles straight.
     """
     n = pos.shape[0]
     speed_sq = (intent * intent).sum(1)
@@ -127,8 +129,26 @@ def intent_conflict(pos: np.ndarray, vel: np.ndarray, intent: np.ndarray, d_veh:
     i_k, j_k = i_idx[keep], j_idx[keep]
     rx, ry = pos[j_k, 0] - pos[i_k, 0], pos[j_k, 1] - pos[i_k, 1]
     wx, wy = intent[i_k, 0] - vel[j_k, 0], intent[i_k, 1] - vel[j_k, 1]
-    hit = in_cone(rx, ry, wx, wy, 0.5 * (d_veh[i_k] + d_veh[j_k]))
+    d_pair = 0.5 * (d_veh[i_k] + d_veh[j_k])
+    hit = in_cone(rx, ry, wx, wy, d_pair) & (
+        contact_time_s(rx, ry, wx, wy, d_pair) < horizon_s)
     return np.bincount(i_k[hit], minlength=n) > 0
+
+
+def contact_time_s(rx: np.ndarray, ry: np.ndarray, wx: np.ndarray, wy: np.ndarray,
+                   d_pair: np.ndarray) -> np.ndarray:
+    """First t >= 0 with |r - w t| = d for pairs inside the cone (in_cone true) [s].
+
+    t = (r.w - sqrt((r.w)^2 - |w|^2 (|r|^2 - d^2)))/|w|^2; 0 for a pair already within d.
+    Meaningless (but finite) outside the cone: callers mask with in_cone.
+    """
+    dot = rx * wx + ry * wy
+    w_sq = wx * wx + wy * wy
+    disc = np.maximum(dot * dot - w_sq * np.maximum(rx * rx + ry * ry - d_pair * d_pair, 0.0),
+                      0.0)
+    with np.errstate(all="ignore"):
+        t_s = (dot - np.sqrt(disc)) / np.where(w_sq > EPS_SQ, w_sq, 1.0)
+    return np.asarray(np.maximum(t_s, 0.0))
 
 
 def in_cone(rx: np.ndarray, ry: np.ndarray, wx: np.ndarray, wy: np.ndarray,

@@ -204,7 +204,8 @@ def _barrier_step(pos: np.ndarray, vel: np.ndarray, u_d_box: np.ndarray, intent:
     conflict = np.bincount(i_idx[hit], minlength=n_veh) > 0
     nearest_m = _min_per_vehicle(n_veh, i_idx, dist, np.inf)
     turning = barrier.intent_conflict(pos, vel, intent, d_veh, i_idx, j_idx,
-                                      params.hover_speed_m_s, running)
+                                      params.hover_speed_m_s, running,
+                                      params.barrier_bias_horizon_s)
     res = barrier.filter_accel(pos, vel, u_d_box, intent, i_idx, j_idx, running, turning,
                                params, gain_s)
     mode = np.where(res.active, MODE_MANEUVER, np.where(in_bound, MODE_MAINTAIN, MODE_FREE))

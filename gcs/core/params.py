@@ -143,6 +143,12 @@ class DrcaParams:
     """Barrier only: liveness bias. A vehicle in conflict steers toward its desired velocity
     rotated this much to the ``turn`` side [deg]. 0 disables it. Must be in [0, 90]."""
 
+    barrier_bias_horizon_s: float = 2.0
+    """Barrier only: the liveness bias turns a vehicle only for a conflict its desired velocity
+    would reach within this time (contact at d_sep) [s]. Larger: earlier and more turning
+    (inf: any in-bound conflict, the first version; 2x T slower in random traffic, BENCHMARKS.md);
+    smaller: straighter paths, later turns. Safety does not depend on it. Must be > 0."""
+
     kernel: str = "numpy"
     """Implementation of the DRCA step: "numpy" (gcs/core/drca.py, the reference) or "numba"
     (gcs/kernels/drca_numba.py, compiled, the same results to 1e-9; docs/drca.md). Where numba
@@ -185,6 +191,10 @@ class DrcaParams:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ParamError(name, f"must be a finite number >= 0, got {value!r}")
+        if not (isinstance(self.barrier_bias_horizon_s, int | float)
+                and self.barrier_bias_horizon_s > 0):
+            raise ParamError("barrier_bias_horizon_s",
+                             f"must be a number > 0, got {self.barrier_bias_horizon_s!r}")
         if self.barrier_turn_deg > 90:
             raise ParamError("barrier_turn_deg", f"must be <= 90, got {self.barrier_turn_deg!r}")
         limit = self.u_max_m_s2 * math.cos(math.pi / 8)

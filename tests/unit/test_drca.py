@@ -238,14 +238,40 @@ def test_barrier_velocity_path_sends_v_plus_u_tau():
 
 
 def test_barrier_turns_to_the_turn_side_in_a_head_on_conflict():
-    """Far apart (the filter idle) the liveness bias turns each vehicle to its left."""
-    pos = np.array([[-2.5, 0.0], [2.5, 0.0]])
+    """Contact 1.5 s ahead (the filter idle) the liveness bias turns each vehicle to its left."""
+    pos = np.array([[-2.0, 0.0], [2.0, 0.0]])
     vel = np.array([[1.0, 0.0], [-1.0, 0.0]])
     u = drca.step(pos, vel, Z2, BAR, vel_des_ne_m_s=vel).u_ne_m_s2
     assert u[0, 1] < -0.5 and u[1, 1] > 0.5          # north-flyer west, south-flyer east
     u_r = drca.step(pos, vel, Z2, DrcaParams(maneuver="barrier", turn="right"),
                     vel_des_ne_m_s=vel).u_ne_m_s2
     assert u_r[0, 1] > 0.5 and u_r[1, 1] < -0.5
+
+
+def test_barrier_bias_waits_for_a_conflict_within_its_horizon():
+    """Head-on at 2 m/s closing, 5.2 m apart: contact in 2.1 s (at d_sep). With the 2 s horizon
+    nobody turns yet; at 3.5 m (contact in 1.25 s, the filter still idle) both do; an infinite
+    horizon turns at once."""
+    vel = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    for half_m, turns in ((2.6, False), (1.75, True)):
+        pos = np.array([[-half_m, 0.0], [half_m, 0.0]])
+        u = drca.step(pos, vel, Z2, BAR, vel_des_ne_m_s=vel).u_ne_m_s2
+        assert (np.abs(u[:, 1]) > 0.5).all() == turns, (half_m, u)
+    pos = np.array([[-2.6, 0.0], [2.6, 0.0]])
+    far = DrcaParams(maneuver="barrier", barrier_bias_horizon_s=float("inf"))
+    u = drca.step(pos, vel, Z2, far, vel_des_ne_m_s=vel).u_ne_m_s2
+    assert u[0, 1] < -0.5 and u[1, 1] > 0.5
+
+
+def test_barrier_contact_time_is_the_first_touch_at_d():
+    from gcs.core import barrier
+
+    one = np.array([1.0])
+    # head-on 5 m, closing 2 m/s, d 1 m: (5 - 1)/2; already within d: 0; offset 0.6 m at 1 m/s
+    assert barrier.contact_time_s(5 * one, 0 * one, 2 * one, 0 * one, one)[0] == pytest.approx(2.0)
+    assert barrier.contact_time_s(0.5 * one, 0 * one, 1 * one, 0 * one, one)[0] == 0.0
+    assert barrier.contact_time_s(3 * one, 0.6 * one, 1 * one, 0 * one, one)[0] == pytest.approx(
+        3.0 - 0.8)
 
 
 def test_barrier_parameter_rules_name_the_parameter():
@@ -257,6 +283,8 @@ def test_barrier_parameter_rules_name_the_parameter():
         DrcaParams(maneuver="barrier", gamma_m=2.2)
     with pytest.raises(ParamError, match=r"barrier_turn_deg: must be <= 90"):
         DrcaParams(barrier_turn_deg=120.0)
+    with pytest.raises(ParamError, match=r"barrier_bias_horizon_s: must be a number > 0"):
+        DrcaParams(barrier_bias_horizon_s=0.0)
     with pytest.raises(ParamError, match=r"barrier_brake_m_s2: must be in"):
         DrcaParams(barrier_brake_m_s2=6.0)
     assert DrcaParams(maneuver="barrier").brake_m_s2 == pytest.approx(0.5 * P.u_max_m_s2)
