@@ -45,6 +45,7 @@ def compare_maneuvers(sizes: list[int], write: Path | None) -> None:
         f"Python {platform.python_version()}, numpy {np.__version__}; the states of "
         "bench/drca_tick.py; the two maneuvers interleaved in one run, medians. Budget: barrier "
         "<= 1.5x all_turn_left at N = 1000.",
+        f"Command: `.venv/bin/python bench/maneuver_tick.py {' '.join(sys.argv[1:])}`.",
         "",
         "| N | all_turn_left median [ms] | barrier median [ms] | barrier / all_turn_left |",
         "|---:|---:|---:|---:|",
