@@ -26,12 +26,13 @@ from gcs.core import drca
 from gcs.core.params import DrcaParams
 
 
-def time_drca(pos, vel, u_d, params, repeats: int) -> list[float]:
+def time_drca(pos, vel, u_d, params, repeats: int) -> list[tuple[float, float]]:
+    """(wall, calling thread's CPU) time of each of ``repeats`` ticks [s]."""
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         drca.step(pos, vel, u_d, params)
-        times.append(time.perf_counter() - t0)
+        times.append((time.perf_counter() - t0, time.thread_time() - c0))
     return times
 
 
@@ -44,24 +45,28 @@ def compare_maneuvers(sizes: list[int], write: Path | None) -> None:
         "",
         f"Python {platform.python_version()}, numpy {np.__version__}; the states of "
         "bench/drca_tick.py; the two maneuvers interleaved in one run, medians. Budget: barrier "
-        "<= 1.5x all_turn_left at N = 1000.",
+        "<= 1.5x all_turn_left at N = 1000. CPU: the calling thread's CPU time of the same calls "
+        "(steadier than wall time on a loaded machine).",
         f"Command: `.venv/bin/python bench/maneuver_tick.py {' '.join(sys.argv[1:])}`.",
         "",
-        "| N | all_turn_left median [ms] | barrier median [ms] | barrier / all_turn_left |",
-        "|---:|---:|---:|---:|",
+        "| N | all_turn_left median [ms] | barrier median [ms] | barrier / all_turn_left "
+        "| all_turn_left CPU [ms] | barrier CPU [ms] | barrier / all_turn_left, CPU |",
+        "|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for n in sizes:
         repeats = max(15, min(300, 30000 // n))
         pos, vel, u_d = circle_states(n, rng)
         drca.step(pos, vel, u_d, atl)
         drca.step(pos, vel, u_d, bar)
-        a_times: list[float] = []
-        b_times: list[float] = []
+        a_times: list[tuple[float, float]] = []
+        b_times: list[tuple[float, float]] = []
         for _ in range(5):
             a_times += time_drca(pos, vel, u_d, atl, repeats // 5 + 1)
             b_times += time_drca(pos, vel, u_d, bar, repeats // 5 + 1)
-        a_med, b_med = statistics.median(a_times), statistics.median(b_times)
-        lines.append(f"| {n} | {a_med * 1e3:.3f} | {b_med * 1e3:.3f} | {b_med / a_med:.2f} |")
+        a_med, b_med = (statistics.median(t[0] for t in x) for x in (a_times, b_times))
+        a_cpu, b_cpu = (statistics.median(t[1] for t in x) for x in (a_times, b_times))
+        lines.append(f"| {n} | {a_med * 1e3:.3f} | {b_med * 1e3:.3f} | {b_med / a_med:.2f} "
+                     f"| {a_cpu * 1e3:.3f} | {b_cpu * 1e3:.3f} | {b_cpu / a_cpu:.2f} |")
     report = "\n".join(lines)
     print(report)
     if write:
