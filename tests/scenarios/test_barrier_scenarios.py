@@ -116,3 +116,14 @@ def test_small_seeded_campaign_has_no_collision_and_every_vehicle_arrives():
     assert summary["encounters"] == 16 and summary["with_obstacles"] > 0
     assert summary["collisions"] == 0, summary
     assert summary["not_arrived"] == 0, summary
+
+
+@pytest.mark.parametrize("method", ["drca_barrier", "drca_barrier_acc"])
+def test_random_50_every_vehicle_arrives_within_2_t_on_both_paths(method):
+    """Issue 12's 2x T point on the set where it failed (velocity path: 0.96 with the bias
+    triggered anywhere in gamma, docs/drca.md "Why the bias has a horizon"); ORCA has 1.00."""
+    from gcs.studies import compare, encounters
+
+    row = compare.fly(encounters.select(["random_50"])[0], method).row
+    assert row["collisions"] == 0 and row["min_separation_m"] >= 1.0, row
+    assert row["arrived_2x"] == 1.0, row
