@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import argparse
 import re
+from pathlib import Path
 
+from gcs.auth_settings import ZenohAuthSettings
 from gcs.errors import GcsError
 from gcs.settings import DEFAULT_ZENOH_ENDPOINT, ZenohSettings
 
@@ -41,6 +43,10 @@ def add_zenoh_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--zenoh-mode", choices=("peer", "client"), default="peer",
                         help="peer (default) or client (of the routers in --zenoh-connect)")
     parser.add_argument("--fleet", default="lab", help="key space drca/FLEET/ (default lab)")
+    parser.add_argument("--zenoh-user", metavar="USER",
+                        help="log in as USER to a service with [zenoh.auth] (docs/service.md)")
+    parser.add_argument("--zenoh-password-file", type=Path, metavar="FILE",
+                        help="file whose first line is --zenoh-user's password")
     scouting = parser.add_mutually_exclusive_group()
     scouting.add_argument("--multicast", action="store_true",
                           help="also find daemons on the LAN by multicast scouting")
@@ -52,8 +58,9 @@ def zenoh_from_args(args: argparse.Namespace) -> ZenohSettings:
     """The listener's session settings (a ConfigError for a bad combination). It never listens:
     the daemon holds the default endpoint."""
     connect = tuple(check_endpoint(e) for e in args.zenoh_connect) or (DEFAULT_ZENOH_ENDPOINT,)
+    auth = ZenohAuthSettings(user=args.zenoh_user, password_file=args.zenoh_password_file)
     return ZenohSettings(enabled=True, fleet=args.fleet, mode=args.zenoh_mode, connect=connect,
-                         listen=(), multicast_scouting=args.multicast)
+                         listen=(), multicast_scouting=args.multicast, auth=auth)
 
 
 def add_publisher_flags(parser: argparse.ArgumentParser) -> None:

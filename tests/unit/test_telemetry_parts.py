@@ -250,3 +250,24 @@ def test_listeners_connect_to_the_default_endpoint_and_sim_listens_there():
         ["--zenoh-listen", "tcp/0.0.0.0:7450", "--fleet", "f2"]))
     assert (moved.enabled, moved.listen, moved.fleet) == (True, ("tcp/0.0.0.0:7450",), "f2")
     assert not publisher_zenoh_from_args(sim_parser.parse_args(["--no-zenoh"])).enabled
+
+
+def test_listeners_log_in_with_a_user_and_password_file(tmp_path):
+    import argparse
+
+    from gcs.commands.telemetry_args import add_zenoh_flags, zenoh_from_args
+    from gcs.errors import ConfigError
+
+    parser = argparse.ArgumentParser()
+    add_zenoh_flags(parser)
+    secret = tmp_path / "pw"
+    secret.write_text("s3cret\n")
+    z = zenoh_from_args(parser.parse_args(["--zenoh-user", "ops",
+                                           "--zenoh-password-file", str(secret)]))
+    assert (z.auth.user, z.auth.password()) == ("ops", "s3cret")
+    assert zenoh_from_args(parser.parse_args([])).auth.user is None
+    with pytest.raises(ConfigError, match="password_file"):      # one without the other
+        zenoh_from_args(parser.parse_args(["--zenoh-user", "ops"]))
+    with pytest.raises(ConfigError, match="pw2"):                 # a file that is not there
+        zenoh_from_args(parser.parse_args(["--zenoh-user", "ops", "--zenoh-password-file",
+                                           str(tmp_path / "pw2")]))
