@@ -44,3 +44,31 @@ class LoopClock:
 
     async def sleep_until(self, t_s: float) -> None:
         await asyncio.sleep(max(0.0, t_s - self._loop.time()))
+
+
+class ScaledTimeLoop(asyncio.SelectorEventLoop):
+    """An event loop whose time runs ``speedup`` times faster than ``time.monotonic`` (soak
+    benchmarks: ``drca-gcs serve --speedup 10`` beside ``sitl-mock --speedup 10``).
+
+    ``time()`` is ``t0 + speedup * (monotonic - t0)`` and every wait for a timer is shortened by
+    the same factor, so the daemon's ticks, timeouts and heartbeats all run scaled at once (a
+    50 Hz loop ticks 500 times a real second at 10). Real threads (Zenoh's) keep real time.
+    """
+
+    def __init__(self, speedup: float) -> None:
+        super().__init__()
+        if not speedup > 0:                       # NaN too
+            self.close()
+            raise ValueError(f"speedup must be > 0, got {speedup}")
+        self.speedup = float(speedup)
+        self._t0 = time.monotonic()
+        selector = self._selector  # type: ignore[attr-defined]
+        real_select = selector.select
+
+        def select(timeout: float | None = None) -> list[tuple[object, int]]:
+            return real_select(None if timeout is None else timeout / self.speedup)
+
+        selector.select = select
+
+    def time(self) -> float:
+        return self._t0 + (time.monotonic() - self._t0) * self.speedup

@@ -164,6 +164,10 @@ class ControlLoop:
         self.frame_ground_d_m = np.zeros(n)
         """(N,) each vehicle's local down when it stood on the ground before arming [m]."""
         self.frames_identity = True
+        self.frame_known = np.ones(n, bool)
+        """(N,) the vehicle's frame -> fleet frame is set: until then its own telemetry is not
+        used (positions in its own frame would put it elsewhere; the service connects vehicles
+        one by one)."""
         self.taking_off: set[int] = set()
         """Vehicles climbing on their autopilot's takeoff command: no setpoints until IN_AIR."""
         self.flying: set[int] = set()
@@ -232,7 +236,8 @@ class ControlLoop:
             tel_pos, self.tel_vel_ned_m_s = to_fleet(self.frame_off_ne_m, self.frame_rot_ne,
                                                      self.frame_ground_d_m, tel_pos,
                                                      self.tel_vel_ned_m_s)
-        self.tel_age_s = np.array([now - t.position_t_s for t in tel])
+        self.tel_age_s = np.where(self.frame_known,
+                                  np.array([now - t.position_t_s for t in tel]), np.inf)
         self._landed = np.array([t.landed_state if t.landed_state is not None
                                  and now - t.landed_state_t_s <= LANDED_STATE_FRESH_S else -1
                                  for t in tel])

@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import functools
 import sys
 from pathlib import Path
 
+from gcs.clock import ScaledTimeLoop
 from gcs.commands.common import EXIT_OK, add_command, run_log_path
+from gcs.errors import ConfigError
 
 EXAMPLES = """\
 drca-gcs serve --config config/lab.toml -v
@@ -27,6 +30,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--config", type=Path, required=True, help="TOML config (docs/config.md)")
     parser.add_argument("--log", type=Path, metavar="FILE",
                         help="service log path (default: LOG_DIR/serve_serve_UTC.mcap)")
+    parser.add_argument("--speedup", type=float, default=1.0, metavar="X",
+                        help="run the service's clock X times faster than real time, beside "
+                             "sitl-mock --speedup X (soak benchmarks only; bench/soak.py)")
     parser.set_defaults(func=run)
 
 
@@ -35,8 +41,13 @@ def run(args: argparse.Namespace) -> int:
     from gcs.settings import load_settings
 
     settings = load_settings(args.config)
+    if not (0.1 <= args.speedup <= 100):
+        raise ConfigError(f"--speedup: must be in [0.1, 100], got {args.speedup:g}")
     log_path = args.log or run_log_path(settings.log_dir, "serve", "serve")
-    status = asyncio.run(_serve(settings, log_path))
+    loop_factory = None if args.speedup == 1.0 else functools.partial(ScaledTimeLoop,
+                                                                      args.speedup)
+    with asyncio.Runner(loop_factory=loop_factory) as runner:
+        status = runner.run(_serve(settings, log_path))
     print(dumps({"log": str(log_path), "metrics": status["metrics"],
                       "runs": status["service"]["finished"]}), file=sys.stdout)
     return EXIT_OK

@@ -28,7 +28,7 @@ from gcs.app import (
     open_adapters,
     realtime,
 )
-from gcs.clock import Clock, MonotonicClock
+from gcs.clock import Clock, LoopClock
 from gcs.errors import LinkTimeout
 from gcs.io.mavlink.autopilots import ON_GROUND
 from gcs.io.telemetry import TelemetryPublisher
@@ -66,6 +66,7 @@ async def connect_vehicle(loop: ServiceLoop, i: int, settings: Settings) -> None
         grounded = link.telemetry.landed_state in (None, ON_GROUND)
         loop.frame_ground_d_m[i] = link.telemetry.pos_ned_m[2] if grounded else 0.0
         loop.frames_identity = False
+    loop.frame_known[i] = True
     loop.ready[i] = True
     loop._event(loop.state.t_s, "vehicle_connected", vehicle=link.sys_id,
                 autopilot=link.autopilot.name)
@@ -125,7 +126,7 @@ async def run_service(settings: Settings, *, log_path: Path, stop: asyncio.Event
                       clock: Clock | None = None,
                       on_service: Any = None) -> dict[str, Any]:
     """Serve until ``stop``; returns the service's closing status (fleet metrics, runs)."""
-    clock = clock or MonotonicClock()
+    clock = clock or LoopClock()
     zenoh_settings = dataclasses.replace(settings.zenoh, enabled=True)  # commands need it
     async with contextlib.AsyncExitStack() as stack:
         links, tracker, tlog = await open_adapters(stack, settings, list(settings.vehicles),

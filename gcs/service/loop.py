@@ -57,6 +57,7 @@ class ServiceLoop(ControlLoop):
                          controller=fleet)
         self.fleet = fleet
         self.state.started = True
+        self.frame_known[:] = False            # set per vehicle as it connects
         self.ready = np.zeros(len(links), bool)
         """(N,) connected: heartbeat, streams, ready to arm once, frame known."""
         self.pending: set[int] = set()

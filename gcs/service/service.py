@@ -185,7 +185,7 @@ class FleetService:
                         "min_separation_m": m.min_separation_m,
                         "min_margin_m": m.min_margin_m, "max_speed_m_s": fleet.max_speed_m_s},
             "stats": {"ticks": loop.stats.ticks, "overruns": loop.stats.overruns,
-                      "max_tick_ms": loop.stats.max_tick_s * 1e3},
+                      "max_tick_ms": loop.stats.max_tick_s * 1e3, **loop.stats.latency_ms()},
             "params": {"d_sep_m": loop.params.d_sep_m, "gamma_m": loop.params.gamma_m,
                        "s_max_m_s": loop.params.s_max_m_s, "rate_hz": loop.params.rate_hz},
         }

@@ -53,7 +53,7 @@ def _service(pads_ned_m) -> tuple[FleetService, FakeClock]:
         t.system_status = mav.MAV_STATE_STANDBY
         t.sensors_present = t.sensors_health = PREARM
     _hear(loop, clock, range(len(links)))
-    loop.ready[:] = True
+    loop.frame_known[:] = loop.ready[:] = True      # what connect_vehicle sets
     return FleetService(settings, loop), clock
 
 
@@ -173,3 +173,14 @@ def test_an_estopped_vehicle_gets_no_setpoints_until_it_is_down_and_disarmed():
     _tick(service, clock)
     _tick(service, clock)
     assert 1 not in loop.estopped and loop.fleet.last.send[0]
+
+
+def test_a_vehicle_whose_frame_is_not_known_yet_is_not_used():
+    service, _ = _service([[0, 0, 0], [5, 5, 0]])
+    loop = service.loop
+    loop.frame_known[1] = False           # connected, its frame -> fleet frame not set yet
+    snap = loop.take_snapshot()
+    assert snap.fresh[0] and not snap.fresh[1]
+    assert np.isnan(snap.pos_ned_m[1]).all()     # never "seen" in another vehicle's place
+    loop.frame_known[1] = True
+    assert loop.take_snapshot().fresh[1]
