@@ -15,8 +15,10 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import collections
 import contextlib
 import json
+import re
 import signal
 import statistics
 import subprocess
@@ -119,14 +121,16 @@ async def _drive(serve: subprocess.Popen[str], config: Path, work: Path, n: int,
             flights.append(subprocess.Popen([sys.executable, "-m", "gcs", "fly", str(path),
                                              "--config", str(config)],
                                             stdout=subprocess.DEVNULL,
-                                            stderr=subprocess.DEVNULL, text=True))
+                                            stderr=subprocess.PIPE, text=True))
             k += 1
             next_mission_s += every_sim_s / speedup
         if warm is None and now * speedup >= WARMUP_SIM_S:
             warm = _status(config)
         await asyncio.sleep(0.5)
     final = _status(config)
-    codes = [f.wait(120) for f in flights]
+    outcomes = [(f.wait(120), f.stderr.read() if f.stderr else "") for f in flights]
+    codes = [rc for rc, _ in outcomes]
+    why = collections.Counter(_reason(err) for rc, err in outcomes if rc != 0)
     warm_rss = [mb for t, mb in rss if t >= WARMUP_SIM_S]
     return {"vehicles": n, "speedup": speedup, "sim_hours": sim_hours,
             "wall_s": round(time.monotonic() - t0, 1), "missions": len(codes),
@@ -137,7 +141,14 @@ async def _drive(serve: subprocess.Popen[str], config: Path, work: Path, n: int,
             if warm_rss else None,
             "rss_median_mb": round(statistics.median(mb for _, mb in rss), 1),
             "stats_warm": (warm or {}).get("stats"), "stats_end": (final or {}).get("stats"),
-            "metrics": (final or {}).get("metrics")}
+            "metrics": (final or {}).get("metrics"), "not_completed": dict(why.most_common())}
+
+
+def _reason(stderr: str) -> str:
+    """The error line of a flight that did not complete, its numbers masked (so alike count
+    together)."""
+    lines = [ln for ln in stderr.splitlines() if "error" in ln.lower()] or stderr.splitlines()
+    return re.sub(r"\d+(\.\d+)?", "#", lines[-1].strip())[:160] if lines else "(no output)"
 
 
 def _markdown(r: dict[str, Any], command: str) -> str:
@@ -159,7 +170,9 @@ def _markdown(r: dict[str, Any], command: str) -> str:
         "Tick times are real milliseconds (the service's loop clock runs "
         f"{r['speedup']:g}x: its {r['vehicles']} vehicles' 50 Hz ticks come "
         f"{50 * r['speedup']:g} times a real second). Overruns are ticks skipped because "
-        "the loop fell behind; collisions are pairs below d_sep over the whole soak."])
+        "the loop fell behind; collisions are pairs below d_sep over the whole soak.", "",
+        *(f"- not completed {count}x: `{reason}`" for reason, count in
+          r["not_completed"].items())])
 
 
 def _real_ms(loop_ms: float | None, speedup: float) -> float | None:
