@@ -11,6 +11,7 @@ import math
 import socket
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -58,3 +59,17 @@ class MocapFromTruth:
 
     def close(self) -> None:
         self.sock.close()
+
+
+def forwarding_config(tmp_path: Path, home: tuple[float, float, float], mocap_port: int,
+                      endpoint: str) -> Path:
+    """The daemon's config for one GPS-less vehicle flown on the mocap it forwards (50 Hz
+    VISION_POSITION_ESTIMATE), the fleet frame at ``home``, Zenoh off."""
+    config = tmp_path / "lab.toml"
+    config.write_text(
+        f'[gcs]\nlog_dir = "{tmp_path}"\nconnect_timeout_s = 30\nready_timeout_s = 90\n'
+        f'failsafe = "set"\n[fleet]\norigin = {list(home)}\n[zenoh]\nenabled = false\n'
+        f'[mocap]\nsource = "udp"\nlisten = "127.0.0.1:{mocap_port}"\n'
+        f'forward = "vision_position_estimate"\nforward_rate_hz = 50\n'
+        f'[[vehicle]]\nsystem_id = 1\nendpoint = "{endpoint}"\n')
+    return config

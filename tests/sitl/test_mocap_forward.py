@@ -17,7 +17,7 @@ import pytest
 from gcs.io.geo import fleet_ned_of
 from tests.sitl.ardupilot import ARDUPILOT_SITL, arducopters, free_udp_port
 from tests.sitl.head_on import run_daemon
-from tests.sitl.mocap import MocapFromTruth, rot_ned_frd_of_euler
+from tests.sitl.mocap import MocapFromTruth, forwarding_config, rot_ned_frd_of_euler
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(600)]
 HOME = (-35.363261, 149.165230, 584.0)
@@ -42,13 +42,7 @@ def test_gps_less_arducopter_flies_a_leg_on_forwarded_mocap_alone(tmp_path):
                 m.lat_int * 1e-7, m.lon_int * 1e-7, m.alt,
                 rot_ned_frd_of_euler(m.roll, m.pitch, m.yaw))
             ap.link.set_param("SIM_SPEEDUP", 1.0)
-            config = tmp_path / "lab.toml"
-            config.write_text(
-                f'[gcs]\nlog_dir = "{tmp_path}"\nconnect_timeout_s = 30\nready_timeout_s = 90\n'
-                f'failsafe = "set"\n[fleet]\norigin = {list(HOME)}\n[zenoh]\nenabled = false\n'
-                f'[mocap]\nsource = "udp"\nlisten = "127.0.0.1:{mocap_port}"\n'
-                f'forward = "vision_position_estimate"\nforward_rate_hz = 50\n'
-                f'[[vehicle]]\nsystem_id = 1\nendpoint = "udpin:127.0.0.1:{ap.gcs_port}"\n')
+            config = forwarding_config(tmp_path, HOME, mocap_port, f"udpin:127.0.0.1:{ap.gcs_port}")
             result = run_daemon(config, mission, timeout_s=240)
             time.sleep(3.0)
             truth = ap.link.truth

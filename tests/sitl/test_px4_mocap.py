@@ -20,7 +20,7 @@ from pymavlink import mavutil
 from gcs.log.flightlog import read_log
 from tests.sitl.ardupilot import free_udp_port
 from tests.sitl.head_on import run_daemon
-from tests.sitl.mocap import MocapFromTruth, rot_ned_frd_of_quat
+from tests.sitl.mocap import MocapFromTruth, forwarding_config, rot_ned_frd_of_quat
 from tests.sitl.px4 import EV_ONLY, px4s
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(600)]
@@ -45,13 +45,7 @@ def test_gps_less_px4_flies_a_leg_on_forwarded_mocap_alone(tmp_path):
             px4.link.on_state = lambda m: mocap.send(
                 m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3,
                 rot_ned_frd_of_quat(m.attitude_quaternion))
-            config = tmp_path / "lab.toml"
-            config.write_text(
-                f'[gcs]\nlog_dir = "{tmp_path}"\nconnect_timeout_s = 30\nready_timeout_s = 90\n'
-                f'failsafe = "set"\n[fleet]\norigin = {list(HOME)}\n[zenoh]\nenabled = false\n'
-                f'[mocap]\nsource = "udp"\nlisten = "127.0.0.1:{mocap_port}"\n'
-                f'forward = "vision_position_estimate"\nforward_rate_hz = 50\n'
-                f'[[vehicle]]\nsystem_id = 1\nendpoint = "{px4.endpoint}"\n')
+            config = forwarding_config(tmp_path, HOME, mocap_port, px4.endpoint)
             t0 = time.monotonic()
             result = run_daemon(config, mission, timeout_s=240)
             run_s = time.monotonic() - t0
