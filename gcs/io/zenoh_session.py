@@ -68,6 +68,11 @@ class Keys:
     def status(self) -> str:
         return f"{self.root}/status"
 
+    def run(self, run_id: str) -> str:
+        """A service run's progress and summary, e.g. ``drca/<fleet>/run/a-1f2e3d`` (``*``:
+        every run)."""
+        return f"{self.root}/run/{run_id}"
+
     def command(self, name: str) -> str:
         """The service's command queryable, e.g. ``drca/<fleet>/cmd/hold``."""
         return f"{self.root}/{CMD_SEGMENT}/{name}"

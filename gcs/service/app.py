@@ -80,12 +80,9 @@ class RunPublisher:
         self.session, self.keys, self.loop = session, keys, loop
         loop.run_sinks.append(self.finished)
 
-    def key(self, run_id: str) -> str:
-        return f"{self.keys.root}/run/{run_id}"
-
     def _put(self, run_id: str, message: dict[str, Any]) -> None:
         try:
-            self.session.put(self.key(run_id), dumps({"run": run_id, **message}),
+            self.session.put(self.keys.run(run_id), dumps({"run": run_id, **message}),
                              encoding=zenoh.Encoding.APPLICATION_JSON)
         except zenoh.ZError as exc:
             log.warning("zenoh: put on run/%s failed: %s", run_id, exc)

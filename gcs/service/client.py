@@ -68,7 +68,7 @@ class ServiceClient:
                 if isinstance(message, dict):
                     bridge.push(message)
 
-        sub = self.session.declare_subscriber(f"{self.keys.root}/run/*", on_sample)
+        sub = self.session.declare_subscriber(self.keys.run("*"), on_sample)
         try:
             yield bridge
         finally:
