@@ -76,17 +76,20 @@ class CommandRejected(GcsError):
     """A vehicle answered a command with a MAV_RESULT other than ACCEPTED.
 
     Fields: ``vehicle`` (MAVLink system id), ``command`` (e.g. ``"MAV_CMD_COMPONENT_ARM_DISARM"``),
-    ``result`` (the MAV_RESULT name, e.g. ``"MAV_RESULT_DENIED"``).
+    ``result`` (the MAV_RESULT name, e.g. ``"MAV_RESULT_DENIED"``), ``reason`` (what the
+    autopilot said about it in STATUSTEXT, e.g. ``"Arm: AHRS: waiting for home"``, or "").
     """
 
-    def __init__(self, vehicle: int, command: str, result: str) -> None:
+    def __init__(self, vehicle: int, command: str, result: str, reason: str = "") -> None:
         self.vehicle = int(vehicle)
         self.command = command
         self.result = result
-        super().__init__(f"vehicle {self.vehicle}: {command} rejected with {result}")
+        self.reason = reason
+        said = f' (autopilot: "{reason}")' if reason else ""
+        super().__init__(f"vehicle {self.vehicle}: {command} rejected with {result}{said}")
 
     def __reduce__(self) -> tuple[object, ...]:
-        return (type(self), (self.vehicle, self.command, self.result))
+        return (type(self), (self.vehicle, self.command, self.result, self.reason))
 
 
 class LogFormatError(GcsError, ValueError):

@@ -4,7 +4,8 @@ A vehicle without GPS (ArduPilot EK3_SRC1_* = 6 ExternalNav, PX4 EKF2_EV_CTRL) e
 position from what it is sent: VISION_POSITION_ESTIMATE (NED position, roll/pitch/yaw) or
 ODOMETRY (NED position, quaternion, frame LOCAL_FRD, child BODY_FRD). Such a vehicle has no EKF
 origin until it is given one: SET_GPS_GLOBAL_ORIGIN (the fleet origin's latitude and longitude,
-altitude 0, which PX4 needs) is sent until its GPS_GLOBAL_ORIGIN comes back.
+altitude 0, which PX4 needs) is sent until its GPS_GLOBAL_ORIGIN comes back (to ArduPilot: again
+every ORIGIN_RETRY_S while disarmed, see Autopilot.origin_while_disarmed).
 
 Attitude: the mocap quaternion rotates body FLU into the mocap frame; the vehicle wants body FRD
 in NED: R_ned_frd = M R_mocap_flu F, with M the mocap -> NED rotation ([mocap] rotation) and
@@ -106,7 +107,8 @@ async def forward_mocap(settings: Settings, loop: ControlLoop, tracker: MocapTra
                     [float(v) for v in quat[i]], nan, nan, nan, nan, nan, nan,
                     [nan] + [0.0] * 20, [nan] + [0.0] * 20, 0, mav.MAV_ESTIMATOR_TYPE_MOCAP,
                     0))
-            if link.telemetry.origin_geo is None and now - asked[i] > ORIGIN_RETRY_S:
+            if (link.telemetry.origin_geo is None or link.autopilot.origin_while_disarmed
+                    and not link.telemetry.armed) and now - asked[i] > ORIGIN_RETRY_S:
                 asked[i] = now
                 link.send(mav.MAVLink_set_gps_global_origin_message(
                     link.sys_id, round(lat * 1e7), round(lon * 1e7), 0, usec))

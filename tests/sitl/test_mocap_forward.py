@@ -48,7 +48,7 @@ def test_gps_less_arducopter_flies_a_leg_on_forwarded_mocap_alone(tmp_path):
             truth = ap.link.truth
     finally:
         mocap.close()
-    assert result.returncode == 0, result.stderr[-3000:]
+    assert result.returncode == 0, (result.stderr[-3000:], truth.texts[-15:])
     assert json.loads(result.stdout)["completed"] is True
     assert not any("GPS" in t and "using" in t for t in truth.texts), truth.texts
     assert any("external nav" in t for t in truth.texts), truth.texts[-20:]

@@ -222,7 +222,7 @@ async def test_arming_refused_fails_the_start_and_disarms_the_others(tmp_path):
             "takeoff 1, alt => 1;\ntakeoff 2, alt => 1;\nbarrier;\nland 1;\nland 2;\n")
     with pytest.raises(MissionStartError,
                        match=r"^mission cannot start: vehicle 2: MAV_CMD_COMPONENT_ARM_DISARM "
-                             r"rejected with MAV_RESULT_\w+$"):
+                             r"rejected with MAV_RESULT_\w+( \(autopilot: \"[^\"]+\"\))?$"):
         await _fly(tmp_path, text, flags=(*FAST_START, "--sensor-fault", "2:gyro"))
     log = read_log(tmp_path / "r.mcap")
     assert [e["kind"] for e in log.events].count("start_failed") == 1

@@ -26,7 +26,7 @@ from pymavlink.dialects.v20 import common as mav
 from gcs.errors import CommandRejected, GcsError, LinkTimeout
 
 if TYPE_CHECKING:
-    from gcs.io.mavlink.link import VehicleLink
+    from gcs.io.mavlink.link import Telemetry, VehicleLink
 
 log = logging.getLogger(__name__)
 
@@ -44,6 +44,22 @@ SENSOR_FAULT_S = 10.0
 DISARM_RETRY_S, DISARM_TIMEOUT_S = 0.5, 20.0
 #: Waiting for ON_GROUND before the first disarm try, at most [s].
 ON_GROUND_WAIT_S = 10.0
+
+
+def unhealthy_bits(t: Telemetry) -> int:
+    """The sensors SYS_STATUS reports present, enabled and unhealthy, the pre-arm bit aside
+    (MAV_SYS_STATUS_SENSOR bits; 0: none)."""
+    return t.sensors_present & t.sensors_enabled & ~t.sensors_health & ~PREARM
+
+
+def unhealthy_sensors(t: Telemetry) -> str:
+    """"; unhealthy: GPS, AHRS" for :func:`unhealthy_bits` ("" if none): what an operator
+    needs to see while a vehicle will not arm."""
+    bits = unhealthy_bits(t)
+    names = [entry.name.removeprefix("MAV_SYS_STATUS_").removeprefix("SENSOR_")
+             for bit, entry in mav.enums["MAV_SYS_STATUS_SENSOR"].items()
+             if bit & bits and bit.bit_count() == 1]
+    return f"; unhealthy: {', '.join(names)}" if names else ""
 
 
 def px4_mode(main: int, sub: int = 0) -> int:
@@ -73,6 +89,12 @@ class Autopilot:
     #: descent: ArduCopter's land detector never triggers under GUIDED velocity setpoints
     #: (measured: 350 s on the ground, landed_state never ON_GROUND, disarm refused).
     land_by_command: ClassVar[bool] = False
+    #: A GPS-less vehicle given its EKF origin (SET_GPS_GLOBAL_ORIGIN) is given it again every
+    #: few seconds while disarmed, not only until GPS_GLOBAL_ORIGIN comes back: ArduCopter's
+    #: EKF3 cores can drop an origin set before they initialise, and the vehicle then never
+    #: gets a home and refuses to arm ("Arm: AHRS: waiting for home"; measured, 1 boot in 4).
+    #: A repeat is a no-op once the origin is valid (EKF3 rejects a second one).
+    origin_while_disarmed: ClassVar[bool] = False
     mode_names: ClassVar[dict[int, str]] = {}
     offboard_mode_name: ClassVar[str] = "OFFBOARD"
 
@@ -123,9 +145,8 @@ class Autopilot:
         reason = self.not_ready(link, need_origin, 0.0)
         while reason is not None:
             t = link.telemetry
-            unhealthy = (t.sensors_present & t.sensors_enabled & ~t.sensors_health
-                         & ~PREARM) != 0
-            bad_since = (bad_since if bad_since is not None else now()) if unhealthy else None
+            bad_since = ((bad_since if bad_since is not None else now()) if unhealthy_bits(t)
+                         else None)
             if need_origin and t.origin_geo is None and now() - last_ask > 2.0:
                 last_ask = now()
                 await self.request_origin(link)
@@ -135,7 +156,7 @@ class Autopilot:
             if now() - last_line >= 5.0:
                 last_line = now()
                 progress(f"vehicle {link.sys_id}: waiting to be ready ({now() - t0:.0f} s): "
-                         f"{reason}")
+                         f"{reason}{unhealthy_sensors(t)}")
             await asyncio.sleep(0.1)
             reason = self.not_ready(link, need_origin,
                                     0.0 if bad_since is None else now() - bad_since)
@@ -250,6 +271,7 @@ class ArduPilot(Autopilot):
     offboard_mode_name = "GUIDED"
     takeoff_by_command = True
     land_by_command = True
+    origin_while_disarmed = True
     setpoint_loss_s = 3.0
 
     failsafe_params: ClassVar[dict[str, tuple[tuple[float, ...], float, str]]] = {

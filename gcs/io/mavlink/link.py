@@ -22,7 +22,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
 from gcs.errors import CommandRejected, LinkTimeout
-from gcs.io.mavlink.autopilots import Autopilot, adapter_for
+from gcs.io.mavlink.autopilots import Autopilot, adapter_for, unhealthy_bits
 from gcs.io.mavlink.transport import LinkStats, Route, Transport
 from gcs.settings import VehicleSettings, parse_peer
 
@@ -31,6 +31,8 @@ MASK_VELOCITY = 0x0DC7
 #: acceleration in x, y and velocity in z: ignore x, y, z, vx, vy, afz, yaw, yaw_rate.
 MASK_ACCEL_XY_VEL_Z = 0x0D1F
 LANDED_ON_GROUND = mav.MAV_LANDED_STATE_ON_GROUND
+#: Arming refused by a vehicle with healthy sensors: retried this often, this long [s].
+ARM_RETRY_S, ARM_RETRY_FOR_S = 1.0, 10.0
 #: Commands logged at DEBUG only (many per connect); every other accepted command is INFO.
 _QUIET_COMMANDS = frozenset({mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAV_CMD_REQUEST_MESSAGE})
 
@@ -315,7 +317,34 @@ class VehicleLink:
                                                  param_type))
 
     async def arm(self, armed: bool = True) -> None:
-        await self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if armed else 0.0)
+        """Arm (retried while the autopilot's refusal can clear by waiting) or disarm (once).
+
+        A ready vehicle can still refuse for a moment: GPS-less ArduCopter sets its pre-arm
+        bit a little before its home ("Arm: AHRS: waiting for home", measured). A refusal while
+        SYS_STATUS reports no unhealthy sensor is retried every ARM_RETRY_S for ARM_RETRY_FOR_S;
+        the last refusal names what the autopilot said about it.
+        """
+        if not armed:
+            await self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0.0)
+            return
+        deadline, texts_before = self._now_s() + ARM_RETRY_FOR_S, self.telemetry.statustext_count
+        while True:
+            try:
+                await self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+                return
+            except CommandRejected as exc:
+                reason = self._arming_text(self.telemetry.statustext_count - texts_before)
+                if unhealthy_bits(self.telemetry) or self._now_s() + ARM_RETRY_S > deadline:
+                    raise CommandRejected(exc.vehicle, exc.command, exc.result, reason) from None
+                log.info("vehicle %d: arming refused (%s), retrying", self.sys_id,
+                         reason or exc.result)
+            await asyncio.sleep(ARM_RETRY_S)
+
+    def _arming_text(self, new: int) -> str:
+        """The latest of the last ``new`` STATUSTEXTs about arming ("" if none)."""
+        recent = self.telemetry.statustext[-new:] if new > 0 else []
+        return next((text for _, text in reversed(recent)
+                     if "arm" in text.lower() or "preflight" in text.lower()), "")
 
     async def set_offboard(self) -> None:
         """PX4 OFFBOARD or ArduPilot GUIDED (setpoints must already be streaming on PX4)."""
