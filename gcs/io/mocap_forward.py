@@ -107,8 +107,9 @@ async def forward_mocap(settings: Settings, loop: ControlLoop, tracker: MocapTra
                     [float(v) for v in quat[i]], nan, nan, nan, nan, nan, nan,
                     [nan] + [0.0] * 20, [nan] + [0.0] * 20, 0, mav.MAV_ESTIMATOR_TYPE_MOCAP,
                     0))
-            if (link.telemetry.origin_geo is None or link.autopilot.origin_while_disarmed
-                    and not link.telemetry.armed) and now - asked[i] > ORIGIN_RETRY_S:
+            wants_origin = link.telemetry.origin_geo is None or (
+                link.autopilot.origin_while_disarmed and not link.telemetry.armed)
+            if wants_origin and now - asked[i] > ORIGIN_RETRY_S:
                 asked[i] = now
                 link.send(mav.MAVLink_set_gps_global_origin_message(
                     link.sys_id, round(lat * 1e7), round(lon * 1e7), 0, usec))
