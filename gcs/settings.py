@@ -281,6 +281,11 @@ class Settings:
     """Hex MAVLink 2 signing key (32 bytes), or None."""
     mission: Path | None = None
     """Mission flown when ``drca-gcs run`` is given none."""
+    log_rotate_s: float = 600.0
+    """``serve``: the flight log starts a new file (``NAME.1.mcap``, ``NAME.2.mcap``, ...) every
+    this many seconds of loop time, each complete on its own (meta first); a file's chunk index
+    stays in memory until it is closed, so this bounds the service's memory. ``run`` writes one
+    file."""
     realtime_priority: int = 0
     """Linux SCHED_FIFO priority (1..99) for the daemon's thread; 0 leaves the default
     scheduler. Needs root or CAP_SYS_NICE; refused, it is a warning, not an error."""
@@ -330,6 +335,7 @@ RANGES: dict[str, Range] = {
     "gcs.connect_timeout_s": Range(0, 3600, lo_open=True),
     "gcs.realtime_priority": Range(0, 99),
     "gcs.ready_timeout_s": Range(0, 3600, lo_open=True),
+    "gcs.log_rotate_s": Range(10, 86400),
     "fleet.start_tolerance_m": Range(0, 1000, lo_open=True),
     "fleet.telemetry_error_m": Range(0, 10),
     "vehicle.system_id": Range(1, 254),

@@ -13,7 +13,6 @@ import logging
 import queue
 import sys
 import threading
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -29,14 +28,24 @@ QUEUE_TICKS = 500
 
 
 class BackgroundFlightLog:
-    """FlightLogWriter's interface (meta, tick, event, statustext, close) on a writer thread."""
+    """FlightLogWriter's interface (meta, tick, event, statustext, close) on a writer thread.
 
-    def __init__(self, path: str | Path, **kwargs: Any) -> None:
+    ``rotate_every_s``: from the first tick, a new file every this many seconds of loop time,
+    ``NAME.1.mcap``, ``NAME.2.mcap``, ... beside ``NAME.mcap``; each starts with the meta
+    record and keeps the loop-time anchor, so each reads on its own (``read_log``) and their
+    times line up. ``path`` is the file being written.
+    """
+
+    def __init__(self, path: str | Path, *, rotate_every_s: float | None = None,
+                 **kwargs: Any) -> None:
         self._writer = FlightLogWriter(path, **kwargs)
-        self.path = self._writer.path
+        self.path = self.first_path = self._writer.path
+        self._kwargs, self._meta = kwargs, None
+        self.rotate_every_s, self.files = rotate_every_s, 1
+        self._next_rotation_s: float | None = None
         self.dropped_ticks = 0
-        self._queue: queue.Queue[tuple[Callable[..., None], tuple[Any, ...], dict[str, Any]]
-                                 | None] = queue.Queue()
+        self._queue: queue.Queue[tuple[str, tuple[Any, ...], dict[str, Any]] | None] = \
+            queue.Queue()
         self._anchored = False
         self._old_interval = sys.getswitchinterval()
         sys.setswitchinterval(min(self._old_interval, SWITCH_INTERVAL_S))
@@ -45,32 +54,53 @@ class BackgroundFlightLog:
 
     def _run(self) -> None:
         while (item := self._queue.get()) is not None:
-            method, args, kwargs = item
-            try:
+            name, args, kwargs = item
+            try:     # the writer is looked up here: a rotation replaces it on this thread
+                method = self._rotate if name == "rotate" else getattr(self._writer, name)
                 method(*args, **kwargs)
             except Exception:  # a log failure must never reach the loop
-                log.exception("flight log: %s failed", method.__name__)
+                log.exception("flight log: %s failed", name)
 
-    def _submit(self, method: Callable[..., None], *args: Any, **kwargs: Any) -> None:
-        self._queue.put((method, args, kwargs))
+    def _submit(self, name: str, *args: Any, **kwargs: Any) -> None:
+        self._queue.put((name, args, kwargs))
 
     def meta(self, record: dict[str, Any]) -> None:
-        self._submit(self._writer.meta, record)
+        self._meta = record
+        self._submit("meta", record)
+
+    def _rotate(self, path: Path, t_s: float) -> None:
+        """On the writer thread: close the file, open ``path`` (started at loop time ``t_s``)
+        with the same anchor and meta."""
+        old = self._writer
+        old.close()
+        kwargs = {k: v for k, v in self._kwargs.items() if k != "start_unix_ns"}
+        self._writer = FlightLogWriter(path, anchor_unix_ns=old.anchor_unix_ns,
+                                       start_unix_ns=old.unix_ns(t_s), **kwargs)
+        if self._meta is not None:
+            self._writer.meta(self._meta)
 
     def tick(self, t_s: float, record: dict[str, Any]) -> None:
         if not self._anchored:           # Unix time of loop time 0, taken on the loop's thread
             self._writer.unix_ns(t_s)
             self._anchored = True
+        if self.rotate_every_s is not None:
+            if self._next_rotation_s is None:
+                self._next_rotation_s = t_s + self.rotate_every_s
+            elif t_s >= self._next_rotation_s:
+                self._next_rotation_s += self.rotate_every_s
+                self.path = self.first_path.with_suffix(f".{self.files}.mcap")
+                self.files += 1
+                self._submit("rotate", self.path, t_s)
         if self._queue.qsize() > QUEUE_TICKS:
             self.dropped_ticks += 1
             return
-        self._submit(self._writer.tick, t_s, record)
+        self._submit("tick", t_s, record)
 
     def event(self, t_s: float, kind: str, **fields: Any) -> None:
-        self._submit(self._writer.event, t_s, kind, **fields)
+        self._submit("event", t_s, kind, **fields)
 
     def statustext(self, t_s: float, vehicle: int, severity: int | None, text: str) -> None:
-        self._submit(self._writer.statustext, t_s, vehicle, severity, text)
+        self._submit("statustext", t_s, vehicle, severity, text)
 
     def close(self) -> None:
         if not self._thread.is_alive():

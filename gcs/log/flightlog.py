@@ -121,13 +121,15 @@ class FlightLogWriter:
     """Append-only MCAP flight log. Use as a context manager; ``meta`` first, then ticks."""
 
     def __init__(self, path: str | Path, *, flush_every_s: float = 0.5,
-                 start_unix_ns: int | None = None) -> None:
+                 start_unix_ns: int | None = None, anchor_unix_ns: int | None = None) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.start_unix_ns = time.time_ns() if start_unix_ns is None else int(start_unix_ns)
-        self._anchor_ns = None if start_unix_ns is None else int(start_unix_ns)
-        """Unix ns of loop time 0: given, or taken at the first tick (the loop's clock starts
-        after the links are up, well after the file is opened)."""
+        self._anchor_ns = anchor_unix_ns if anchor_unix_ns is not None else (
+            None if start_unix_ns is None else int(start_unix_ns))
+        """Unix ns of loop time 0: given (``anchor_unix_ns``: a rotated log's next file keeps
+        its predecessor's), ``start_unix_ns``, or taken at the first tick (the loop's clock
+        starts after the links are up, well after the file is opened)."""
         self._file: IO[bytes] = open(self.path, "wb")
         self._writer = Writer(self._file, chunk_size=256 * 1024,
                               compression=CompressionType.ZSTD, use_statistics=True)
@@ -153,6 +155,11 @@ class FlightLogWriter:
         self._channels[topic] = self._writer.register_channel(topic, "json",
                                                               self._schema_ids[title])
         return self._channels[topic]
+
+    @property
+    def anchor_unix_ns(self) -> int | None:
+        """Unix ns of loop time 0 (None before the first tick when not given)."""
+        return self._anchor_ns
 
     def unix_ns(self, t_s: float) -> int:
         """log_time of loop time ``t_s`` [Unix ns]."""

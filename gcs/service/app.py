@@ -128,7 +128,8 @@ async def run_service(settings: Settings, *, log_path: Path, stop: asyncio.Event
     async with contextlib.AsyncExitStack() as stack:
         links, tracker, tlog = await open_adapters(stack, settings, list(settings.vehicles),
                                                    clock, log_path.with_suffix(".tlog"))
-        writer = stack.enter_context(BackgroundFlightLog(log_path))
+        writer = stack.enter_context(BackgroundFlightLog(log_path,
+                                                         rotate_every_s=settings.log_rotate_s))
         writer.meta({"kind": "serve", "vehicles": {"sys_id": [v.system_id
                                                               for v in settings.vehicles]},
                      "command_path": settings.command_path, "rate_hz": settings.drca.rate_hz,

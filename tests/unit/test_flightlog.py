@@ -10,6 +10,7 @@ import pytest
 from mcap.reader import make_reader
 
 from gcs.errors import LogFormatError
+from gcs.log.background import BackgroundFlightLog
 from gcs.log.flightlog import TICK_FIELDS, FlightLogWriter, read_log
 
 N = 3
@@ -152,3 +153,31 @@ def test_not_a_log(tmp_path):
     path.write_bytes(b"\x89MCAP0\r\n")
     with pytest.raises(LogFormatError, match="not a drca-gcs flight log"):
         read_log(path)
+
+
+def test_background_log_rotates_into_files_that_each_read_on_their_own(tmp_path):
+    """serve's log: a new file every rotate_every_s of loop time, meta first in each, the
+    loop-time anchor kept, nothing lost or doubled at a boundary."""
+    path = tmp_path / "serve.mcap"
+    with BackgroundFlightLog(path, rotate_every_s=10.0, start_unix_ns=START_NS) as writer:
+        writer.meta({"vehicles": {"sys_id": [4, 2, 7]}, "params": {"d_sep_m": 1.0},
+                     "kind": "serve"})
+        for k in range(1500):                           # 30 s of 50 Hz ticks from t = 3 s
+            while writer._queue.qsize() > 100:         # a loop's pace: the writer keeps up
+                time.sleep(0.001)
+            writer.tick(3.0 + k * 0.02, _record(k))
+            if k % 500 == 250:
+                writer.event(3.0 + k * 0.02, "run_started", run=k)
+        assert writer.path == tmp_path / "serve.2.mcap" and writer.files == 3
+    logs = [read_log(tmp_path / name) for name in ("serve.mcap", "serve.1.mcap", "serve.2.mcap")]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["serve.1.mcap", "serve.2.mcap",
+                                                          "serve.mcap"]
+    for log in logs:
+        assert not log.truncated and log.vehicle_ids == [4, 2, 7] and log.meta["kind"] == "serve"
+    t_s = np.concatenate([log.t_s for log in logs])
+    np.testing.assert_allclose(t_s, 3.0 + np.arange(1500) * 0.02)      # in order, none twice
+    assert [log.t_s[0] for log in logs[1:]] == pytest.approx([13.0, 23.0])
+    assert [[e["run"] for e in log.events] for log in logs] == [[250], [750], [1250]]
+    with open(tmp_path / "serve.1.mcap", "rb") as f:
+        stats = make_reader(f).get_summary().statistics
+    assert stats.message_start_time == START_NS + 13_000_000_000       # the same anchor
