@@ -26,6 +26,7 @@ import numpy as np
 
 from gcs.checks import params_for_mission
 from gcs.clock import Clock, LoopClock
+from gcs.control.summary import run_summary
 from gcs.daemon import ControlLoop
 from gcs.errors import ConfigError, GcsError, LinkTimeout
 from gcs.io.geo import IDENTITY, VehicleFrame, frame_between
@@ -393,14 +394,14 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
 def _summary(loop: ControlLoop, mission: Mission, log_path: Path) -> dict[str, Any]:
     m = loop.metrics
     finite = math.isfinite(m.min_separation_m)
-    return {
+    return run_summary({
         "mission": mission.name, "vehicles": len(loop.links),
         "duration_s": round(loop.state.t_s, 3),
         "completed": loop.state.completed, "collisions": m.collisions,
         "min_separation_m": m.min_separation_m if finite else None,
         "min_margin_m": m.min_margin_m if finite else None,
         "conflict_reentries": m.conflict_reentries, "max_speed_m_s": loop.max_speed_m_s,
-        "log": str(log_path), "failed": loop.state.failure,
+        "log": str(log_path), "failed": loop.state.failure, "method": "drca",
         "lost_vehicles": sorted(loop.state.lost), "velocity_alarms": sorted(loop.state.alarms),
         "ticks": loop.stats.ticks, "overruns": loop.stats.overruns,
         "max_tick_ms": round(loop.stats.max_tick_s * 1e3, 3),
@@ -408,7 +409,7 @@ def _summary(loop: ControlLoop, mission: Mission, log_path: Path) -> dict[str, A
         "rejected": _rejected(loop),
         "link_stats": link_stats(list({id(link.transport): link.transport
                                        for link in loop.links}.values())),
-    }
+    })
 
 
 def _rejected(loop: ControlLoop) -> dict[str, int]:

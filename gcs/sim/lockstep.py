@@ -33,6 +33,7 @@ import numpy as np
 
 from drca_common.dynamics import Command, QuadParams, QuadState, set_armed, step_quad
 from gcs.control.controller import Controller, Snapshot
+from gcs.control.summary import run_summary
 from gcs.core.command import CommandOutput, DrcaStep, apply_geofence, run_path
 from gcs.core.params import DrcaParams
 from gcs.kernels import drca_step_for
@@ -71,13 +72,17 @@ class SimSummary:
     compute_ms_p99: float = float("nan")
     """99th percentile of the same [ms]."""
 
+    ticks: int = 0
+    """Control ticks flown."""
+
     def to_json(self) -> dict[str, Any]:
+        """The run summary (gcs.control.summary): the networked run's keys too, null here."""
         out = dataclasses.asdict(self)
         for key in ("min_separation_m", "min_margin_m", "compute_ms_mean", "compute_ms_median",
                     "compute_ms_p99"):
             if not np.isfinite(out[key]):
                 out[key] = None  # undefined: no airborne pair, or no tick
-        return out
+        return run_summary(out)
 
 
 @dataclass(frozen=True, slots=True)
@@ -200,7 +205,8 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
         min_margin_m=tracker.min_margin_m, conflict_reentries=tracker.conflict_reentries,
         max_speed_m_s=controller.max_speed_m_s,
         log=str(writer.path) if writer is not None else None,
-        failed=outcome.failure, method=options.method, **_compute_stats_ms(compute_s))
+        failed=outcome.failure, method=options.method, ticks=k + 1,
+        **_compute_stats_ms(compute_s))
 
 
 def _delayed(horizontal: Command, vertical: Command) -> Command:
