@@ -30,6 +30,7 @@ FAST_START = ("--ekf-warmup-s", "1", "--tick-hz", "50")
 pytestmark = [pytest.mark.timeout(120)]
 
 
+@pytest.mark.xdist_group("thesis_scenarios_networked")   # CPU-bound: not beside the real-time ones
 @pytest.mark.parametrize("name", SCENARIOS)
 @virtual_time
 async def test_lockstep_and_networked_runs_print_the_same_keys_and_log_the_same_kinds(
