@@ -553,11 +553,22 @@ class ControlLoop:
 
     # ---- tasks ---------------------------------------------------------------------------
     async def run_loop(self, t0_s: float) -> None:
-        """Tick on a monotonic deadline until the run is done (or cancelled)."""
+        """Tick on a monotonic deadline until the run is done (or cancelled).
+
+        Tick k is due at t0_s + k period. On the clock it starts at its deadline; on mocap
+        (``gcs.tick_source``) at the first frame that updates a body within half a period
+        either side of it (so the setpoints leave within a tick's compute of the measurement),
+        or at the window's end if none comes. Either way the tick's time is k period and a
+        late start skips the deadlines it missed (counted as overruns).
+        """
         period = self.params.tick_s
+        on_mocap = self.tracker is not None and self.settings.ticks_on_mocap
         k = 0
         while True:
-            await self.clock.sleep_until(t0_s + k * period)
+            if on_mocap:
+                await self._wait_frame(t0_s + (k - 0.5) * period, t0_s + (k + 0.5) * period)
+            else:
+                await self.clock.sleep_until(t0_s + k * period)
             start = self.clock.now_s()
             behind = int((start - t0_s) / period) - k
             if behind >= 1:        # woke late (a long tick, a stalled process): the missed
@@ -578,6 +589,18 @@ class ControlLoop:
             elapsed = self.clock.now_s() - start
             self.stats.max_tick_s = max(self.stats.max_tick_s, elapsed)
             k += 1
+
+    async def _wait_frame(self, from_s: float, until_s: float) -> None:
+        """Return at the first mocap frame used at or after ``from_s``, or at ``until_s``."""
+        assert self.tracker is not None
+        await self.clock.sleep_until(from_s)
+        used = self.tracker.frame_used
+        used.clear()
+        wait_s = until_s - self.clock.now_s()
+        if wait_s > 0:
+            with contextlib.suppress(TimeoutError):
+                async with asyncio.timeout(wait_s):
+                    await used.wait()
 
     async def run_commands(self) -> None:
         """Hand mission actions to one worker per vehicle (in order per vehicle)."""

@@ -29,6 +29,7 @@ MOCAP_SOURCES = ("udp", "motioncapture", "none")
 MOCAP_FORWARDS = ("vision_position_estimate", "odometry", "none")
 SHUTDOWN_ACTIONS = ("land", "hold")
 FAILSAFE_MODES = ("off", "check", "set")
+TICK_SOURCES = ("mocap", "clock")
 
 
 _PORT_RE = re.compile(r"[0-9]{1,5}", re.ASCII)
@@ -281,6 +282,10 @@ class Settings:
     """Hex MAVLink 2 signing key (32 bytes), or None."""
     mission: Path | None = None
     """Mission flown when ``drca-gcs run`` is given none."""
+    tick_source: str | None = None
+    """What starts a control tick: "mocap" (a frame that updated a body, in the half period
+    around each 1/rate_hz slot; the clock at the slot's end if none came) or "clock" (the slot's
+    deadline). None: "mocap" when a mocap source is configured, else "clock"."""
     log_rotate_s: float = 600.0
     """``serve``: the flight log starts a new file (``NAME.1.mcap``, ``NAME.2.mcap``, ...) every
     this many seconds of loop time, each complete on its own (meta first); a file's chunk index
@@ -305,6 +310,9 @@ class Settings:
         if self.failsafe not in FAILSAFE_MODES:
             raise ConfigError(f"gcs.failsafe: must be one of {FAILSAFE_MODES}, "
                               f"got {self.failsafe!r}")
+        if self.tick_source not in (None, *TICK_SOURCES):
+            raise ConfigError(f"gcs.tick_source: must be one of {TICK_SOURCES}, "
+                              f"got {self.tick_source!r}")
         if self.on_shutdown not in SHUTDOWN_ACTIONS:
             raise ConfigError(f"gcs.on_shutdown: must be one of {SHUTDOWN_ACTIONS}")
         for name in ("link_timeout_s", "telemetry_timeout_s", "connect_timeout_s",
@@ -324,6 +332,13 @@ class Settings:
 
     def vehicle_ids(self) -> list[int]:
         return [v.system_id for v in self.vehicles]
+
+    @property
+    def ticks_on_mocap(self) -> bool:
+        """The loop's ticks start on mocap frames (``tick_source``, resolved)."""
+        if self.tick_source is None:
+            return self.mocap.source != "none"
+        return self.tick_source == "mocap"
 
 
 #: Bounds of numbers, by ``table.key`` (an array's or a table's entries share their key's).

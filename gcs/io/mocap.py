@@ -74,6 +74,9 @@ class MocapTracker:
         self._last_frame: int | None = None
         self.last_rx_s = -np.inf
         """Arrival time of the newest frame used [s; clock of now_s]."""
+        self.frame_used = asyncio.Event()
+        """Set when a frame updated at least one body (the loop clears it before waiting for the
+        next: ``[gcs] tick_source = "mocap"``)."""
         self.plausibility = plausibility or MOCAP_PLAUSIBILITY
         self._offset_s: float | None = None
         """Arrival time minus frame time, smallest seen: the sender's clock as learnt [s]."""
@@ -143,6 +146,7 @@ class MocapTracker:
         self.quat_wxyz[idx] = quat
         self.last_rx_s = rx_s
         self.rx_t_s[idx] = rx_s
+        self.frame_used.set()
 
     def age_s(self) -> np.ndarray:
         """(N,) seconds since each body's last frame arrived (inf: never)."""

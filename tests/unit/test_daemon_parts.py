@@ -20,6 +20,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_example_config_loads():
     s = load_settings(ROOT / "config" / "lab.toml")
+    assert s.tick_source is None and s.ticks_on_mocap == (s.mocap.source != "none")
     assert [v.system_id for v in s.vehicles] == [1, 2, 3, 4]
     assert s.drca.geofence is not None and s.drca.rate_hz == 50
     # relative paths resolve against the config file's directory, not the working directory
@@ -36,6 +37,10 @@ def test_example_config_loads():
      r"vehicle\[1\].endpoint: expected one of udpin:HOST:PORT, .*got 'tcp:h:99999'"),
     ("[[vehicle]]\nsystem_id = 1\nendpoint = 'udpout:h:1'\n[mocap]\nrotation = [[1,1,0],"
      "[0,1,0],[0,0,1]]\n", r"mocap.rotation: must be orthonormal"),
+    ("[gcs]\ntick_source = 'vicon'\n[[vehicle]]\nsystem_id = 1\nendpoint = 'udpout:h:1'\n",
+     r"gcs.tick_source: must be one of \('mocap', 'clock'\), got 'vicon'"),
+    ("[gcs]\nlog_rotate_s = 1\n[[vehicle]]\nsystem_id = 1\nendpoint = 'udpout:h:1'\n",
+     r"gcs.log_rotate_s: "),
     ("[gcs]\n", r"at least one \[\[vehicle\]\]"),
     ("[gcs\n", r"c.toml: "),
 ])

@@ -85,16 +85,18 @@ class Flight:
 
 async def _fly(tmp_path: Path, text: str, *, flags: tuple[str, ...] = FAST_START,
                during: Callable[[MemorySitl, Flight], Awaitable[None]] | None = None,
-               mocap: bool = False, **kwargs: Any) -> tuple[Flight, MemorySitl]:
+               mocap: bool = False, settings: dict[str, Any] | None = None,
+               **kwargs: Any) -> tuple[Flight, MemorySitl]:
     """Fly ``text`` in virtual time; ``during`` runs beside the daemon (faults); with
-    ``mocap``, sitl_mock's mocap emulator feeds the daemon."""
+    ``mocap``, sitl_mock's mocap emulator feeds the daemon; ``settings``: Settings fields."""
     flight, loop = Flight(), asyncio.get_running_loop()
     assert isinstance(loop, VirtualTimeLoop), type(loop)
     t0, wall0, cpu0 = loop.time(), time.perf_counter(), time.process_time()
     mocap_port = free_udp_port() if mocap else None
     async with memory_fleet(_mission(tmp_path, text), flags, mocap_port) as (sitl, network,
                                                                             mission):
-        run = run_daemon(daemon_settings(mission, tmp_path, mocap_port), mission,
+        run = run_daemon(daemon_settings(mission, tmp_path, mocap_port, **(settings or {})),
+                         mission,
                          log_path=tmp_path / "r.mcap", make_transport=network,
                          on_loop=flight.on_loop, **kwargs)
         side = None if during is None else asyncio.create_task(during(sitl, flight))
@@ -292,9 +294,28 @@ async def test_stale_mocap_falls_back_to_telemetry_without_a_gap(tmp_path):
     assert set(sources[10]) == {"mocap"} and set(sources[-1]) == {"telemetry"}
     first_tel = int(np.argmax((sources == "telemetry").all(axis=1)))
     # mocap.timeout_s (0.1 s) after the last frame, and no tick without a source in between
-    assert cut["t_s"] + 0.1 < log.t_s[first_tel] <= cut["t_s"] + 0.1 + 2 * TICK_S + 1e-9, \
+    # (ticks start on mocap frames; with none coming, half a period after their slot time,
+    # which is what t_s is: the slot 0.1 s after the cut already sees the mocap stale)
+    assert cut["t_s"] + 0.1 - 1e-9 <= log.t_s[first_tel] <= cut["t_s"] + 0.1 + 2 * TICK_S + 1e-9, \
         (log.t_s[first_tel], cut)
     assert not (sources[first_tel - 1] == "last_known").any()
+
+
+@virtual_time
+async def test_mocap_ticks_send_setpoints_within_the_tick_of_the_frame(tmp_path):
+    """tick_source "mocap" (the default with a mocap source): a tick starts on the frame, so
+    mocap -> setpoint is the tick's own compute (none, in virtual time); on the clock a frame
+    waits for the next deadline (sitl_mock's mocap is 100 Hz, unaligned with the 50 Hz slots)."""
+    by_source = {}
+    for source in ("mocap", "clock"):
+        (tmp_path / source).mkdir()
+        flight, _ = await _fly(tmp_path / source, SHORT, mocap=True,
+                               settings={"tick_source": source})
+        s = by_source[source] = flight.summary
+        assert s["completed"] and s["collisions"] == 0 and s["overruns"] == 0, s
+    assert by_source["mocap"]["mocap_to_setpoint_p99_ms"] == 0.0, by_source["mocap"]
+    assert by_source["clock"]["mocap_to_setpoint_p50_ms"] > 1.0, by_source["clock"]
+    assert by_source["mocap"]["ticks"] == pytest.approx(by_source["clock"]["ticks"], abs=2)
 
 
 @virtual_time
