@@ -6,12 +6,13 @@ The daemon records per tick: its deadline, start, the moment its last setpoint d
 and the arrival of the newest mocap datagram. Reported, median and p99:
 * jitter: tick start - deadline;
 * tick: tick start -> last setpoint sent (snapshot, mission, DRCA, command path, N sendto);
-* mocap -> setpoint: newest mocap datagram's arrival -> last setpoint sent (includes waiting for
-  the 50 Hz tick, so up to one period by design);
+* mocap -> setpoint: newest mocap datagram's arrival -> last setpoint sent (on clock ticks this
+  includes waiting for the next 50 Hz deadline, up to one period; on mocap ticks the tick starts
+  on the frame, ``gcs.tick_source``);
 and the daemon's CPU (this process's CPU time over wall time; sitl-mock is not counted).
 
     .venv/bin/python bench/loop_latency.py [--sizes 4,25,100] [--hover-s 8]
-        [--realtime-priority 10] [--write BENCHMARKS.md]
+        [--realtime-priority 10] [--tick-sources mocap,clock] [--write BENCHMARKS.md]
 """
 
 from __future__ import annotations
@@ -42,13 +43,14 @@ def grid_mission(n: int, spacing_m: float, hover_s: float) -> str:
     return "\n".join(lines) + "\n"
 
 
-async def measure(n: int, hover_s: float, tmp: Path, realtime_priority: int = 0) -> dict:
+async def measure(n: int, hover_s: float, tmp: Path, realtime_priority: int = 0,
+                  tick_source: str = "mocap") -> dict:
     path = tmp / f"grid{n}.mission"
     path.write_text(grid_mission(n, 3.0, hover_s))
     mission = load_mission(path)
     wall0, cpu0 = time.perf_counter(), time.process_time()
     summary = await run_networked(mission, log_path=tmp / f"grid{n}.mcap",
-                                  realtime_priority=realtime_priority,
+                                  realtime_priority=realtime_priority, tick_source=tick_source,
                                   zenoh=ZenohSettings(enabled=False))   # the loop alone
     summary["daemon_cpu_share"] = (time.process_time() - cpu0) / (time.perf_counter() - wall0)
     return summary
@@ -60,6 +62,8 @@ def main() -> None:
     ap.add_argument("--hover-s", type=float, default=8.0)
     ap.add_argument("--realtime-priority", type=int, default=10,
                     help="SCHED_FIFO priority of the second run per size (0: skip it)")
+    ap.add_argument("--tick-sources", default="mocap,clock",
+                    help="gcs.tick_source values, each size and scheduler flown with each")
     ap.add_argument("--write", type=Path)
     args = ap.parse_args()
     rows = []
@@ -68,31 +72,36 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for n in [int(s) for s in args.sizes.split(",")]:
             for label, prio in schedulers:       # side by side in one run
-                s = asyncio.run(measure(n, args.hover_s, Path(tmp), prio))
-                rows.append((n, label, s))
-                print(n, label, {k: s.get(k) for k in ("completed", "ticks", "overruns",
-                                                       "tick_p99_ms", "daemon_cpu_share")})
+                for source in args.tick_sources.split(","):
+                    s = asyncio.run(measure(n, args.hover_s, Path(tmp), prio, source))
+                    rows.append((n, label, source, s))
+                    print(n, label, source, {k: s.get(k) for k in (
+                        "completed", "ticks", "overruns", "tick_p99_ms",
+                        "mocap_to_setpoint_p99_ms", "daemon_cpu_share")})
     lines = [
         "## Daemon loop latency (`bench/loop_latency.py`)",
         "",
         f"Command: `.venv/bin/python bench/loop_latency.py --sizes {args.sizes} "
         f"--hover-s {args.hover_s:g} --realtime-priority {args.realtime_priority} "
-        "--write BENCHMARKS.md`. The daemon and sitl-mock share the 2 cores. Target at 100 "
-        "vehicles: p99 (tick) under 5 ms, no overruns at 50 Hz. Each size runs twice: the "
-        "default scheduler, then `gcs.realtime_priority` (SCHED_FIFO for the daemon's thread).",
+        f"--tick-sources {args.tick_sources} --write BENCHMARKS.md`. The daemon and sitl-mock "
+        "share the 2 cores. Target at 100 vehicles (issue 14): mocap -> setpoint p99 <= 3 ms, "
+        "tick p50 <= 1 ms, no overruns at 50 Hz. Each size runs on the default scheduler, "
+        "then with `gcs.realtime_priority` (SCHED_FIFO for the daemon's thread); each with "
+        "ticks started by the mocap frame and by the clock (`gcs.tick_source`).",
         "",
-        "| N | scheduler | ticks | overruns | jitter p50 / p99 [ms] | tick p50 / p99 [ms] "
-        "| mocap -> setpoint p50 / p99 [ms] | daemon CPU [% of a core] |",
-        "|---:|---|---:|---:|---:|---:|---:|---:|",
+        "| N | scheduler | tick source | ticks | overruns | jitter p50 / p99 [ms] "
+        "| tick p50 / p99 [ms] | mocap -> setpoint p50 / p99 [ms] | daemon CPU [% of a core] |",
+        "|---:|---|---|---:|---:|---:|---:|---:|---:|",
     ]
-    for n, label, s in rows:
+    for n, label, source, s in rows:
         lines.append(
-            f"| {n} | {label} | {s['ticks']} | {s['overruns']} | {s['jitter_p50_ms']} / "
+            f"| {n} | {label} | {source} | {s['ticks']} | {s['overruns']} | {s['jitter_p50_ms']} / "
             f"{s['jitter_p99_ms']} | {s['tick_p50_ms']} / {s['tick_p99_ms']} | "
             f"{s['mocap_to_setpoint_p50_ms']} / {s['mocap_to_setpoint_p99_ms']} | "
             f"{100 * s['daemon_cpu_share']:.0f} |")
-    lines += ["", "tick = tick start to the last setpoint datagram sent; mocap -> setpoint "
-              "includes the wait for the next 50 Hz tick (mocap runs at 100 Hz)."]
+    lines += ["", "tick = tick start to the last setpoint datagram sent; on clock ticks mocap "
+              "-> setpoint includes the wait for the next 50 Hz deadline (mocap runs at 100 Hz); "
+              "on mocap ticks jitter (start - slot) is negative by up to half a period."]
     report = "\n".join(lines)
     print(report)
     if args.write:

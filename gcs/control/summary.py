@@ -2,7 +2,9 @@
 
 Every run prints the same keys (docs/cli.md, a contract: keys are added, never renamed). A key a
 kind of run has no value for is null: a lockstep run has no radio links, lost vehicles or loop
-latency; the daemon does not time the avoidance call apart from its tick (``tick_p50_ms``).
+latency; the daemon does not time the avoidance call apart from its tick (``tick_p50_ms``);
+``drca-gcs run`` on real vehicles has no true state to grade itself on (``true_*``: the
+simulator's truth in a networked ``sim``, the model itself in lockstep).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ SUMMARY_KEYS: tuple[str, ...] = (
     "lost_vehicles", "velocity_alarms", "ticks", "overruns", "max_tick_ms",
     "jitter_p50_ms", "jitter_p99_ms", "tick_p50_ms", "tick_p99_ms",
     "mocap_to_setpoint_p50_ms", "mocap_to_setpoint_p99_ms", "rejected", "link_stats",
+    "true_collisions", "true_min_separation_m", "belief_agrees_with_truth",
 )
 
 

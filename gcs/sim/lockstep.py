@@ -82,6 +82,9 @@ class SimSummary:
                     "compute_ms_p99"):
             if not np.isfinite(out[key]):
                 out[key] = None  # undefined: no airborne pair, or no tick
+        # the model is the truth: what the run believed is what happened
+        out.update(true_collisions=out["collisions"],
+                   true_min_separation_m=out["min_separation_m"], belief_agrees_with_truth=True)
         return run_summary(out)
 
 

@@ -18,6 +18,7 @@ from typing import Any
 from drca_common.truth_log import read_truth
 from gcs.app import run_daemon
 from gcs.checks import params_for_mission
+from gcs.control.summary import run_summary
 from gcs.errors import GcsError
 from gcs.mission.model import Mission
 from gcs.procs import terminate
@@ -100,7 +101,8 @@ async def run_networked(mission: Mission, *, log_path: Path,
                         stop: asyncio.Event | None = None,
                         realtime_priority: int = 0,
                         on_loop: Callable[[Any], None] | None = None,
-                        fleet: FleetSettings | None = None) -> dict[str, Any]:
+                        fleet: FleetSettings | None = None,
+                        tick_source: str | None = None) -> dict[str, Any]:
     """Fly ``mission`` on sitl-mock through the daemon; returns the daemon's JSON summary.
 
     ``fleet``: the daemon's fleet frame (default :func:`sim_fleet`; ``FleetSettings()`` for
@@ -109,7 +111,7 @@ async def run_networked(mission: Mission, *, log_path: Path,
     ``zenoh``: telemetry settings (default ``ZenohSettings()``: a peer listening on
     tcp/127.0.0.1:7447; tests pass their own endpoints or ``enabled=False``); ``stop``: set it
     to end the run early (the daemon's SIGINT path: hold, then land);
-    ``realtime_priority``: gcs.realtime_priority.
+    ``realtime_priority``, ``tick_source``: gcs.realtime_priority, gcs.tick_source.
     """
     mocap_port = free_udp_port()
     truth_path = log_path.with_suffix(".truth")
@@ -122,7 +124,8 @@ async def run_networked(mission: Mission, *, log_path: Path,
             mocap=MocapSettings(source="udp", listen=f"127.0.0.1:{mocap_port}"),
             command_path=command_path, log_dir=log_path.parent,
             fleet=fleet or sim_fleet(),
-            zenoh=zenoh or ZenohSettings(), realtime_priority=realtime_priority)
+            zenoh=zenoh or ZenohSettings(), realtime_priority=realtime_priority,
+            tick_source=tick_source)
         summary = await run_daemon(settings, mission, log_path=log_path, overrides=overrides,
                                    stop=stop, on_loop=on_loop)
     return with_truth(summary, truth_path, mission, overrides)
@@ -141,4 +144,4 @@ def with_truth(summary: dict[str, Any], truth_path: Path, mission: Mission,
     summary["belief_agrees_with_truth"] = belief_agrees(summary)
     summary["completed"] = bool(summary["completed"] and summary["belief_agrees_with_truth"]
                                 and summary["true_collisions"] == 0)
-    return summary
+    return run_summary(summary)

@@ -17,6 +17,7 @@ import pytest
 
 from gcs.app import MissionStartError, run_daemon
 from gcs.checks import params_for_mission
+from gcs.control.summary import SUMMARY_KEYS
 from gcs.log.flightlog import read_log
 from gcs.mission import load_mission
 from gcs.settings import FleetSettings, MocapSettings, Settings, VehicleSettings
@@ -61,6 +62,8 @@ async def test_networked_scenario_matches_lockstep(name, mock, tmp_path):
                                   realtime_priority=REALTIME_PRIORITY)
     assert summary["completed"], summary
     assert summary["collisions"] == 0, summary
+    assert list(summary) == list(SUMMARY_KEYS)             # the lockstep's keys (graded on truth)
+    assert summary["belief_agrees_with_truth"] and summary["true_collisions"] == 0, summary
     # The loop keeps its deadline: a test shares 2 cores with three other pytest-xdist workers
     # (a fresh CI clone also compiles every module on first import), so allow 5 % skipped ticks
     # here (1 % failed once under make test); a loop that misses more is broken. The

@@ -48,6 +48,8 @@ async def test_lockstep_and_networked_runs_print_the_same_keys_and_log_the_same_
     assert lockstep["completed"] and networked["completed"], networked["failed"]
     assert lockstep["collisions"] == networked["collisions"] == 0
     assert lockstep["lost_vehicles"] is None and networked["lost_vehicles"] == []
+    assert lockstep["true_collisions"] == 0 and lockstep["belief_agrees_with_truth"] is True
+    assert networked["true_collisions"] is None          # run_daemon alone: no truth to grade
     assert lockstep["ticks"] > 0 and networked["ticks"] > 0
     l_kinds = {e["kind"] for e in read_log(lockstep["log"]).events}
     n_kinds = {e["kind"] for e in read_log(networked["log"]).events}
