@@ -248,10 +248,13 @@ def _pair_geometry(pos: np.ndarray, vel: np.ndarray, d_veh: np.ndarray,
     with np.errstate(all="ignore"):
         inv_dist = np.where(dist > EPS, 1.0 / dist, 0.0)
         sin_a = np.minimum(d_pair * np.where(dist > EPS, inv_dist, np.inf), 1.0)
-    alpha = np.arcsin(sin_a)
     collision = dist < d_pair
-    # A colliding pair has alpha = pi/2: closing counts as conflict, so the maneuver runs.
-    maneuver = (v_norm > EPS) & (np.abs(beta) < alpha)
+    # |beta| < alpha without angles (barrier.in_cone), the same float operations as the
+    # compiled kernel's, so the two agree at the cone's very edge too (atan2/asin of numpy's
+    # SIMD loops and of libm differ by an ulp there). A colliding pair has alpha = pi/2: closing
+    # counts as conflict, so the maneuver runs; coincident vehicles are head-on (beta = 0).
+    inside = barrier.in_cone(rx, ry, vx, vy, d_pair)
+    maneuver = (v_norm > EPS) & np.where(dist > EPS, inside, True)
     sin_s = np.where(beta >= 0, sin_a, -sin_a)                  # sgn(0) = +1
     cos_a = np.sqrt(1.0 - sin_a * sin_a)
     ux, uy = rx * inv_dist, ry * inv_dist

@@ -14,10 +14,10 @@ tests/scenarios/test_kernel_scenarios.py every mission flown with each). What di
 * **No pair arrays**: p+, p-, the flags, the nearest distance and the hovering rule's nearest
   conflict are reduced per vehicle as the pairs are found (ties broken by the larger index, as
   the reference's stable sort does).
-* **The conflict test by sines**: |beta| < alpha is decided by |r x v| against
-  sin(alpha) |(r x v, r . v)| (receding pairs, r . v <= 0, never conflict); only within
-  ``TRIG_BAND`` of the edge does it take atan2 and asin, libm's. numpy's SIMD loops differ from
-  libm by an ulp: the kernels can disagree only where |beta| is within an ulp of alpha.
+* **The conflict test without angles**, as the reference decides it (gcs.core.barrier.in_cone):
+  |beta| < alpha is (r.v)^2 > |v|^2 (|r|^2 - d^2) with r.v > 0 (receding pairs never conflict),
+  the same float operations in both, so they agree at the cone's very edge too (no atan2/asin,
+  whose numpy SIMD and libm results differ by an ulp there).
 
 Only the thesis's maneuver is compiled: :func:`unsupported` names the DrcaParams fields this
 kernel does not implement whose values are not the default (gcs.kernels then runs numpy).
@@ -58,10 +58,6 @@ DENSE_MAX_N = 64
 #: Cells are this much wider than gamma: rounding of x/cell can then never put two vehicles
 #: closer than gamma two cells apart (for coordinates below 1e9 gamma).
 CELL_GROW = 1.0 + 1e-6
-#: Where sin|beta| is within this fraction of sin(alpha), the conflict test runs atan2 and asin
-#: as the reference does; elsewhere the sines decide (the same answer: the gap is far larger than
-#: any rounding of either).
-TRIG_BAND = 1e-9
 #: A fleet spread over more cells than this per axis is searched densely (no int64 cell key).
 MAX_CELLS_PER_AXIS = 2.0**30
 
@@ -92,17 +88,11 @@ def _all_finite(pos, vel, u_d):
 
 
 @numba.njit(cache=True, nogil=True)
-def _inside(cross, dot, sin_a):
-    """|beta| < alpha for beta = atan2(cross, dot), alpha = asin(sin_a), without the trigonometry
-    unless the answer is within TRIG_BAND of the cone edge: there, the reference's own test."""
-    if dot <= 0:                # |beta| >= pi/2 >= alpha (atan2 rounds to >= fl(pi/2))
-        return False
-    edge = sin_a * math.sqrt(cross * cross + dot * dot)       # sin(alpha) |(cross, dot)|
-    if abs(cross) < edge * (1.0 - TRIG_BAND):
-        return True
-    if abs(cross) > edge * (1.0 + TRIG_BAND):
-        return False
-    return abs(math.atan2(cross, dot)) < math.asin(sin_a)
+def _inside(rx, ry, vx, vy, d_pair):
+    """|beta| < alpha without angles: gcs.core.barrier.in_cone, operation for operation."""
+    dot = rx * vx + ry * vy
+    return dot > 0 and dot * dot > (vx * vx + vy * vy) * max(rx * rx + ry * ry - d_pair * d_pair,
+                                                              0.0)
 
 
 # Columns of the kernel's per-vehicle state: one row per vehicle, so that a pair touches two
@@ -127,7 +117,7 @@ def _cone(st, i, j):
         cross, dot = rx * vy - ry * vx, rx * vx + ry * vy
         # sgn(beta) with sgn(0) = +1; atan2 itself where cross is a signed zero
         left = cross > 0 if cross != 0 else math.atan2(cross, dot) >= 0
-        maneuver = v_norm > EPS and _inside(cross, dot, sin_a)
+        maneuver = v_norm > EPS and _inside(rx, ry, vx, vy, d_pair)
     else:                       # coincident: no bearing, head-on, the cone a half plane
         inv_dist, sin_a, left, maneuver = 0.0, 1.0, True, v_norm > EPS
     sin_s = sin_a if left else -sin_a

@@ -72,6 +72,9 @@ TWO_AT_GAMMA = np.array([[0.0, 0.0], [6.0, 0.0]])
 @example((ONE, ONE, ONE, None, None, None), PARAMS[0], 0)                       # N = 1
 @example((TWO_AT_GAMMA, np.array([[1.0, 0], [-1, 0]]), np.zeros((2, 2)), None, None, None),
          PARAMS[0], 0)                                                          # exactly gamma
+@example((np.array([[-1.0, 1.5], [-1.5, -1.5]]), np.array([[0.5, 0], [0.5, 0.5]]),
+          np.zeros((2, 2)), None, None, np.array([0.5, 0.5])),
+         PARAMS[0], 0)          # passing exactly d_sep apart: the cone's edge (hypothesis found it)
 @example((np.zeros((3, 2)), np.array([[1.0, 0], [0, 0], [0, 0]]), np.ones((3, 2)),
           np.zeros(3, bool), None, None), PARAMS[0], 0)                         # coincident,
 def test_kernel_matches_reference_on_lattice_fleets(fleet, params, dense_max_n):  # inactive
