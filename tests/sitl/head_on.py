@@ -16,9 +16,11 @@ from tests.sitl.ardupilot import REPO, Truth
 
 
 def fleet_config(tmp_path: Path, endpoints: list[str], origin: tuple[float, float, float],
-                 extra: str = "", failsafe: str = "set", telemetry_error_m: float = 0.25) -> Path:
+                 extra: str = "", failsafe: str = "set", telemetry_error_m: float = 0.4) -> Path:
     """Vehicles flown on their own GPS telemetry: DRCA keeps ``telemetry_error_m`` per vehicle
-    on top of d_sep (fleet.telemetry_error_m; PX4 SITL's GPS estimate was 0.15-0.2 m off)."""
+    on top of d_sep (fleet.telemetry_error_m). 0.4 m: PX4 SITL's GPS estimate was 0.15-0.23 m
+    off its truth, and DRCA itself, with PX4's response lag, came 0.17 m inside the separation
+    it aimed for (one run with 0.25: 1.83 m believed, 1.372 m true, for d_sep 1.5 m)."""
     vehicles = "".join(f'[[vehicle]]\nsystem_id = {k + 1}\nendpoint = "{e}"\n'
                        for k, e in enumerate(endpoints))
     path = tmp_path / "fleet.toml"
