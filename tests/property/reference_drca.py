@@ -53,7 +53,7 @@ def reference_step(pos, vel, u_d, params: DrcaParams, active=None):
                 beta = 0.0
             if math.hypot(*v) > EPS and abs(beta) < alpha:
                 conflict = True
-                if dist < nearest[0]:
+                if dist <= nearest[0]:        # ties: the larger index, as gcs.core.drca
                     nearest = (dist, v)
             c = _rot((r[0] / dist, r[1] / dist), alpha if beta >= 0 else -alpha)
             cv = _dot(c, v)

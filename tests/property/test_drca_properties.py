@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -64,6 +64,9 @@ def _distinct_distances(pos: np.ndarray) -> bool:
 
 @settings(max_examples=300, deadline=None)
 @given(fleets())
+@example((np.array([[0, -2], [-2, 1.5], [-2, 3], [-2, 0], [2, -2], [-2, -2], [0, 0]], float),
+          np.array([[-1, 0], [0, 0], [0, 0], [0, -1], [0, 0], [0, 0], [0, 0]], float),
+          np.zeros((7, 2))))   # vehicle 6 hovers with two conflicts equally near: the larger wins
 def test_vectorized_matches_per_pair_reference(fleet):
     pos, vel, u_d = fleet
     assume(_distinct(pos) and not _near_a_decision_boundary(pos, vel))
