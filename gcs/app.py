@@ -27,6 +27,7 @@ import numpy as np
 from gcs.checks import params_for_mission
 from gcs.clock import Clock, LoopClock
 from gcs.control.summary import run_summary
+from gcs.core.fleet_state import FleetSnapshot
 from gcs.daemon import ControlLoop
 from gcs.errors import ConfigError, GcsError, LinkTimeout
 from gcs.io.geo import IDENTITY, VehicleFrame, frame_between
@@ -184,9 +185,26 @@ def _frames(links: list[VehicleLink], settings: Settings) -> list[VehicleFrame]:
     return frames
 
 
-def _check_starts(loop: ControlLoop, mission: Mission, tolerance_m: float) -> None:
-    """Every vehicle within ``tolerance_m`` (horizontally) of its mission start, or one line."""
-    snap = loop.take_snapshot()
+#: A vehicle away from its start pad must stay away this long (fresh snapshots every
+#: START_RECHECK_S) before the mission is refused: one bad sample costs a sample, not the run [s].
+START_CONFIRM_S, START_RECHECK_S = 1.0, 0.1
+
+
+async def _check_starts(loop: ControlLoop, mission: Mission, tolerance_m: float) -> None:
+    """Every vehicle within ``tolerance_m`` (horizontally) of its mission start in one snapshot
+    within START_CONFIRM_S, or one line naming the first one that never was."""
+    deadline = loop.clock.now_s() + START_CONFIRM_S
+    while True:
+        try:
+            _starts_ok(loop.take_snapshot(), mission, tolerance_m)
+            return
+        except MissionStartError:
+            if loop.clock.now_s() >= deadline:
+                raise
+        await loop.clock.sleep_until(loop.clock.now_s() + START_RECHECK_S)
+
+
+def _starts_ok(snap: FleetSnapshot, mission: Mission, tolerance_m: float) -> None:
     for i, v in enumerate(mission.vehicles):
         at = snap.pos_ned_m[i, :2]
         start = np.asarray(v.start_ne_m, float)
@@ -344,7 +362,7 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
                              offset_ne_m=f.offset_ne_m.round(3).tolist(),
                              ground_down_m=round(float(loop.frame_ground_d_m[i]), 3))
         await _wait_states(loop, settings.connect_timeout_s)
-        _check_starts(loop, mission, settings.fleet.start_tolerance_m)
+        await _check_starts(loop, mission, settings.fleet.start_tolerance_m)
         log.info("position of every vehicle known (sources %s)", sorted(set(loop.snapshot.source))
                  if loop.snapshot is not None else "?")
         start_error: MissionStartError | None = None

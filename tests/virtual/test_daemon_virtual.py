@@ -20,10 +20,12 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
+from gcs import app
 from gcs.app import MissionStartError, run_daemon
 from gcs.clock import LoopClock
 from gcs.daemon import ControlLoop
 from gcs.log.flightlog import read_log
+from gcs.mission import load_mission
 from gcs.sim.networked import free_udp_port
 from tests.virtual.memory_sitl import MemorySitl, daemon_settings, endpoint_of, memory_fleet
 from tests.virtual.virtual_loop import VirtualTimeLoop, virtual_time
@@ -424,3 +426,34 @@ async def test_unanswered_command_fails_the_start_after_its_retries_and_disarms_
     assert not sitls[0].vehicle(1).flight.armed
     log = read_log(tmp_path / "r.mcap")
     assert np.all(log.fields["pos_ned_m"][..., 2] > -0.05)          # nothing left the ground
+
+
+@virtual_time
+async def test_a_vehicle_off_its_start_pad_is_refused_after_the_confirmation_time(tmp_path):
+    """sitl_mock boots vehicle 1 at (0, 0); the mission says (3, 0): refused, in one line, once
+    a second of fresh snapshots has kept it away (a single bad sample would not)."""
+    flown = tmp_path / "flown.mission"
+    flown.write_text(SHORT.replace("vehicle 1, start => (0, 0);", "vehicle 1, start => (3, 0);"))
+    loop = asyncio.get_running_loop()
+    async with memory_fleet(_mission(tmp_path, SHORT), FAST_START) as (sitl, network, _):
+        mission = load_mission(flown)
+        settings = daemon_settings(mission, tmp_path)
+        checked: list[float] = []
+        real_check = app._starts_ok
+
+        def counting(snap, m, tol):
+            checked.append(loop.time())
+            real_check(snap, m, tol)
+
+        app._starts_ok = counting
+        try:
+            with pytest.raises(MissionStartError, match=r"^mission cannot start: vehicle 1 is at "
+                               r"\(north -?0\.\d\d, east -?0\.\d\d\) m in the fleet frame, "
+                               r"3\.\d\d m from its mission start \(north 3\.00, east 0\.00\); "
+                               r"fleet.start_tolerance_m is 1$"):
+                await run_daemon(settings, mission, log_path=tmp_path / "r.mcap",
+                                 make_transport=network)
+        finally:
+            app._starts_ok = real_check
+        assert not sitl.vehicle(1).flight.armed
+    assert len(checked) >= 10 and checked[-1] - checked[0] >= app.START_CONFIRM_S, checked
