@@ -194,27 +194,24 @@ async def _check_starts(loop: ControlLoop, mission: Mission, tolerance_m: float)
     """Every vehicle within ``tolerance_m`` (horizontally) of its mission start in one snapshot
     within START_CONFIRM_S, or one line naming the first one that never was."""
     deadline = loop.clock.now_s() + START_CONFIRM_S
-    while True:
-        try:
-            _starts_ok(loop.take_snapshot(), mission, tolerance_m)
-            return
-        except MissionStartError:
-            if loop.clock.now_s() >= deadline:
-                raise
+    while (problem := _start_problem(loop.take_snapshot(), mission, tolerance_m)) is not None:
+        if loop.clock.now_s() >= deadline:
+            raise MissionStartError(f"mission cannot start: {problem}")
         await loop.clock.sleep_until(loop.clock.now_s() + START_RECHECK_S)
 
 
-def _starts_ok(snap: FleetSnapshot, mission: Mission, tolerance_m: float) -> None:
+def _start_problem(snap: FleetSnapshot, mission: Mission, tolerance_m: float) -> str | None:
+    """The first vehicle of ``snap`` farther than ``tolerance_m`` from its start (None: none)."""
     for i, v in enumerate(mission.vehicles):
         at = snap.pos_ned_m[i, :2]
         start = np.asarray(v.start_ne_m, float)
         dist_m = float(np.linalg.norm(at - start))
         if not dist_m <= tolerance_m:
-            raise MissionStartError(
-                f"mission cannot start: vehicle {v.sys_id} is at (north {at[0]:.2f}, east "
-                f"{at[1]:.2f}) m in the fleet frame, {dist_m:.2f} m from its mission start "
-                f"(north {start[0]:.2f}, east {start[1]:.2f}); fleet.start_tolerance_m is "
-                f"{tolerance_m:g}")
+            return (f"vehicle {v.sys_id} is at (north {at[0]:.2f}, east {at[1]:.2f}) m in the "
+                    f"fleet frame, {dist_m:.2f} m from its mission start (north "
+                    f"{start[0]:.2f}, east {start[1]:.2f}); fleet.start_tolerance_m is "
+                    f"{tolerance_m:g}")
+    return None
 
 
 async def _arm_all(links: list[VehicleLink]) -> None:

@@ -439,13 +439,13 @@ async def test_a_vehicle_off_its_start_pad_is_refused_after_the_confirmation_tim
         mission = load_mission(flown)
         settings = daemon_settings(mission, tmp_path)
         checked: list[float] = []
-        real_check = app._starts_ok
+        real_check = app._start_problem
 
         def counting(snap, m, tol):
             checked.append(loop.time())
-            real_check(snap, m, tol)
+            return real_check(snap, m, tol)
 
-        app._starts_ok = counting
+        app._start_problem = counting
         try:
             with pytest.raises(MissionStartError, match=r"^mission cannot start: vehicle 1 is at "
                                r"\(north -?0\.\d\d, east -?0\.\d\d\) m in the fleet frame, "
@@ -454,6 +454,6 @@ async def test_a_vehicle_off_its_start_pad_is_refused_after_the_confirmation_tim
                 await run_daemon(settings, mission, log_path=tmp_path / "r.mcap",
                                  make_transport=network)
         finally:
-            app._starts_ok = real_check
+            app._start_problem = real_check
         assert not sitl.vehicle(1).flight.armed
     assert len(checked) >= 10 and checked[-1] - checked[0] >= app.START_CONFIRM_S, checked

@@ -145,8 +145,10 @@ class Autopilot:
         reason = self.not_ready(link, need_origin, 0.0)
         while reason is not None:
             t = link.telemetry
-            bad_since = ((bad_since if bad_since is not None else now()) if unhealthy_bits(t)
-                         else None)
+            if not unhealthy_bits(t):
+                bad_since = None
+            elif bad_since is None:
+                bad_since = now()
             if need_origin and t.origin_geo is None and now() - last_ask > 2.0:
                 last_ask = now()
                 await self.request_origin(link)
