@@ -263,8 +263,12 @@ class ControlLoop:
     # ---- one tick ------------------------------------------------------------------------
     def tick(self, t_s: float) -> None:
         snap = self.take_snapshot()
-        self._watch_links(t_s)
-        self._watch_setpoint_gap(t_s)   # first: a stall is the cause of the failsafe it brings
+        gap_s, self._last_tick_t_s = t_s - self._last_tick_t_s, t_s
+        stalled = gap_s > self.params.tick_s * 1.5
+        if stalled:                     # first: a stall is the cause of the failsafe it brings
+            self._watch_setpoint_gap(t_s, gap_s)
+        else:                           # after a stall the heartbeats it missed wait unread in
+            self._watch_links(t_s)      # the socket: links are judged on the next tick
         self._watch_autopilots(t_s)
         pos, vel, _ = self.controller.sanitize(snap.pos_ned_m, snap.vel_ned_m_s)
         on_ground = self.on_ground = self.ground_now(pos, vel)
@@ -418,13 +422,12 @@ class ControlLoop:
                                        f"left {ap.offboard_mode_name} for "
                                        f"{ap.mode_name(tel.custom_mode)} on its own")
 
-    def _watch_setpoint_gap(self, t_s: float) -> None:
+    def _watch_setpoint_gap(self, t_s: float, gap_s: float) -> None:
         """The loop itself stalled (a frozen process, a starved core) for longer than a flying
         vehicle's offboard-loss timeout: its autopilot's failsafe has taken over, possibly for
         less than a heartbeat period (PX4 returns to OFFBOARD when setpoints come back), so the
         daemon says so itself and fails that vehicle."""
-        gap_s, self._last_tick_t_s = t_s - self._last_tick_t_s, t_s
-        if gap_s <= self.params.tick_s * 1.5 or not self.flying or self.hold_all:
+        if not self.flying or self.hold_all:
             return
         for i, link in enumerate(self.links):
             loss_s = link.autopilot.setpoint_loss_s

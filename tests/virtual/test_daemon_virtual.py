@@ -278,6 +278,38 @@ async def test_frozen_daemon_is_reported_as_a_setpoint_gap(tmp_path):
     np.testing.assert_allclose(steps.max(), 76 * TICK_S)        # the tick after it is on time
 
 
+class StoppedClock(FreezingClock):
+    """A process stopped (SIGSTOP) for ``gap_s``: the clock jumps and the tick after it runs at
+    once, before anything the vehicles sent meanwhile has been read."""
+
+    async def sleep_until(self, t_s: float) -> None:
+        if self.frozen_at_s is None and t_s >= self.at_s:
+            self.frozen_at_s = self.now_s()
+            loop = asyncio.get_running_loop()
+            assert isinstance(loop, VirtualTimeLoop)
+            loop.virtual_now_s = t_s + self.gap_s
+            return
+        await super().sleep_until(t_s)
+
+
+@virtual_time
+async def test_stopped_daemon_longer_than_the_link_timeout_is_a_gap_not_a_lost_link(tmp_path):
+    clock = StoppedClock(gap_s=3.2)             # gcs.link_timeout_s 3 s, heartbeats at 1 Hz
+
+    async def stop_when_flying(sitl: MemorySitl, flight: Flight) -> None:
+        await _until(lambda: flight.control is not None and flight.control.state.started)
+        control = flight.control
+        assert control is not None
+        await _until(lambda: control.flying == {1, 2} and control.state.t_s > 5.0)
+        clock.at_s = clock.now_s()
+
+    flight, _ = await _fly(tmp_path, SHORT, clock=clock, during=stop_when_flying)
+    log = read_log(tmp_path / "r.mcap")
+    assert sorted(e["vehicle"] for e in _events(log, "setpoint_gap")) == [1, 2]
+    assert not _events(log, "link_lost"), _events(log, "link_lost")
+    assert "no setpoints for 3.2" in str(flight.summary["failed"]), flight.summary
+
+
 @virtual_time
 async def test_stale_mocap_falls_back_to_telemetry_without_a_gap(tmp_path):
     cut: dict[str, float] = {}
