@@ -24,7 +24,9 @@ from typing import Any
 import numpy as np
 
 from gcs.clock import Clock
-from gcs.control.controller import Controller, Snapshot, TickOutput
+from gcs.control.controller import Controller
+from gcs.control.fleet import FleetController
+from gcs.control.tick import Snapshot, TickOutput
 from gcs.core.command import DrcaStep
 from gcs.core.drca import MODE_NAMES
 from gcs.core.fleet_state import FleetSnapshot, StateFusion
@@ -133,7 +135,7 @@ class ControlLoop:
                  links: list[VehicleLink], tracker: MocapTracker | None, clock: Clock,
                  writer: FlightLogWriter | BackgroundFlightLog | None,
                  tlog: TlogWriter | None = None, drca_step: DrcaStep | None = None,
-                 controller: Any = None) -> None:
+                 controller: FleetController | None = None) -> None:
         self.settings, self.params, self.mission = settings, params, mission
         self.links, self.tracker, self.clock, self.writer = links, tracker, clock, writer
         self.tlog = tlog
@@ -145,9 +147,8 @@ class ControlLoop:
                                     drca_step=drca_step or drca_step_for(params))
         self.controller = controller
         """The per-tick logic shared with the lockstep simulation (gcs/control); the DRCA
-        kernel is compiled now, not in a tick. ``serve`` passes its fleet controller
-        (gcs.control.fleet: the same interface over every configured vehicle)."""
-        self.executor = self.controller.executor
+        kernel is compiled now, not in a tick. ``serve`` passes its fleet controller over
+        every configured vehicle (``Controller`` is that class with one mission's run)."""
         self.metrics = self.controller.metrics
         self.fusion = StateFusion(n, params.d_sep_m,
                                   telemetry_error_m=settings.fleet.telemetry_error_m)
@@ -376,7 +377,7 @@ class ControlLoop:
         without landed_state, above 80 % of its takeoff altitude)."""
         for sys_id in list(self.taking_off):
             i = self.ids.index(sys_id)
-            cmd = self.executor.current_commands[i]
+            cmd = self.controller.current_commands[i]
             alt_m = getattr(cmd, "alt_m", None)
             if self._landed[i] == IN_AIR or (self._landed[i] <= 0 and alt_m is not None
                                              and -pos[i, 2] >= 0.8 * alt_m):
@@ -540,7 +541,7 @@ class ControlLoop:
     def _enqueue(self, index: int, action: str) -> None:
         alt_m, sys_id, ap = 0.0, self.ids[index], self.links[index].autopilot
         if action == "takeoff":
-            cmd = self.executor.current_commands[index]
+            cmd = self.controller.current_commands[index]
             alt_m = float(getattr(cmd, "alt_m", 1.0))
             self.landing.discard(sys_id)
             if ap.takeoff_by_command:

@@ -1,16 +1,22 @@
-"""The fleet controller of ``drca-gcs serve``: every configured vehicle, any number of runs.
+"""The one controller: every vehicle it is given, any number of runs (docs/daemon.md).
 
-Pure like :class:`gcs.control.controller.Controller` (no clock, no I/O) and built from the same
-parts (the mission executor, ``run_path``, the separation tracker). Rows are the configured
-vehicles in config order. Each tick, from one frozen snapshot:
+Pure (no clock, no I/O): ``step(snapshot) -> TickOutput`` is the tick's whole logic for
+``drca-gcs serve`` (the configured vehicles, runs coming and going), and, through
+:class:`gcs.control.controller.Controller` (one run on its own vehicles), for ``drca-gcs run``
+and the lockstep simulation. Rows are the vehicles in the order given. Each tick, from one
+frozen snapshot:
 
-* a vehicle in a run gets v_d from that run's executor (one executor per run, on its rows);
-* an airborne vehicle in no run holds the position it had when it became idle (a run ended, it
-  rejoined after a lost link, an operator's ``hold``), or descends on an operator's ``land``;
-* DRCA runs over the whole fleet, so vehicles of different runs and idle hoverers avoid each
-  other; each run's metrics are taken over the whole fleet while it runs.
+* a vehicle in a started run gets v_d from that run's executor (one executor per run, on its
+  rows);
+* any other airborne vehicle holds the position it had when it became idle (before its run
+  started, after it ended, rejoined after a lost link, an operator's ``hold``, ``hold_all``), or
+  descends on an operator's ``land``; one on the ground gets zero;
+* the avoidance method (by default the command path: v_d -> DRCA -> setpoint) runs over all rows,
+  so vehicles of different runs and idle hoverers avoid each other; each run's metrics are
+  taken over all rows while it runs.
 
-Carrying out the actions (takeoff, land, disarm) and arming is the caller's (gcs/service).
+Carrying out the actions (arm, takeoff, land, disarm) is the caller's (gcs/daemon, gcs/service,
+gcs/sim/lockstep).
 """
 
 from __future__ import annotations
@@ -19,15 +25,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.control.controller import (
-    Event,
-    RunOutcome,
-    Snapshot,
-    TickOutput,
-    separation_events,
-)
+from gcs.control.tick import Avoider, Event, RunOutcome, Snapshot, TickOutput, separation_events
 from gcs.core import drca
-from gcs.core.command import DrcaStep, run_path, setpoints_sane
+from gcs.core.command import CommandOutput, DrcaStep, run_path, setpoints_sane
 from gcs.core.fleet_state import airborne
 from gcs.core.params import DrcaParams
 from gcs.core.separation import SeparationTracker
@@ -58,6 +58,8 @@ class FleetRun:
     t_s: float = 0.0
     max_speed_m_s: float = 0.0
     phase: tuple[str, ...] = ()
+    go: bool = True
+    """The executor runs; until then the run's vehicles are guided as idle ones."""
 
     @property
     def sys_ids(self) -> list[int]:
@@ -68,9 +70,11 @@ class FleetController:
     """The per-tick logic of the whole fleet; see the module docstring."""
 
     def __init__(self, ids: list[int], params: DrcaParams, *, command_path: str = "velocity",
-                 drca_step: DrcaStep = drca.step) -> None:
+                 avoid: Avoider | None = None, drca_step: DrcaStep = drca.step) -> None:
         n = len(ids)
         self.ids, self.params, self.command_path = list(ids), params, command_path
+        self._avoid = avoid or self._command_path
+        """The avoidance method: the command path by default (lockstep may fly ORCA)."""
         self._drca_step = drca_step
         self.runs: dict[str, FleetRun] = {}
         """Runs not yet finished, by id."""
@@ -82,31 +86,38 @@ class FleetController:
         """(N,) runs DRCA: a run's ``drca => 0`` vehicles do not (they are still obstacles)."""
         self.target_ned_m = np.full((n, 3), np.nan)
         """(N, 3) idle rows' hold target [m; NED]; NaN: take the position at the next tick."""
+        self.pad_ned_m = np.zeros((n, 3))
+        """(N, 3) where a never-seen row is put: its last run's start pad, else the origin."""
         self.metrics = SeparationTracker(n, params.d_sep_m, radius_m=params.gamma_m)
         """Fleet-wide metrics since the service started."""
         self.outcome = RunOutcome(started=True)
         """For the daemon's loop; the fleet itself never finishes."""
         self.hold_all = False
+        """Shutdown: no run is guided, every airborne vehicle holds its position."""
         self.max_speed_m_s = 0.0
         self._conflict = np.zeros(n, bool)
         self.last: TickOutput | None = None
 
     # ---- runs ----------------------------------------------------------------------------
-    def start_run(self, run_id: str, mission: Mission) -> FleetRun:
-        """Add a run on the mission's vehicles (every one configured and in no run: the caller
-        checked; a ValueError otherwise). It starts at the next tick."""
+    def start_run(self, run_id: str, mission: Mission, *, go: bool = True,
+                  metrics: SeparationTracker | None = None) -> FleetRun:
+        """Add a run on the mission's vehicles (every one given and in no run: the caller
+        checked; a ValueError otherwise). It is guided from the next tick (``go``), or once
+        ``go`` is set. ``metrics``: the tracker to count it in (the controller's own for a run
+        over all its rows from its first tick), else a new one."""
         rows = np.array([self.ids.index(v.sys_id) for v in mission.vehicles], dtype=int)
         busy = [s for s in mission.sys_ids if s in self.run_of]
         if busy or run_id in self.runs:
             raise ValueError(f"run {run_id}: vehicle(s) {busy} are in another run")
         run = FleetRun(run_id, mission, rows,
                        MissionExecutor(mission, s_max_m_s=self.params.s_max_m_s),
-                       SeparationTracker(len(self.ids), self.params.d_sep_m,
-                                         radius_m=self.params.gamma_m))
+                       metrics or SeparationTracker(len(self.ids), self.params.d_sep_m,
+                                                    radius_m=self.params.gamma_m), go=go)
         self.runs[run_id] = run
         for r, v in zip(rows, mission.vehicles, strict=True):
             self.run_of[self.ids[r]] = run_id
             self.mode[r], self.active[r] = IDLE, bool(v.drca)
+            self.pad_ned_m[r] = (*v.start_ne_m, -v.start_alt_m)
         return run
 
     def finish_run(self, run_id: str, failure: str | None) -> FleetRun:
@@ -144,11 +155,6 @@ class FleetController:
         self.mode[row], self.target_ned_m[row] = LAND, np.nan
 
     @property
-    def executor(self) -> FleetController:
-        """What the daemon's loop reads ``current_commands`` from (one executor's place)."""
-        return self
-
-    @property
     def current_commands(self) -> tuple[Command | None, ...]:
         """Per fleet row, the mission command it executes (None: in no run, or idle)."""
         cmds: list[Command | None] = [None] * len(self.ids)
@@ -158,12 +164,18 @@ class FleetController:
         return tuple(cmds)
 
     # ---- one tick ------------------------------------------------------------------------
+    def _command_path(self, pos: np.ndarray, vel: np.ndarray, v_d: np.ndarray,
+                      present: np.ndarray, d_sep_m: np.ndarray | None) -> CommandOutput:
+        return run_path(self.command_path, pos, vel, v_d, self.params, active=self.active,
+                        present=present, d_sep_m=d_sep_m, drca_step=self._drca_step)
+
     def sanitize(self, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(pos, vel, known): a row never seen is put at the origin on the ground, at rest (it
-        is not present, so nobody avoids it); ``known`` marks the finite rows."""
+        """(pos, vel, known): a row never seen is put on its pad (``pad_ned_m``) at rest, so
+        nothing downstream sees a NaN (it is not present: nobody avoids it); ``known`` marks
+        the finite rows."""
         known = np.isfinite(pos_ned_m).all(axis=1) & np.isfinite(vel_ned_m_s).all(axis=1)
-        pos = np.where(known[:, None], pos_ned_m, 0.0)
+        pos = np.where(known[:, None], pos_ned_m, self.pad_ned_m)
         vel = np.where(known[:, None], vel_ned_m_s, 0.0)
         return pos, vel, known
 
@@ -175,17 +187,17 @@ class FleetController:
         phase = ["ground" if ground[r] else "idle" for r in range(n)]
         actions: list[tuple[int, str]] = []
         events: list[Event] = []
-        in_run = np.isin(self.ids, list(self.run_of))
-        for run in list(self.runs.values()):
-            self._step_run(run, snap.t_s, pos, vel, ground, v_d, phase, actions, events)
-        idle_actions = self._step_idle(~in_run & known, pos, ground, v_d, phase)
-        actions += idle_actions
+        guided = np.zeros(n, bool)
+        for run in [r for r in self.runs.values() if r.go and not self.hold_all]:
+            guided |= self._step_run(run, snap.t_s, pos, vel, ground, v_d, phase, actions,
+                                     events)
+        actions += self._step_idle(~guided & known, pos, ground, v_d, phase)
         present = airborne(pos) & known
-        out = run_path(self.command_path, pos, vel, v_d, self.params, active=self.active,
-                       present=present, d_sep_m=snap.d_sep_m, drca_step=self._drca_step)
+        out = self._avoid(pos, vel, v_d, present, snap.d_sep_m)
         res = out.drca
         for run in self.runs.values():
-            run.metrics.update(pos[:, :2], present, res.in_bound, res.conflict)
+            if run.metrics is not self.metrics:
+                run.metrics.update(pos[:, :2], present, res.in_bound, res.conflict)
         pairs = self.metrics.update(pos[:, :2], present, res.in_bound, res.conflict)
         events += separation_events(self.ids, pairs, res.conflict, self._conflict)
         self._conflict = np.asarray(res.conflict, bool).copy()
@@ -194,20 +206,25 @@ class FleetController:
         excluded = np.zeros(n, bool) if snap.excluded is None else np.asarray(snap.excluded)
         send = np.asarray(snap.fresh, bool) & ~excluded
         self.last = TickOutput(snap.t_s, out, pos, vel, present, tuple(phase), tuple(actions),
-                               send, setpoints_sane(out, self.params), tuple(events), False)
+                               send, setpoints_sane(out, self.params), tuple(events),
+                               self.outcome.done)
         return self.last
 
     def _step_run(self, run: FleetRun, t_s: float, pos: np.ndarray, vel: np.ndarray,
                   ground: np.ndarray, v_d: np.ndarray, phase: list[str],
-                  actions: list[tuple[int, str]], events: list[Event]) -> None:
+                  actions: list[tuple[int, str]], events: list[Event]) -> np.ndarray:
+        """One tick of one run's executor; returns (N,) the rows it guided (not abandoned).
+        After a failure it still guides (landing vehicles land, the rest hover) until the
+        caller ends the run."""
         rows = run.rows
         if not run.outcome.started:
             run.outcome.started, run.t0_s = True, t_s
         g = run.executor.tick(t_s, pos[rows], vel[rows], ground[rows])
         run.t_s = t_s
+        guided = np.zeros(len(self.ids), bool)
         for k, r in enumerate(rows):
             if self.run_of.get(self.ids[r]) == run.run_id:    # not abandoned: it flies the run
-                v_d[r], phase[r] = g.vel_des_ned_m_s[k], g.phase[k]
+                v_d[r], phase[r], guided[r] = g.vel_des_ned_m_s[k], g.phase[k], True
         run.phase = g.phase
         for k, action in g.actions:
             actions.append((int(rows[k]), action))
@@ -219,10 +236,12 @@ class FleetController:
             run.outcome.failure = g.failed
             run.outcome.completed = g.completed and g.failed is None \
                 and not run.outcome.abandoned
+        return guided
 
     def _step_idle(self, idle: np.ndarray, pos: np.ndarray, ground: np.ndarray,
                    v_d: np.ndarray, phase: list[str]) -> list[tuple[int, str]]:
-        """Guidance of the rows in no run (and known): hold, land, or nothing on the ground."""
+        """Guidance of the rows no run guides (and known): hold, land, or nothing on the
+        ground."""
         actions: list[tuple[int, str]] = []
         if self.hold_all:
             for r in np.flatnonzero(idle & ~ground):

@@ -167,7 +167,8 @@ def brake_accel(vel_ne_m_s: np.ndarray, brake_m_s2: float, tick_s: float) -> np.
     speed = np.linalg.norm(vel_ne_m_s, axis=1, keepdims=True)
     with np.errstate(all="ignore"):
         full = -brake_m_s2 * vel_ne_m_s / np.where(speed > EPS, speed, 1.0)
-    return np.where(speed > brake_m_s2 * tick_s, full, -vel_ne_m_s / tick_s)
+    brake: np.ndarray = np.where(speed > brake_m_s2 * tick_s, full, -vel_ne_m_s / tick_s)
+    return brake
 
 
 def filter_accel(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,

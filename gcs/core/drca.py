@@ -121,7 +121,8 @@ def saturate(u_tn: np.ndarray, v_tn: np.ndarray, u_max: float, s_max: float) -> 
     norm = np.linalg.norm(u, axis=1)
     with np.errstate(all="ignore"):
         shrink = np.where(norm > u_max, u_max / np.where(norm > 0, norm, 1.0), 1.0)
-    return u * shrink[:, None]
+    limited: np.ndarray = u * shrink[:, None]
+    return limited
 
 
 def _min_per_vehicle(n_veh: int, idx: np.ndarray, values: np.ndarray,

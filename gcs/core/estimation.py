@@ -64,7 +64,8 @@ class AlphaBetaFilter:
 
     def age_s(self, now_s: float) -> np.ndarray:
         """(N,) time since each body's last measurement [s] (inf if never seen)."""
-        return now_s - self.t_s
+        age_s: np.ndarray = now_s - self.t_s
+        return age_s
 
 
 def finite_difference(pos_m: np.ndarray, t_s: np.ndarray) -> np.ndarray:

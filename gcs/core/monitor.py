@@ -56,7 +56,7 @@ class VelocityMonitor:
         bad = moving & (err > np.maximum(self.max_error_m_s, 0.5 * speed))
         good = moving & ~bad
         self.bad_for_s = np.where(bad, self.bad_for_s + dt_s, np.where(good, 0.0, self.bad_for_s))
-        raised = ~self.alarm & (self.bad_for_s >= self.trip_after_s)
+        raised: np.ndarray = ~self.alarm & (self.bad_for_s >= self.trip_after_s)
         self.alarm |= raised
         return raised
 

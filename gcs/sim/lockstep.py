@@ -32,8 +32,9 @@ from typing import Any
 import numpy as np
 
 from drca_common.dynamics import Command, QuadParams, QuadState, set_armed, step_quad
-from gcs.control.controller import Controller, Snapshot
+from gcs.control.controller import Controller
 from gcs.control.summary import run_summary
+from gcs.control.tick import Snapshot
 from gcs.core.command import CommandOutput, DrcaStep, apply_geofence, run_path
 from gcs.core.params import DrcaParams
 from gcs.kernels import drca_step_for

@@ -303,10 +303,9 @@ def test_a_loop_stall_longer_than_the_offboard_loss_timeout_fails_the_flying_veh
     links = [WatchedLink(1), WatchedLink(2)]
     loop, events = _loop(links)
     loop.flying.update({1})
-    loop._watch_setpoint_gap(0.02)
-    loop._watch_setpoint_gap(2.52)                   # 2.5 s < ArduPilot's GUID_TIMEOUT 3 s
+    loop._watch_setpoint_gap(2.52, 2.5)              # 2.5 s < ArduPilot's GUID_TIMEOUT 3 s
     assert not loop.state.autopilot_failures
-    loop._watch_setpoint_gap(6.0)                    # 3.48 s: its own failsafe took over
+    loop._watch_setpoint_gap(6.0, 3.48)              # its own failsafe took over
     assert loop.state.autopilot_failures == {1}      # vehicle 2 is not flying: not failed
     assert loop.state.failure.startswith("vehicle 1: no setpoints for 3.48 s")
     assert [f["vehicle"] for k, f in events if k == "setpoint_gap"] == [1]

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs.control.controller import Controller, Snapshot
+from gcs.control.controller import Controller
+from gcs.control.tick import Snapshot
 from gcs.core.params import DrcaParams
 from gcs.mission import load_mission
 
@@ -71,16 +72,19 @@ def test_a_close_pair_is_an_event_once_and_counted_in_the_metrics(tmp_path):
     assert c.metrics.collisions == 1 and c.metrics.min_separation_m < 0.31
 
 
-def test_an_abandoned_vehicle_gets_no_setpoints_and_the_run_is_not_completed(tmp_path):
+def test_an_abandoned_vehicle_leaves_the_run_which_then_cannot_complete(tmp_path):
     c = _controller(tmp_path, "vehicle 1, start => (0, 0);\nvehicle 2, start => (9, 0);\n"
-                              "takeoff 1, alt => 1;\nland 1;\n")
+                              "takeoff 1, alt => 1;\ntakeoff 2, alt => 1;\nland 1;\n")
     c.start()
     c.abandon(2, "link lost")
     t, z = 0.0, 0.0
     for _ in range(2000):
         ground = z > -0.01 and t > 1.0
-        out = c.step(_snap(t, [[0, 0, z], [9, 0, 0]], on_ground=[ground, True]))
-        assert not out.send[1]
+        out = c.step(_snap(t, [[0, 0, z], [9, 0, 0]], on_ground=[ground, True],
+                           excluded=np.array([False, True])))
+        assert not out.send[1] and out.phase[1] == "ground"      # the daemon excludes it
+        assert not any(row == 1 for row, _ in out.actions)       # no takeoff for it
+        np.testing.assert_array_equal(out.command.vel_des_ned_m_s[1], 0.0)
         z = min(0.0, z + out.command.vel_des_ned_m_s[0, 2] * 0.02)
         t += 0.02
         if out.done:

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gcs.control.controller import Snapshot
 from gcs.control.fleet import HOLD, IDLE, FleetController
+from gcs.control.tick import Snapshot
 from gcs.core.params import DrcaParams
 from gcs.mission import parse_mission
 
