@@ -190,19 +190,23 @@ def _frames(links: list[VehicleLink], settings: Settings) -> list[VehicleFrame]:
 START_CONFIRM_S, START_RECHECK_S = 1.0, 0.1
 
 
-async def _check_starts(loop: ControlLoop, mission: Mission, tolerance_m: float) -> None:
+async def _check_starts(loop: ControlLoop, mission: Mission, tolerance_m: float,
+                        rows: list[int] | None = None) -> None:
     """Every vehicle within ``tolerance_m`` (horizontally) of its mission start in one snapshot
-    within START_CONFIRM_S, or one line naming the first one that never was."""
+    within START_CONFIRM_S, or one line naming the first one that never was. ``rows``: the
+    loop's rows of the mission's vehicles (default: the mission's order)."""
     deadline = loop.clock.now_s() + START_CONFIRM_S
-    while (problem := _start_problem(loop.take_snapshot(), mission, tolerance_m)) is not None:
+    while (problem := _start_problem(loop.take_snapshot(), mission, tolerance_m,
+                                     rows)) is not None:
         if loop.clock.now_s() >= deadline:
             raise MissionStartError(f"mission cannot start: {problem}")
         await loop.clock.sleep_until(loop.clock.now_s() + START_RECHECK_S)
 
 
-def _start_problem(snap: FleetSnapshot, mission: Mission, tolerance_m: float) -> str | None:
+def _start_problem(snap: FleetSnapshot, mission: Mission, tolerance_m: float,
+                   rows: list[int] | None = None) -> str | None:
     """The first vehicle of ``snap`` farther than ``tolerance_m`` from its start (None: none)."""
-    for i, v in enumerate(mission.vehicles):
+    for i, v in zip(rows or range(len(mission.vehicles)), mission.vehicles, strict=True):
         at = snap.pos_ned_m[i, :2]
         start = np.asarray(v.start_ne_m, float)
         dist_m = float(np.linalg.norm(at - start))

@@ -11,9 +11,7 @@ import logging
 import secrets
 from typing import Any
 
-import numpy as np
-
-from gcs.app import MissionStartError, _arm_all, _check_failsafes
+from gcs.app import MissionStartError, _arm_all, _check_failsafes, _check_starts
 from gcs.checks import params_for_mission
 from gcs.errors import GcsError
 from gcs.io.mavlink.link import VehicleLink
@@ -68,23 +66,18 @@ class FleetService:
             if v.start_alt_m == 0.0 and not loop.on_ground[i]:
                 raise Refused(f"vehicle {s}: airborne, and mission {mission.name} starts it "
                               "on the ground (land it first)")
-            at = snap.pos_ned_m[i, :2]
-            dist_m = float(np.linalg.norm(at - np.asarray(v.start_ne_m, float)))
-            tol_m = self.settings.fleet.start_tolerance_m
-            if not dist_m <= tol_m:
-                raise Refused(f"vehicle {s}: {dist_m:.2f} m from its mission start (north "
-                              f"{v.start_ne_m[0]:g}, east {v.start_ne_m[1]:g}); "
-                              f"fleet.start_tolerance_m is {tol_m:g}")
             rows.append(i)
         return rows
 
     async def submit(self, mission: Mission) -> str:
-        """Check, arm and start ``mission``; returns its run id (Refused otherwise)."""
+        """Check, arm and start ``mission``; returns its run id (Refused otherwise). Each
+        vehicle must be at its start, as ``run`` checks it (one bad sample is no refusal)."""
         rows = self.check_mission(mission)
         links = [self.links[i] for i in rows]
         ids = set(mission.sys_ids)
         self.loop.pending |= ids
         try:
+            await _check_starts(self.loop, mission, self.settings.fleet.start_tolerance_m, rows)
             await _check_failsafes(links, self.settings.failsafe)
             await _arm_all(links)
         except (MissionStartError, GcsError) as exc:

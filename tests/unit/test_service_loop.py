@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
+from gcs.app import START_CONFIRM_S, START_RECHECK_S, _check_starts
 from gcs.core.params import DrcaParams
 from gcs.io.mavlink.autopilots import PREARM
 from gcs.io.mavlink.link import VehicleLink
@@ -73,14 +74,12 @@ def test_fly_is_refused_for_each_reason_in_one_line_naming_the_vehicle():
     service, clock = _service([[0, 0, 0], [5, 5, -1.0]])
     _tick(service, clock)
     hop = parse_mission(HOP, "hop.mission")
-    far = parse_mission(HOP.replace("(0, 0)", "(2, 0)"), "far.mission")
     up = parse_mission("vehicle 2, start => (5, 5);\ntakeoff 2, alt => 1;\nland 2;\n",
                        "up.mission")
     alien = parse_mission("vehicle 7, start => (0, 0);\ntakeoff 7, alt => 1;\nland 7;\n",
                           "x.mission")
     params = parse_mission("param d_sep_m => 0.5;\n" + HOP, "p.mission")
-    for mission, match in ((far, r"^vehicle 1: 2\.00 m from its mission start"),
-                           (up, r"^vehicle 2: airborne, and mission up starts it on the ground"),
+    for mission, match in ((up, r"^vehicle 2: airborne, and mission up starts it on the ground"),
                            (alien, r"vehicle\(s\) \[7\] are not configured"),
                            (params, r"param lines differ")):
         with pytest.raises(Refused, match=match):
@@ -93,6 +92,30 @@ def test_fly_is_refused_for_each_reason_in_one_line_naming_the_vehicle():
     service.loop.fleet.start_run("r1", hop)
     with pytest.raises(Refused, match=r"^vehicle 1: busy in run r1$"):
         service.check_mission(hop)
+
+
+def test_fly_away_from_its_start_for_a_second_is_refused_and_one_stray_sample_is_not():
+    service, clock = _service([[0, 0, 0], [5, 5, -1.0]])
+    _tick(service, clock)
+    far = parse_mission(HOP.replace("(0, 0)", "(2, 0)"), "far.mission")
+    t0_s = clock.t_s
+    with pytest.raises(Refused, match=r"^vehicle 1 is at \(north 0\.00, east 0\.00\) m in the "
+                                      r"fleet frame, 2\.00 m from its mission start \(north "
+                                      r"2\.00, east 0\.00\); fleet.start_tolerance_m is 1$"):
+        asyncio.run(service.submit(far))
+    assert clock.t_s - t0_s == pytest.approx(START_CONFIRM_S, abs=START_RECHECK_S)
+    assert not service.loop.pending and not service.loop.fleet.runs    # nothing armed
+    tel = service.links[0].telemetry
+    tel.pos_ned_m = np.array([3.0, 0.0, 0.0])        # one stray sample, then back on its pad
+    sleep_until = clock.sleep_until
+
+    async def back_on_the_pad(t_s: float) -> None:
+        tel.pos_ned_m = np.zeros(3)
+        await sleep_until(t_s)
+
+    clock.sleep_until = back_on_the_pad              # type: ignore[method-assign]
+    hop = parse_mission(HOP, "hop.mission")
+    asyncio.run(_check_starts(service.loop, hop, 1.0, [0]))
 
 
 def test_a_lost_vehicle_leaves_its_run_and_rejoins_holding_when_heard_again():
