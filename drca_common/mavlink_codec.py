@@ -3,7 +3,11 @@
 Shared by the ground station (system 255, component 190) and sitl_mock's vehicles (component 1).
 
 One datagram is parsed on its own (``decode``): the parser is reset first, so a truncated frame
-never eats the start of the next datagram. A byte stream (TCP, serial) is parsed with
+never eats the start of the next datagram. A node that reads only some messages names their ids
+(``decode_ids``): a datagram's frames of other ids are cut out by their headers and passed on as
+:class:`RawFrame` (routed, logged, counted, never unpacked; their CRC is not checked), which saves
+the full decode of the streams nobody reads (most of a PX4's 23 default streams). With signing
+on, every frame is decoded and checked. A byte stream (TCP, serial) is parsed with
 ``decode_stream`` by one Codec per connection: a frame split across reads is kept until its end
 arrives. Nothing raises: bad bytes are counted in :class:`CodecStats`.
 """
@@ -35,6 +39,62 @@ class CodecStats:
     """Frames refused because signing is on and they were unsigned or badly signed."""
     bad_signature: int = 0
     """Of those, frames that carried a wrong signature (or a replayed timestamp)."""
+    raw_frames: int = 0
+    """Frames of an id outside ``decode_ids``, passed on undecoded (:class:`RawFrame`)."""
+
+
+V2_MAGIC, V1_MAGIC = 0xFD, 0xFE
+V2_HEADER_LEN, V1_HEADER_LEN, CRC_LEN, SIGNATURE_LEN = 10, 6, 2, 13
+INCOMPAT_SIGNED = 0x01
+
+
+class RawFrame:
+    """A well-framed frame of a message id the node does not decode: what routing, the peer
+    lock, the tlog and the counters need, from its header (the payload is never read)."""
+
+    __slots__ = ("_buf", "_src_component", "_src_system", "msg_id")
+    target_system = None
+    """Unknown without the payload: taken as addressed to everyone."""
+
+    def __init__(self, buf: bytes, src_system: int, src_component: int, msg_id: int) -> None:
+        self._buf, self._src_system, self._src_component = buf, src_system, src_component
+        self.msg_id = msg_id
+
+    def get_type(self) -> str:
+        return "RAW"
+
+    def get_srcSystem(self) -> int:      # pymavlink's message interface
+        return self._src_system
+
+    def get_srcComponent(self) -> int:
+        return self._src_component
+
+    def get_msgbuf(self) -> bytes:
+        return self._buf
+
+
+def split_frames(data: bytes) -> list[tuple[int, int, int, int, int]] | None:
+    """(start, end, msg_id, src_system, src_component) of each frame of ``data`` by its header,
+    or None unless ``data`` is exactly a sequence of whole v1/v2 frames."""
+    frames, pos, size = [], 0, len(data)
+    while pos < size:
+        magic = data[pos]
+        if magic == V2_MAGIC and pos + V2_HEADER_LEN <= size:
+            end = pos + V2_HEADER_LEN + data[pos + 1] + CRC_LEN
+            if data[pos + 2] & INCOMPAT_SIGNED:
+                end += SIGNATURE_LEN
+            msg_id = data[pos + 7] | data[pos + 8] << 8 | data[pos + 9] << 16
+            src = (data[pos + 5], data[pos + 6])
+        elif magic == V1_MAGIC and pos + V1_HEADER_LEN <= size:
+            end = pos + V1_HEADER_LEN + data[pos + 1] + CRC_LEN
+            msg_id, src = data[pos + 5], (data[pos + 3], data[pos + 4])
+        else:
+            return None
+        if end > size:
+            return None
+        frames.append((pos, end, msg_id, *src))
+        pos = end
+    return frames
 
 
 def signing_timestamp_now() -> int:
@@ -51,10 +111,13 @@ class Codec:
 
     def __init__(self, sys_id: int, signing_key: bytes | None = None,
                  initial_timestamp: int | None = None,
-                 component: int = mav.MAV_COMP_ID_AUTOPILOT1) -> None:
+                 component: int = mav.MAV_COMP_ID_AUTOPILOT1,
+                 decode_ids: frozenset[int] | None = None) -> None:
         self.mav = mav.MAVLink(None, srcSystem=sys_id, srcComponent=component)
         self.mav.robust_parsing = True
         self.stats = CodecStats()
+        self.decode_ids = decode_ids if signing_key is None else None
+        """Message ids decoded in full (None: all); the others become RawFrames."""
         if signing_key is not None:
             signing = self.mav.signing
             signing.secret_key = bytes(signing_key)
@@ -71,8 +134,25 @@ class Codec:
         m.expected_length = mav.HEADER_LEN_V1 + 2
         m.have_prefix_error = False
 
-    def decode(self, data: bytes) -> list[mav.MAVLink_message]:
-        """Messages in one datagram; malformed parts are counted and dropped."""
+    def decode(self, data: bytes) -> list[mav.MAVLink_message | RawFrame]:
+        """Messages in one datagram; malformed parts are counted and dropped. Frames of ids
+        outside ``decode_ids`` come as RawFrames (a datagram that is not whole frames is
+        decoded in full, so its garbage is counted as before)."""
+        self.stats.datagrams += 1
+        ids = self.decode_ids
+        frames = None if ids is None else split_frames(data)
+        if ids is None or frames is None or all(f[2] in ids for f in frames):
+            return self._decode_datagram(data)
+        out: list[mav.MAVLink_message | RawFrame] = []
+        for start, end, msg_id, src_system, src_component in frames:
+            if msg_id in ids:
+                out += self._decode_datagram(data[start:end])
+            else:
+                out.append(RawFrame(data[start:end], src_system, src_component, msg_id))
+                self.stats.raw_frames += 1
+        return out
+
+    def _decode_datagram(self, data: bytes) -> list[mav.MAVLink_message]:
         self._reset_parser()
         out = self._decode(data, datagram=True)
         self._reset_parser()
@@ -81,11 +161,11 @@ class Codec:
     def decode_stream(self, data: bytes) -> list[mav.MAVLink_message]:
         """Messages completed by one read of a byte stream; a frame's unfinished tail is kept
         for the next read (a Codec per connection: reset it when the connection is new)."""
+        self.stats.datagrams += 1
         return self._decode(data, datagram=False)
 
     def _decode(self, data: bytes, *, datagram: bool) -> list[mav.MAVLink_message]:
         stats = self.stats
-        stats.datagrams += 1
         bad = 0
         out = []
         try:

@@ -31,7 +31,7 @@ from gcs.core.fleet_state import FleetSnapshot
 from gcs.daemon import ControlLoop
 from gcs.errors import ConfigError, GcsError, LinkTimeout
 from gcs.io.geo import IDENTITY, VehicleFrame, frame_between
-from gcs.io.mavlink.link import VehicleLink
+from gcs.io.mavlink.link import DECODED_MSG_IDS, VehicleLink
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mavlink.transport import TransportFactory, Transports, link_stats
 from gcs.io.mocap import MocapReceiver, MocapTracker
@@ -76,7 +76,7 @@ async def open_adapters(stack: contextlib.AsyncExitStack, settings: Settings,
     key = bytes.fromhex(settings.signing_key) if settings.signing_key else None
     tlog = stack.enter_context(TlogWriter(tlog_path))
     transports = await stack.enter_async_context(
-        Transports(settings.gcs_system_id, key, tlog, make_transport))
+        Transports(settings.gcs_system_id, key, tlog, make_transport, DECODED_MSG_IDS))
     links = [await stack.enter_async_context(VehicleLink(
         v, await transports.get(v.endpoint, f"vehicle {v.system_id} endpoint"),
         now_s=clock.now_s, link_timeout_s=settings.link_timeout_s))

@@ -101,6 +101,47 @@ def test_the_datagram_decoder_still_drops_a_truncated_tail():
     assert len(rx.decode(data)) == 3          # the next datagram is not eaten
 
 
+ATT = mav.MAVLink_attitude_message(7, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0)
+HB_AND_POS_IDS = frozenset({mav.MAVLINK_MSG_ID_HEARTBEAT, mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED})
+
+
+@settings(max_examples=80, deadline=None)
+@given(kinds=st.lists(st.sampled_from(["hb", "pos", "att", "garbage"]), min_size=1,
+                      max_size=6), cut=st.integers(0, 8))
+def test_decoding_only_some_ids_gives_those_messages_as_a_full_decode_does(kinds, cut):
+    """Whatever a datagram holds (whole frames, garbage, a cut tail), it yields the frames a
+    full decode does, in order; of a datagram of whole frames, those of ids not decoded come
+    raw (their bytes and source), counted; any other datagram is decoded in full."""
+    tx = Codec(4)
+    made = {"hb": HB, "pos": _pos(1.5), "att": ATT}
+    data = b"".join(b"\x55\xaa\x00garbage" if k == "garbage" else tx.encode_one(made[k])
+                    for k in kinds)
+    data = data[:len(data) - cut] if cut else data
+    full, some = Codec(255), Codec(255, decode_ids=HB_AND_POS_IDS)
+    everything, got = full.decode(data), some.decode(data)
+    wanted = {"HEARTBEAT", "LOCAL_POSITION_NED"}
+    assert [m.get_msgbuf() for m in got if m.get_type() in wanted] == \
+        [m.get_msgbuf() for m in everything if m.get_type() in wanted]
+    assert [m.get_msgbuf() for m in got if m.get_type() not in wanted] == \
+        [m.get_msgbuf() for m in everything if m.get_type() not in wanted]
+    raw = [m for m in got if m.get_type() == "RAW"]
+    assert all(m.get_srcSystem() == 4 and m.get_srcComponent() == 1 for m in raw)
+    assert some.stats.raw_frames == len(raw) and some.stats.datagrams == 1
+    if "garbage" not in kinds and not cut:          # whole frames: every other id comes raw
+        assert len(raw) == kinds.count("att") and full.stats.bad_frames == 0
+    else:                                           # not whole frames: decoded in full
+        assert (some.stats.bad_frames, raw) == (full.stats.bad_frames, [])
+
+
+def test_with_signing_every_frame_is_decoded_and_checked():
+    key = bytes(range(32))
+    tx = Codec(4, key, initial_timestamp=1)
+    rx = Codec(255, key, initial_timestamp=0, decode_ids=HB_AND_POS_IDS)
+    got = rx.decode(tx.encode([HB, ATT]))
+    assert [m.get_type() for m in got] == ["HEARTBEAT", "ATTITUDE"] and rx.stats.raw_frames == 0
+    assert rx.decode(Codec(4).encode([ATT])) == [] and rx.stats.signing_refused == 1
+
+
 class _Sink:
     def __init__(self) -> None:
         self.messages: list[mav.MAVLink_message] = []

@@ -369,3 +369,8 @@ _HANDLERS: dict[str, Callable[[VehicleLink, mav.MAVLink_message], None]] = {
     "SYS_STATUS": VehicleLink._on_sys_status,
     "PARAM_VALUE": VehicleLink._on_param_value,
 }
+
+DECODED_MSG_IDS: frozenset[int] = frozenset(
+    getattr(mav, f"MAVLINK_MSG_ID_{name}") for name in _HANDLERS)
+"""The messages a vehicle link reads: the transports decode these and pass the rest on raw."""
+

@@ -475,13 +475,17 @@ class Transports:
     """
 
     def __init__(self, gcs_system_id: int, signing_key: bytes | None,
-                 tlog: TlogWriter | None, make: TransportFactory | None = None) -> None:
+                 tlog: TlogWriter | None, make: TransportFactory | None = None,
+                 decode_ids: frozenset[int] | None = None) -> None:
         self._sys_id, self._key, self.tlog = gcs_system_id, signing_key, tlog
         self._make = make
+        self._decode_ids = decode_ids
+        """Message ids decoded in full (None: all); others are delivered as RawFrames."""
         self._open: dict[tuple[str, str, int], Transport] = {}
 
     def _codec(self) -> Codec:
-        return Codec(self._sys_id, self._key, component=MAV_COMP_ID_MISSIONPLANNER)
+        return Codec(self._sys_id, self._key, component=MAV_COMP_ID_MISSIONPLANNER,
+                     decode_ids=self._decode_ids)
 
     async def get(self, endpoint: str, what: str) -> Transport:
         """The transport for ``endpoint``, opened on first use."""
