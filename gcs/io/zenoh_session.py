@@ -26,7 +26,7 @@ import zenoh
 
 from gcs.errors import GcsError
 from gcs.io.zenoh_auth import CMD_SEGMENT, apply_auth
-from gcs.json_strict import finite
+from gcs.json_strict import dumps as strict_dumps
 from gcs.settings import ZenohSettings
 
 T = TypeVar("T")
@@ -196,25 +196,9 @@ class ThreadBridge(Generic[T]):
                 return items
 
 
-def json_default(value: Any) -> Any:
-    """numpy scalars and arrays, sets and tuples for ``json.dumps(default=...)``."""
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    if isinstance(value, set | frozenset):
-        return sorted(value)
-    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
-
-
-_ENCODER = json.JSONEncoder(separators=(",", ":"), allow_nan=False, default=json_default)
-
-
 def dumps(obj: Any) -> str:
-    """Strict, compact JSON (NaN and inf become null)."""
-    try:
-        return _ENCODER.encode(obj)
-    except ValueError:                     # a NaN somewhere: the slow path replaces them all
-        return _ENCODER.encode(finite(obj))
-
+    """Strict, compact JSON (NaN and inf become null; gcs.json_strict)."""
+    return strict_dumps(obj).decode()
 
 
 def free_tcp_port(host: str = "127.0.0.1") -> int:

@@ -37,6 +37,7 @@ from mcap.records import Channel, Message
 from mcap.writer import CompressionType, Writer
 
 from gcs.errors import LogFormatError
+from gcs.json_strict import dumps
 from gcs.log import schemas
 from gcs.log.scene import fleet_record, scene_update, world_to_ned
 
@@ -89,28 +90,6 @@ def _jsonable(value: Any) -> Any:
     if value is None or isinstance(value, str | int | float):
         return value
     return str(value)
-
-
-def _dumps(record: dict[str, Any]) -> bytes:
-    return json.dumps(record, separators=(",", ":"), allow_nan=False).encode()
-
-
-_quote = json.encoder.encode_basestring_ascii  # type: ignore[attr-defined]
-
-
-def _json_items(values: list[Any], strings: bool) -> list[str]:
-    """The JSON text of each element of ``values`` (numbers, bools, null or flat lists of them),
-    cut out of one json.dumps of the whole list: the tick's hot path encodes a column once."""
-    if not values:
-        return []
-    if strings:
-        return ["null" if v is None else _quote(str(v)) for v in values]
-    if isinstance(values[0], list):
-        text = json.dumps(values, separators=(",", ":"), allow_nan=False)
-        return [f"[{part}]" for part in text[2:-2].split("],[")]
-    if all(v is None for v in values):
-        return ["null"] * len(values)
-    return json.dumps(values, separators=(",", ":"), allow_nan=False)[1:-1].split(",")
 
 
 def _stamp(ns: int) -> dict[str, int]:
@@ -175,7 +154,7 @@ class FlightLogWriter:
 
     def _maybe_flush(self, t_s: float) -> None:
         if t_s - self._last_flush_s >= self._flush_every_s:
-            self._put("/tf", t_s, _dumps(world_to_ned(_stamp(self.unix_ns(t_s)))))
+            self._put("/tf", t_s, dumps(world_to_ned(_stamp(self.unix_ns(t_s)))))
             self._writer.flush()          # closes the chunk, writes it out, flushes the file
             self._last_flush_s = t_s
 
@@ -191,35 +170,34 @@ class FlightLogWriter:
             self._channel(f"/drca/vehicle/{sys_id}/scene", schemas.SCENE_UPDATE)
         full = {"wall_time_unix_s": self.start_unix_ns / 1e9,
                 "start_unix_ns": self.start_unix_ns, **record}
-        self._put("/drca/meta", 0.0, _dumps(_jsonable(full)), stamp=self.start_unix_ns)
+        self._put("/drca/meta", 0.0, dumps(_jsonable(full)), stamp=self.start_unix_ns)
         self._writer.flush()
 
     def tick(self, t_s: float, record: dict[str, Any]) -> None:
         """Write one control tick: ``record`` holds TICK_FIELDS/TICK_LABELS arrays (N, ...)."""
         n = len(self.ids)
-        cols: dict[str, list[Any]] = {}
+        cols: dict[str, list[Any]] = {}          # per field, one value per vehicle
         for name in TICK_FIELDS:
             value = record.get(name)
             if value is None:
                 cols[name] = [None] * n
             elif name in FLAG_FIELDS:
                 cols[name] = np.asarray(value, dtype=bool).tolist()
-            else:
-                cols[name] = _jsonable(np.asarray(value, dtype=float))
+            else:                                 # NaN and inf are written as null
+                cols[name] = np.round(np.asarray(value, dtype=float), 6).tolist()
         for name in TICK_LABELS:
             value = record.get(name)
             cols[name] = list(value) if value is not None else [None] * n
         vel = np.asarray(record.get("vel_ned_m_s", np.full((n, 3), np.nan)), dtype=float)
-        cols["speed_ne_m_s"] = _jsonable(np.hypot(vel[:, 0], vel[:, 1]))
+        cols["speed_ne_m_s"] = np.round(np.hypot(vel[:, 0], vel[:, 1]), 6).tolist()
         t_round = round(t_s, 6)
-        texts = {name: _json_items(values, name in TICK_LABELS) for name, values in cols.items()}
-        head = f'{{"t_s":{json.dumps(t_round)},"sys_id":'
-        for i, sys_id in enumerate(self.ids):
-            body = ",".join(f'"{name}":{items[i]}' for name, items in texts.items())
-            self._put(f"/drca/vehicle/{sys_id}", t_s, f"{head}{sys_id},{body}}}".encode())
+        names = ("sys_id", *cols)
+        for row in zip(self.ids, *cols.values(), strict=True):
+            self._put(f"/drca/vehicle/{row[0]}", t_s,
+                      dumps({"t_s": t_round, **dict(zip(names, row, strict=True))}))
         present = np.asarray(record.get("present", np.zeros(n, bool)), dtype=bool)
         pos = np.asarray(record["pos_ned_m"], dtype=float)
-        self._put("/drca/fleet", t_s, _dumps(fleet_record(
+        self._put("/drca/fleet", t_s, dumps(fleet_record(
             t_round, pos, present, np.asarray(record.get("conflict", np.zeros(n)), bool),
             self._d_sep_m)))
         # each vehicle's scene at SCENE_HZ, spread over the ticks (no burst of N at once)
@@ -229,7 +207,7 @@ class FlightLogWriter:
             stamp = _stamp(self.unix_ns(t_s))
             for i in range(k % SCENE_SPREAD, n, SCENE_SPREAD):
                 sys_id = self.ids[i]
-                self._put(f"/drca/vehicle/{sys_id}/scene", t_s, _dumps(scene_update(
+                self._put(f"/drca/vehicle/{sys_id}/scene", t_s, dumps(scene_update(
                     stamp, sys_id, cols["pos_ned_m"][i], cols["vel_ned_m_s"][i],
                     cols["mode"][i], bool(present[i]), cols["conflict"][i],
                     self._d_sep_m, self._gamma_m)))
@@ -238,7 +216,7 @@ class FlightLogWriter:
     def event(self, t_s: float, kind: str, **fields: Any) -> None:
         """Write one event, e.g. ``event(t, "conflict_entered", vehicle=2)``."""
         data = _jsonable(fields)
-        words = " ".join(f"{k}={json.dumps(v, separators=(',', ':'))}" for k, v in data.items())
+        words = " ".join(f"{k}={dumps(v).decode()}" for k, v in data.items())
         self._log(t_s, EVENT_LEVELS.get(kind, 2), f"{kind} {words}".strip(), "drca-gcs",
                   kind, data)
 
@@ -252,7 +230,7 @@ class FlightLogWriter:
     def _log(self, t_s: float, level: int, message: str, name: str, kind: str,
              fields: dict[str, Any]) -> None:
         stamp = _stamp(self.unix_ns(t_s))
-        self._put("/drca/events", t_s, _dumps({
+        self._put("/drca/events", t_s, dumps({
             "timestamp": stamp, "level": level, "message": message, "name": name, "file": "",
             "line": 0, "t_s": round(t_s, 6), "kind": kind, "fields": fields}))
 

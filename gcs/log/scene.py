@@ -40,15 +40,20 @@ def world_to_ned(stamp: dict[str, int]) -> dict[str, Any]:
             "rotation": {"x": _HALF, "y": _HALF, "z": 0.0, "w": 0.0}}
 
 
+def _known(value: Any) -> bool:
+    """A finite number (None, NaN and inf are unknown)."""
+    return value is not None and math.isfinite(value)
+
+
 def scene_update(stamp: dict[str, int], sys_id: int, pos_ned_m: list[Any],
                  vel_ned_m_s: list[Any], mode: str | None, present: bool,
                  conflict: bool | None, d_sep_m: float, gamma_m: float) -> dict[str, Any]:
     """foxglove.SceneUpdate of one vehicle: body, velocity arrow (1 s long), d_sep and gamma."""
-    if pos_ned_m is None or any(v is None for v in pos_ned_m):
+    if pos_ned_m is None or not all(_known(v) for v in pos_ned_m):
         return {"deletions": [{"timestamp": stamp, "type": 0, "id": f"vehicle {sys_id}"}],
                 "entities": []}
     n, e, d = (float(v) for v in pos_ned_m)
-    vn, ve = (0.0 if v is None else float(v) for v in (vel_ned_m_s or [0, 0])[:2])
+    vn, ve = (float(v) if _known(v) else 0.0 for v in (vel_ned_m_s or [0, 0])[:2])
     rgba = MODE_COLORS.get(mode or "", GROUND_COLOR) if present else GROUND_COLOR
     speed = math.hypot(vn, ve)
     entity: dict[str, Any] = {
