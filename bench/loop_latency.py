@@ -12,7 +12,8 @@ and the arrival of the newest mocap datagram. Reported, median and p99:
 and the daemon's CPU (this process's CPU time over wall time; sitl-mock is not counted).
 
     .venv/bin/python bench/loop_latency.py [--sizes 4,25,100] [--hover-s 8]
-        [--realtime-priority 10] [--tick-sources mocap,clock] [--write BENCHMARKS.md]
+        [--realtime-priority 10] [--tick-sources mocap,clock] [--kernel numba]
+        [--write BENCHMARKS.md]
 """
 
 from __future__ import annotations
@@ -44,12 +45,13 @@ def grid_mission(n: int, spacing_m: float, hover_s: float) -> str:
 
 
 async def measure(n: int, hover_s: float, tmp: Path, realtime_priority: int = 0,
-                  tick_source: str = "mocap") -> dict:
+                  tick_source: str = "mocap", kernel: str = "numba") -> dict:
     path = tmp / f"grid{n}.mission"
     path.write_text(grid_mission(n, 3.0, hover_s))
     mission = load_mission(path)
     wall0, cpu0 = time.perf_counter(), time.process_time()
     summary = await run_networked(mission, log_path=tmp / f"grid{n}.mcap",
+                                  overrides={"kernel": kernel},
                                   realtime_priority=realtime_priority, tick_source=tick_source,
                                   zenoh=ZenohSettings(enabled=False))   # the loop alone
     summary["daemon_cpu_share"] = (time.process_time() - cpu0) / (time.perf_counter() - wall0)
@@ -64,6 +66,8 @@ def main() -> None:
                     help="SCHED_FIFO priority of the second run per size (0: skip it)")
     ap.add_argument("--tick-sources", default="mocap,clock",
                     help="gcs.tick_source values, each size and scheduler flown with each")
+    ap.add_argument("--kernel", default="numba", choices=("numba", "numpy"),
+                    help="the DRCA kernel (config/lab.toml's: numba)")
     ap.add_argument("--write", type=Path)
     args = ap.parse_args()
     rows = []
@@ -73,7 +77,8 @@ def main() -> None:
         for n in [int(s) for s in args.sizes.split(",")]:
             for label, prio in schedulers:       # side by side in one run
                 for source in args.tick_sources.split(","):
-                    s = asyncio.run(measure(n, args.hover_s, Path(tmp), prio, source))
+                    s = asyncio.run(measure(n, args.hover_s, Path(tmp), prio, source,
+                                            args.kernel))
                     rows.append((n, label, source, s))
                     print(n, label, source, {k: s.get(k) for k in (
                         "completed", "ticks", "overruns", "tick_p99_ms",
@@ -83,7 +88,8 @@ def main() -> None:
         "",
         f"Command: `.venv/bin/python bench/loop_latency.py --sizes {args.sizes} "
         f"--hover-s {args.hover_s:g} --realtime-priority {args.realtime_priority} "
-        f"--tick-sources {args.tick_sources} --write BENCHMARKS.md`. The daemon and sitl-mock "
+        f"--tick-sources {args.tick_sources} --kernel {args.kernel} --write BENCHMARKS.md`. "
+        "The daemon and sitl-mock "
         "share the 2 cores. Target at 100 vehicles (issue 14): mocap -> setpoint p99 <= 3 ms, "
         "tick p50 <= 1 ms, no overruns at 50 Hz. Each size runs on the default scheduler, "
         "then with `gcs.realtime_priority` (SCHED_FIFO for the daemon's thread); each with "
