@@ -80,6 +80,27 @@ async def test_networked_scenario_matches_lockstep(name, mock, tmp_path):
     assert lock.completed, lock
 
 
+#: The barrier maneuver with the braking a PX4 velocity response gives (docs/drca.md, "On a
+#: real velocity loop"): thesis DRCA's defaults otherwise.
+BARRIER_PX4 = {"maneuver": "barrier", "vel_tau_s": 1.0, "barrier_brake_m_s2": 0.8,
+               "barrier_lag_s": 1.0, "gamma_m": 8.0}
+
+
+@pytest.mark.xdist_group("thesis_scenarios_networked")
+@pytest.mark.parametrize("name", ["scenario2_hover_in_path", "scenario4_four_vehicle"])
+async def test_barrier_with_px4s_braking_keeps_d_sep_through_the_real_pipeline(name, tmp_path):
+    """Scenario 2 (a vehicle hovering in the path) collided networked on the realistic PX4
+    with the barrier's lockstep defaults (true minimum 0.02 m): it must not with its brake, lag
+    and velocity-loop time constant set from PX4's measured response."""
+    mission = load_mission(MISSIONS / f"{name}.mission")
+    summary = await run_networked(mission, log_path=tmp_path / "net.mcap", overrides=BARRIER_PX4,
+                                  zenoh=NO_ZENOH, realtime_priority=REALTIME_PRIORITY)
+    d_sep_m = params_for_mission(mission, BARRIER_PX4).d_sep_m
+    assert summary["completed"] and summary["true_collisions"] == 0, summary
+    assert summary["true_min_separation_m"] >= d_sep_m, summary
+    assert summary["belief_agrees_with_truth"], summary
+
+
 async def test_absent_vehicle_fails_start_with_one_line_and_nothing_flies(tmp_path):
     config = tmp_path / "c.toml"
     mission = tmp_path / "m.mission"
