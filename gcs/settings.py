@@ -374,6 +374,16 @@ MAX_CONFIG_BYTES = 1 << 20
 _GCS_RENAMES = {"system_id": "gcs_system_id"}
 _DRCA_FROM_GCS = "rate_hz"
 
+#: A config's DRCA where its ``[drca]`` names no ``maneuver``: the barrier maneuver (docs/drca.md)
+#: with its hypotheses set from PX4's measured velocity response, the slowest measured
+#: (t63 0.97-1.37 s, peak 1.33-1.45 m/s^2): braking 0.8 m/s^2 after a 1 s lag, the velocity
+#: loop's time constant 1 s in the additive command, and the sensing radius those ask for
+#: (gamma > d_sep + margin + 2 s_max (s_max/brake + lag + tick): 8.16 m at d_sep 1.5). Keys
+#: ``[drca]`` gives override these; ``maneuver = "all_turn_left"`` flies the thesis's DRCA on
+#: DrcaParams' own (thesis Table 6.1) defaults. ``drca-gcs sim`` keeps the thesis's.
+DAEMON_DRCA: dict[str, Any] = {"maneuver": "barrier", "barrier_brake_m_s2": 0.8,
+                               "barrier_lag_s": 1.0, "vel_tau_s": 1.0, "gamma_m": 9.0}
+
 
 def _sub_tables() -> dict[str, type]:
     """Settings fields that are their own TOML table (``[mocap]``, ``[zenoh]``, ...)."""
@@ -450,8 +460,9 @@ def _build(data: dict[str, Any], base_dir: Path) -> Settings:
                                        RANGES[f"gcs.{_DRCA_FROM_GCS}"], base_dir)
     if "geofence" in data:
         drca["geofence"] = _make(Geofence, data["geofence"], "geofence", "geofence", kw)
+    base = DAEMON_DRCA if drca.get("maneuver", DAEMON_DRCA["maneuver"]) == "barrier" else {}
     try:
-        settings_kw["drca"] = DrcaParams(**drca)
+        settings_kw["drca"] = DrcaParams(**{**base, **drca})
     except ParamError as exc:
         raise ConfigError(f"drca.{exc}") from exc
     return _construct(Settings, "gcs", "gcs", vehicles=vehicles, **settings_kw)

@@ -20,7 +20,7 @@ from gcs.checks import params_for_mission
 from gcs.control.summary import SUMMARY_KEYS
 from gcs.log.flightlog import read_log
 from gcs.mission import load_mission
-from gcs.settings import FleetSettings, MocapSettings, Settings, VehicleSettings
+from gcs.settings import DAEMON_DRCA, FleetSettings, MocapSettings, Settings, VehicleSettings
 from gcs.sim.lockstep import run_lockstep
 from gcs.sim.networked import free_udp_port, run_networked, sitl_mock
 from tests.integration.sitl_net import FAST_READY
@@ -80,22 +80,17 @@ async def test_networked_scenario_matches_lockstep(name, mock, tmp_path):
     assert lock.completed, lock
 
 
-#: The barrier maneuver with the braking a PX4 velocity response gives (docs/drca.md, "On a
-#: real velocity loop"): thesis DRCA's defaults otherwise.
-BARRIER_PX4 = {"maneuver": "barrier", "vel_tau_s": 1.0, "barrier_brake_m_s2": 0.8,
-               "barrier_lag_s": 1.0, "gamma_m": 8.0}
-
-
 @pytest.mark.xdist_group("thesis_scenarios_networked")
 @pytest.mark.parametrize("name", ["scenario2_hover_in_path", "scenario4_four_vehicle"])
-async def test_barrier_with_px4s_braking_keeps_d_sep_through_the_real_pipeline(name, tmp_path):
-    """Scenario 2 (a vehicle hovering in the path) collided networked on the realistic PX4
-    with the barrier's lockstep defaults (true minimum 0.02 m): it must not with its brake, lag
-    and velocity-loop time constant set from PX4's measured response."""
+async def test_the_daemons_default_barrier_keeps_d_sep_through_the_real_pipeline(name, tmp_path):
+    """The DRCA a config without a maneuver flies (gcs.settings.DAEMON_DRCA), on the realistic
+    PX4. Scenario 2 (a vehicle hovering in the path) collided this way with the barrier's
+    lockstep defaults (true minimum 0.02 m); with its brake, lag and velocity-loop time
+    constant set from PX4's measured response it must not."""
     mission = load_mission(MISSIONS / f"{name}.mission")
-    summary = await run_networked(mission, log_path=tmp_path / "net.mcap", overrides=BARRIER_PX4,
+    summary = await run_networked(mission, log_path=tmp_path / "net.mcap", overrides=DAEMON_DRCA,
                                   zenoh=NO_ZENOH, realtime_priority=REALTIME_PRIORITY)
-    d_sep_m = params_for_mission(mission, BARRIER_PX4).d_sep_m
+    d_sep_m = params_for_mission(mission, DAEMON_DRCA).d_sep_m
     assert summary["completed"] and summary["true_collisions"] == 0, summary
     assert summary["true_min_separation_m"] >= d_sep_m, summary
     assert summary["belief_agrees_with_truth"], summary

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -11,9 +12,10 @@ from drca_common.mocap_wire import encode_frame
 from gcs.core.estimation import AlphaBetaFilter, finite_difference
 from gcs.core.fleet_state import StateFusion
 from gcs.core.monitor import VelocityMonitor
+from gcs.core.params import DrcaParams
 from gcs.errors import ConfigError
 from gcs.io.mocap import MocapTracker
-from gcs.settings import MocapSettings, load_settings
+from gcs.settings import DAEMON_DRCA, MocapSettings, load_settings
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -26,6 +28,28 @@ def test_example_config_loads():
     # relative paths resolve against the config file's directory, not the working directory
     assert s.mission == ROOT / "missions" / "scenario4_four_vehicle.mission"
     assert s.log_dir == ROOT / "logs"
+
+
+_ONE = "[[vehicle]]\nsystem_id = 1\nendpoint = 'udpout:h:1'\n"
+
+
+def test_a_config_flies_the_barrier_on_px4s_response_unless_its_drca_names_a_maneuver(tmp_path):
+    path = tmp_path / "c.toml"
+
+    def drca(text: str):
+        path.write_text(text + _ONE)
+        return load_settings(path).drca
+
+    default, daemon = DrcaParams(), drca("")
+    assert {k: getattr(daemon, k) for k in DAEMON_DRCA} == DAEMON_DRCA
+    assert daemon.d_sep_m == default.d_sep_m and daemon.s_max_m_s == default.s_max_m_s
+    assert drca("[drca]\nd_sep_m = 1.5\n").gamma_m == DAEMON_DRCA["gamma_m"]
+    assert drca("[drca]\ngamma_m = 12.0\n").gamma_m == 12.0
+    plain = drca("[drca]\nmaneuver = 'all_turn_left'\n")
+    assert plain == dataclasses.replace(default, maneuver="all_turn_left")   # thesis Table 6.1
+    with pytest.raises(ConfigError, match=r"c.toml: drca.gamma_m: gamma 9 m must exceed the "
+                                          r"barrier's sensing need"):
+        drca("[drca]\nd_sep_m = 3.0\n")
 
 
 @pytest.mark.parametrize(("text", "pattern"), [
