@@ -37,7 +37,8 @@ from gcs.sim.networked import SIM_HOME, free_udp_port, sitl_mock
 
 GRID_SPACING_M = 4.0
 WARMUP_SIM_S = 600.0
-"""RSS growth is judged after this much simulated time (the 10-minute timing ring fills)."""
+"""RSS growth is judged after this much simulated time (the vehicles are connected, the first
+flight-log file has rotated)."""
 
 
 def _start_ne_m(k: int) -> tuple[float, float]:

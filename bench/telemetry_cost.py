@@ -99,7 +99,7 @@ async def window(loop: ControlLoop, seconds: float, publisher=None) -> dict[str,
         for task in tasks:
             task.cancel()
     cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
-    t = np.array(loop.stats.timing)
+    t = loop.stats.timing.array()
     return {"cpu": cpu / wall, "ticks": loop.stats.ticks - ticks0,
             "overruns": loop.stats.overruns - overruns0,
             "jitter_p99_ms": float(np.percentile(t[:, 1] - t[:, 0], 99)) * 1e3,

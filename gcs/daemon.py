@@ -16,7 +16,6 @@ import asyncio
 import contextlib
 import logging
 import math
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -87,14 +86,48 @@ def res_mode(mode: int) -> str:
     return MODE_NAMES[int(mode)]
 
 
+class TimingRing:
+    """The last ``size`` ticks' (deadline, start, setpoints sent, newest mocap arrival) [s; loop
+    clock], in one array allocated and filled (NaN) when the loop is made.
+
+    Its memory is taken once, whatever the tick rate: a deque of tuples grew by about 180 bytes
+    a tick (a tuple and three floats) until it held ``size``, 5.5 MB at 30,000 ticks, and a loop
+    that skips ticks fills it long after start (bench/soak.py counted it as growth).
+    """
+
+    COLUMNS = 4
+
+    def __init__(self, size: int) -> None:
+        self._rows = np.full((size, self.COLUMNS), np.nan)
+        self._next = 0
+        self._count = 0
+
+    def __len__(self) -> int:
+        return self._count
+
+    def append(self, row: tuple[float, float, float, float]) -> None:
+        """Keep one tick's times (the oldest is overwritten once full)."""
+        self._rows[self._next] = row
+        self._next = (self._next + 1) % len(self._rows)
+        self._count = min(self._count + 1, len(self._rows))
+
+    def clear(self) -> None:
+        self._next = self._count = 0
+
+    def array(self) -> np.ndarray:
+        """(n, 4) copy of the ticks kept, oldest first."""
+        if self._count < len(self._rows):
+            return self._rows[:self._count].copy()
+        return np.roll(self._rows, -self._next, axis=0)
+
+
 @dataclass
 class LoopStats:
     ticks: int = 0
     overruns: int = 0
     """Ticks skipped because the loop fell behind its deadline."""
     max_tick_s: float = 0.0
-    timing: deque[tuple[float, float, float, float]] = field(
-        default_factory=lambda: deque(maxlen=TIMING_WINDOW_TICKS))
+    timing: TimingRing = field(default_factory=lambda: TimingRing(TIMING_WINDOW_TICKS))
     """Per tick of the last TIMING_WINDOW_TICKS: (deadline, start, setpoints sent, newest mocap
     arrival) [s; loop clock]. A ring buffer: a daemon that runs for days keeps 10 minutes."""
 
@@ -102,7 +135,7 @@ class LoopStats:
         """Medians and p99s of jitter, tick compute, and mocap arrival -> setpoints out."""
         if not self.timing:
             return {}
-        t = np.array(self.timing)
+        t = self.timing.array()
         out: dict[str, float | None] = {}
         for name, values in (("jitter", t[:, 1] - t[:, 0]), ("tick", t[:, 2] - t[:, 1]),
                              ("mocap_to_setpoint", t[:, 2] - t[:, 3])):

@@ -13,6 +13,7 @@ from gcs.core.estimation import AlphaBetaFilter, finite_difference
 from gcs.core.fleet_state import StateFusion
 from gcs.core.monitor import VelocityMonitor
 from gcs.core.params import DrcaParams
+from gcs.daemon import LoopStats, TimingRing
 from gcs.errors import ConfigError
 from gcs.io.mocap import MocapTracker
 from gcs.settings import DAEMON_DRCA, MocapSettings, load_settings
@@ -212,3 +213,27 @@ def test_realtime_priority_range_is_checked(tmp_path):
                     "endpoint = 'udpout:h:1'\n")
     with pytest.raises(ConfigError, match=r"gcs.realtime_priority: must be 0..99, got 120"):
         load_settings(path)
+
+
+def test_timing_ring_keeps_the_last_ticks_in_order_in_memory_taken_at_start():
+    """Issue 11 soak: the latency window's memory does not grow with the ticks it holds."""
+    ring = TimingRing(4)
+    assert len(ring) == 0 and ring.array().shape == (0, 4)
+    nbytes = ring._rows.nbytes
+    for k in range(6):
+        ring.append((k, k + 0.5, k + 0.75, np.nan))
+    assert len(ring) == 4 and ring._rows.nbytes == nbytes
+    np.testing.assert_array_equal(ring.array()[:, 0], [2, 3, 4, 5])     # oldest first
+    ring.clear()
+    ring.append((9.0, 9.25, 9.5, 9.0))
+    np.testing.assert_array_equal(ring.array(), [[9.0, 9.25, 9.5, 9.0]])
+
+
+def test_loop_stats_percentiles_from_the_ring():
+    stats = LoopStats(timing=TimingRing(100))
+    assert stats.latency_ms() == {}
+    for k in range(10):
+        stats.timing.append((k * 0.02, k * 0.02 + 0.001, k * 0.02 + 0.003, np.nan))
+    out = stats.latency_ms()
+    assert (out["jitter_p50_ms"], out["tick_p50_ms"]) == (1.0, 2.0)
+    assert out["mocap_to_setpoint_p50_ms"] is None
