@@ -35,6 +35,11 @@ log = logging.getLogger(__name__)
 
 #: Bound of a bridge's queue: past it the oldest items are dropped (and counted).
 BRIDGE_CAPACITY = 10_000
+#: Zenoh's shared-memory transport, off: between two processes on one host it moves messages
+#: above a few KB (a ``status`` reply) through a pool it maps at the first one, about 16 MB of
+#: shared pages and 8 MB of heap in the service (bench/soak.py saw the 8 MB arrive after its
+#: warm-up); every message here is JSON of at most tens of KB, which TCP carries as well.
+SHARED_MEMORY = False
 
 
 class TelemetryError(GcsError):
@@ -101,10 +106,12 @@ def parse_key(keys: Keys, key: str) -> tuple[str, int | None]:
 
 
 def zenoh_config(settings: ZenohSettings) -> zenoh.Config:
-    """A session config: mode, endpoints, multicast scouting, client connect timeout, auth."""
+    """A session config: mode, endpoints, multicast scouting, client connect timeout, auth;
+    shared memory off (:data:`SHARED_MEMORY`)."""
     config = zenoh.Config()
     try:
         config.insert_json5("mode", json.dumps(settings.mode))
+        config.insert_json5("transport/shared_memory/enabled", json.dumps(SHARED_MEMORY))
         config.insert_json5("connect/endpoints", json.dumps(list(settings.connect)))
         listen = list(settings.listen) if settings.mode == "peer" else []   # clients never listen
         config.insert_json5("listen/endpoints", json.dumps(listen))

@@ -271,3 +271,11 @@ def test_listeners_log_in_with_a_user_and_password_file(tmp_path):
     with pytest.raises(ConfigError, match="pw2"):                 # a file that is not there
         zenoh_from_args(parser.parse_args(["--zenoh-user", "ops", "--zenoh-password-file",
                                            str(tmp_path / "pw2")]))
+
+
+def test_sessions_never_use_shared_memory():
+    """Issue 11 soak: Zenoh's shared-memory pool (16 MB mapped, 8 MB of heap) came with the
+    first status reply above 3 KB; every session is opened with it off."""
+    for z in (ZenohSettings(), ZenohSettings(mode="client", connect=("tcp/router:7447",))):
+        shm = json.loads(zenoh_config(z).get_json("transport/shared_memory"))
+        assert shm["enabled"] is False
