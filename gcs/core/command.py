@@ -115,7 +115,9 @@ def run_path(path: str, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
                          setpoint_vel_ned_m_s=sp_vel, setpoint_acc_ned_m_s2=sp_acc)
 
 
-#: A horizontal velocity setpoint above this many times s_max is refused as absurd.
+#: A horizontal velocity setpoint above this many times the path's largest (s_max plus u_max
+#: times its velocity gain: up to 6.9 m/s for the barrier on a 1 s velocity loop) is refused as
+#: absurd.
 SETPOINT_SPEED_FACTOR = 2.0
 #: A vertical velocity setpoint above this is refused as absurd [m/s].
 SETPOINT_MAX_VERTICAL_M_S = 3.0
@@ -134,7 +136,8 @@ def setpoints_sane(out: CommandOutput, params: DrcaParams) -> np.ndarray:
         vertical = np.isfinite(vel[:, 2]) & (np.abs(vel[:, 2]) <= SETPOINT_MAX_VERTICAL_M_S)
         if out.path == "velocity":
             h = vel[:, :2]
-            limit = SETPOINT_SPEED_FACTOR * params.s_max_m_s
+            limit = SETPOINT_SPEED_FACTOR * (params.s_max_m_s
+                                             + params.u_max_m_s2 * velocity_gain_s(params))
         else:
             h = out.setpoint_acc_ned_m_s2[:, :2]
             limit = SETPOINT_ACCEL_FACTOR * params.u_max_m_s2

@@ -91,9 +91,12 @@ async def test_the_daemons_default_barrier_keeps_d_sep_through_the_real_pipeline
     summary = await run_networked(mission, log_path=tmp_path / "net.mcap", overrides=DAEMON_DRCA,
                                   zenoh=NO_ZENOH, realtime_priority=REALTIME_PRIORITY)
     d_sep_m = params_for_mission(mission, DAEMON_DRCA).d_sep_m
-    assert summary["completed"] and summary["true_collisions"] == 0, summary
-    assert summary["true_min_separation_m"] >= d_sep_m, summary
-    assert summary["belief_agrees_with_truth"], summary
+    seen = {k: summary[k] for k in ("completed", "failed", "collisions", "true_collisions",
+                                    "min_separation_m", "true_min_separation_m", "overruns",
+                                    "ticks", "duration_s")}
+    assert summary["completed"] and summary["true_collisions"] == 0, seen
+    assert summary["true_min_separation_m"] >= d_sep_m, seen
+    assert summary["belief_agrees_with_truth"], seen
 
 
 async def test_absent_vehicle_fails_start_with_one_line_and_nothing_flies(tmp_path):

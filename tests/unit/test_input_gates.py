@@ -19,7 +19,7 @@ from gcs.core.monitor import VelocityMonitor
 from gcs.core.params import DrcaParams
 from gcs.core.plausibility import Plausibility
 from gcs.io.mocap import RESYNC_FRAMES, MocapTracker
-from gcs.settings import MocapSettings
+from gcs.settings import DAEMON_DRCA, MocapSettings
 
 GATE = Plausibility()
 hostile = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
@@ -155,6 +155,24 @@ def test_a_vehicle_told_to_hover_is_not_taken_for_frozen():
         mon.update(np.array([[0.1, 0.0]]), np.zeros((1, 2)), np.array([True]), 0.02,
                    commanded_vel_ne_m_s=np.zeros((1, 2)))
     assert not mon.alarm[0]
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 8),
+       overrides=st.sampled_from([{}, {"maneuver": "barrier"}, DAEMON_DRCA]))
+def test_setpoint_gate_passes_every_command_the_velocity_path_can_make(seed, n, overrides):
+    """The gate catches garbage, not DRCA: the barrier on a 1 s velocity loop asks v + u tau,
+    up to s_max + u_max 1 s (CI: a refused barrier setpoint became a zero-velocity hold
+    0.8 s before a pair went below d_sep on the realistic PX4)."""
+    params = DrcaParams(**overrides)
+    rng = np.random.default_rng(seed)
+    pos = np.column_stack([rng.uniform(-2, 2, (n, 2)), np.full(n, -1.0)])
+    speed = rng.uniform(0, params.s_max_m_s, n)
+    heading = rng.uniform(-np.pi, np.pi, n)
+    vel = np.column_stack([speed * np.cos(heading), speed * np.sin(heading), np.zeros(n)])
+    v_d = np.column_stack([rng.uniform(-1.25, 1.25, (n, 2)), np.zeros(n)])
+    out = run_path("velocity", pos, vel, v_d, params)
+    assert setpoints_sane(out, params).all(), out.setpoint_vel_ned_m_s
 
 
 @pytest.mark.parametrize("path", ["velocity", "acceleration"])

@@ -473,9 +473,9 @@ async def test_a_vehicle_off_its_start_pad_is_refused_after_the_confirmation_tim
         checked: list[float] = []
         real_check = app._start_problem
 
-        def counting(snap, m, tol):
+        def counting(snap, m, tol, rows=None):
             checked.append(loop.time())
-            return real_check(snap, m, tol)
+            return real_check(snap, m, tol, rows)
 
         app._start_problem = counting
         try:
