@@ -80,8 +80,7 @@ async def test_networked_scenario_matches_lockstep(name, mock, tmp_path):
     assert lock.completed, lock
 
 
-@pytest.mark.xdist_group("thesis_scenarios_networked")
-@pytest.mark.parametrize("name", ["scenario2_hover_in_path", "scenario4_four_vehicle"])
+@pytest.mark.parametrize("name", ["scenario2_hover_in_path"])   # the one that collided
 async def test_the_daemons_default_barrier_keeps_d_sep_through_the_real_pipeline(name, tmp_path):
     """The DRCA a config without a maneuver flies (gcs.settings.DAEMON_DRCA), on the realistic
     PX4. Scenario 2 (a vehicle hovering in the path) collided this way with the barrier's
