@@ -1,8 +1,8 @@
 """The daemon's flight log, written by a thread of its own so the control tick never waits on it.
 
-Encoding one tick for Foxglove costs about one MCAP message per vehicle (≈ 7 ms at 100 vehicles
-on this machine, against 0.6 ms for the rest of the tick: BENCHMARKS.md); the tick only hands
-its arrays over. Records keep their order (one queue, one writer thread). ``close`` drains the
+Encoding one tick for Foxglove costs about one MCAP message per vehicle (≈ 3.3 ms at 100
+vehicles on this machine with orjson, most of it mcap's own per-message work); the tick only
+hands its arrays over. Records keep their order (one queue, one writer thread). ``close`` drains the
 queue, so a clean stop loses nothing; a kill -9 loses what is queued plus the open chunk
 (≤ 0.5 s). The arrays handed over must not be modified afterwards: each tick's are new.
 """
