@@ -27,6 +27,11 @@ SOURCES = ("mocap", "telemetry", "last_known", "none")
 #: Height above ground from which a vehicle takes part in avoidance and in the metrics [m]
 #: (the lockstep simulation and the daemon both use it: docs/daemon.md, Limits).
 AIRBORNE_ALT_M = 0.2
+#: Horizontal distance [m] (plus the fleet's telemetry_error_m) within which a vehicle's own
+#: telemetry must have agreed with its mocap, the last time both were fresh, to stand in for
+#: mocap gone stale: telemetry in another frame (a local origin the fleet frame does not know)
+#: would put the vehicle elsewhere.
+TELEMETRY_AGREE_M = 0.5
 
 
 def airborne(pos_ned_m: np.ndarray) -> np.ndarray:
@@ -71,6 +76,9 @@ class StateFusion:
         self.telemetry_refused = np.zeros(n, bool)
         """(N,) the last fuse had a fresh telemetry sample and the gate refused it, whichever
         source the vehicle flew on (with mocap fresh: telemetry in another frame, or false)."""
+        self.telemetry_agrees = np.ones(n, bool)
+        """(N,) the vehicle's telemetry was within TELEMETRY_AGREE_M of its mocap the last
+        time both were fresh (True until then): only then may it stand in for stale mocap."""
 
     def _gate(self, now_s: float, pos: np.ndarray, vel: np.ndarray) -> np.ndarray:
         gate = self.plausibility
@@ -85,10 +93,17 @@ class StateFusion:
         mocap_fresh = mocap_age_s <= mocap_timeout_s
         mocap_ok = self._gate(now_s, mocap_pos, mocap_vel)
         use_mocap = mocap_fresh & mocap_ok
-        tel_fresh = ~use_mocap & (tel_age_s <= tel_timeout_s) & link_up
+        tel_current = (tel_age_s <= tel_timeout_s) & link_up
+        both = use_mocap & tel_current
+        if both.any():
+            with np.errstate(invalid="ignore"):
+                off_m = np.linalg.norm(tel_pos[:, :2] - mocap_pos[:, :2], axis=1)
+            agree = off_m <= TELEMETRY_AGREE_M + self.telemetry_error_m
+            self.telemetry_agrees = np.where(both, agree, self.telemetry_agrees)
+        tel_fresh = ~use_mocap & tel_current & self.telemetry_agrees
         tel_ok = self._gate(now_s, tel_pos, tel_vel)
         self.telemetry_ok = tel_ok
-        self.telemetry_refused = (tel_age_s <= tel_timeout_s) & link_up & ~tel_ok
+        self.telemetry_refused = tel_current & ~tel_ok
         use_tel = tel_fresh & tel_ok
         self.rejected_mocap += mocap_fresh & ~mocap_ok
         self.rejected_telemetry += tel_fresh & ~tel_ok

@@ -141,6 +141,30 @@ def test_state_fusion_prefers_mocap_then_telemetry_then_last_known():
     assert never.source == ("none",) and np.isnan(never.pos_ned_m).all()
 
 
+def test_telemetry_in_another_frame_never_stands_in_for_stale_mocap():
+    """README CI run: a 0.16 s loop stall made mocap stale, and two sitl-mock vehicles whose
+    telemetry is in their own local frames (origin at their pads, 3.75 m from the fleet frame's
+    positions) were believed together at (0, 0) and maneuvered apart for real."""
+    f = StateFusion(2, d_sep_m=1.0)
+    mocap = np.array([[3.0, -2.25, -0.3], [-3.0, 2.25, -0.3]])
+    local = np.array([[0.0, 0.0, -0.3], [-3.1, 2.2, -0.3]])   # 1: another frame; 2: agrees
+
+    def fuse(now_s, mocap_age_s):
+        return f.fuse(now_s, mocap_pos=mocap, mocap_vel=np.zeros((2, 3)),
+                      mocap_age_s=np.full(2, mocap_age_s), mocap_timeout_s=0.1, tel_pos=local,
+                      tel_vel=np.zeros((2, 3)), tel_age_s=np.full(2, 0.01), tel_timeout_s=0.3,
+                      link_up=np.ones(2, bool))
+
+    assert fuse(0.0, 0.01).source == ("mocap", "mocap")
+    stale = fuse(0.3, 0.3)                                      # the loop stalled
+    assert stale.source == ("last_known", "telemetry") and not stale.fresh[0]
+    np.testing.assert_array_equal(stale.pos_ned_m[0], mocap[0])
+    assert f.telemetry_agrees.tolist() == [False, True]
+    local[0] = mocap[0] + [0.2, 0.0, 0.0]                       # its frame is right again
+    fuse(0.4, 0.01)
+    assert fuse(0.7, 0.3).source == ("telemetry", "telemetry")
+
+
 def test_telemetry_positions_carry_their_error_into_the_pair_separation():
     f = StateFusion(1, d_sep_m=1.0, telemetry_error_m=0.25)
     assert _fuse(f, 0.0, 0.01, 0.05).d_sep_m[0] == pytest.approx(1.0)       # mocap: exact
