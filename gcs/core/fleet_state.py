@@ -94,14 +94,14 @@ class StateFusion:
         mocap_ok = self._gate(now_s, mocap_pos, mocap_vel)
         use_mocap = mocap_fresh & mocap_ok
         tel_current = (tel_age_s <= tel_timeout_s) & link_up
-        both = use_mocap & tel_current
+        tel_ok = self._gate(now_s, tel_pos, tel_vel)
+        both = use_mocap & tel_current & tel_ok
         if both.any():
-            with np.errstate(invalid="ignore"):
+            with np.errstate(all="ignore"):
                 off_m = np.linalg.norm(tel_pos[:, :2] - mocap_pos[:, :2], axis=1)
             agree = off_m <= TELEMETRY_AGREE_M + self.telemetry_error_m
             self.telemetry_agrees = np.where(both, agree, self.telemetry_agrees)
         tel_fresh = ~use_mocap & tel_current & self.telemetry_agrees
-        tel_ok = self._gate(now_s, tel_pos, tel_vel)
         self.telemetry_ok = tel_ok
         self.telemetry_refused = tel_current & ~tel_ok
         use_tel = tel_fresh & tel_ok

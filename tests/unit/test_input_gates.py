@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -32,6 +32,9 @@ hostile = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
        mocap_pos=hnp.arrays(float, (4, 3), elements=hostile),
        mocap_vel=hnp.arrays(float, (4, 3), elements=hostile),
        mocap_fresh=hnp.arrays(bool, 4))
+@example(tel_pos=np.array([[1.34078079e154, 0, 0]] + [[0.0, 0, 0]] * 3), tel_vel=np.zeros((4, 3)),
+         mocap_pos=np.zeros((4, 3)), mocap_vel=np.zeros((4, 3)),
+         mocap_fresh=np.ones(4, bool))                  # telemetry vs mocap overflowed (CI)
 def test_fused_state_is_always_finite_and_plausible(tel_pos, tel_vel, mocap_pos, mocap_vel,
                                                    mocap_fresh):
     """Whatever arrives, a fresh row is finite and inside the limits; the rest are not fresh."""
