@@ -52,13 +52,12 @@ class RawFrame:
     """A well-framed frame of a message id the node does not decode: what routing, the peer
     lock, the tlog and the counters need, from its header (the payload is never read)."""
 
-    __slots__ = ("_buf", "_src_component", "_src_system", "msg_id")
+    __slots__ = ("_buf", "_src_component", "_src_system")
     target_system = None
     """Unknown without the payload: taken as addressed to everyone."""
 
-    def __init__(self, buf: bytes, src_system: int, src_component: int, msg_id: int) -> None:
+    def __init__(self, buf: bytes, src_system: int, src_component: int) -> None:
         self._buf, self._src_system, self._src_component = buf, src_system, src_component
-        self.msg_id = msg_id
 
     def get_type(self) -> str:
         return "RAW"
@@ -148,7 +147,7 @@ class Codec:
             if msg_id in ids:
                 out += self._decode_datagram(data[start:end])
             else:
-                out.append(RawFrame(data[start:end], src_system, src_component, msg_id))
+                out.append(RawFrame(data[start:end], src_system, src_component))
                 self.stats.raw_frames += 1
         return out
 

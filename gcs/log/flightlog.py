@@ -73,21 +73,15 @@ _VEHICLE_TOPIC = re.compile(r"^/drca/vehicle/(\d+)$")
 
 
 def _jsonable(value: Any) -> Any:
-    """numpy arrays to nested lists with NaN/inf as null (strict JSON)."""
+    """``value`` for gcs.json_strict.dumps: float arrays rounded to 6 decimals, anything JSON
+    has no type for as its str, at any depth (NaN and inf are dumps's to write as null)."""
     if isinstance(value, np.ndarray):
-        if value.dtype == bool:
-            return value.tolist()
-        arr = np.round(value.astype(float), 6)
-        return np.where(np.isfinite(arr), arr, None).tolist()
-    if isinstance(value, np.generic):
-        return _jsonable(value.item())
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
+        return value if value.dtype == bool else np.round(value.astype(float), 6)
     if isinstance(value, dict):
         return {k: _jsonable(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
         return [_jsonable(v) for v in value]
-    if value is None or isinstance(value, str | int | float):
+    if value is None or isinstance(value, str | int | float | np.generic):
         return value
     return str(value)
 
