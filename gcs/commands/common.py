@@ -100,9 +100,10 @@ def checked_params(mission: Mission, overrides: list[tuple[str, object]],
         raise GcsError(f"{flags}: {message}") from exc
 
 
-def load_checked(mission_path: Path,
-                 overrides: list[tuple[str, object]]) -> tuple[Mission, DrcaParams]:
-    """Parse the mission, build its checked parameters and check its pads (what ``check`` runs).
+def load_checked(mission_path: Path, overrides: list[tuple[str, object]],
+                 base: DrcaParams | None = None) -> tuple[Mission, DrcaParams]:
+    """Parse the mission, build its checked parameters (on ``base``: a lab config's
+    ``[drca]``, else the defaults) and check its pads (what ``check`` runs).
 
     Every error is a GcsError whose message names file, line and rule.
     """
@@ -117,7 +118,7 @@ def load_checked(mission_path: Path,
     if not is_file:
         raise FileNotFoundError(f"{mission_path}: no such mission file")
     mission = load_mission(mission_path)
-    params = checked_params(mission, overrides)
+    params = checked_params(mission, overrides, base)
     check_pads(mission, params.d_sep_m)
     return mission, params
 

@@ -51,3 +51,17 @@ def test_check_against_the_lab(tmp_path, mission, flags, code, says):
     assert rc == code, err
     if says is not None:
         assert len(err) == 1 and says in err[0], err
+
+
+def test_check_with_a_config_reports_the_configs_drca_not_the_thesis_defaults(tmp_path):
+    """The daemon flies the config's [drca] (the barrier by default, gamma 9 m): ``check
+    --config`` shows those parameters, and without a config the thesis's (gamma 6 m)."""
+    (tmp_path / "lab.toml").write_text(CONFIG)
+    (tmp_path / "m.mission").write_text(TWO)
+    with_config = subprocess.run(
+        [sys.executable, "-m", "gcs", "check", str(tmp_path / "m.mission"), "--config",
+         str(tmp_path / "lab.toml")], capture_output=True, text=True, cwd=ROOT, check=True)
+    alone = subprocess.run([sys.executable, "-m", "gcs", "check", str(tmp_path / "m.mission")],
+                           capture_output=True, text=True, cwd=ROOT, check=True)
+    assert "gamma 9 m" in with_config.stdout and "maneuver barrier" in with_config.stdout
+    assert "gamma 6 m" in alone.stdout and "maneuver all_turn_left" in alone.stdout
