@@ -35,6 +35,7 @@ from gcs.io.mavlink.link import DECODED_MSG_IDS, VehicleLink
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mavlink.transport import TransportFactory, Transports, link_stats
 from gcs.io.mocap import MocapReceiver, MocapTracker
+from gcs.io.shard import open_shard
 from gcs.io.telemetry import daemon_telemetry
 from gcs.kernels import drca_step_for
 from gcs.log.background import BackgroundFlightLog
@@ -335,6 +336,8 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
         telemetry = (await stack.enter_async_context(daemon_telemetry(settings.zenoh, loop,
                                                                       mission))
                      if settings.zenoh.enabled else None)
+        if telemetry is not None:
+            loop.shard = open_shard(stack, settings, telemetry.session)
         try:
             await asyncio.gather(*(link.wait_heartbeat(settings.connect_timeout_s)
                                    for link in links))
@@ -426,6 +429,7 @@ def _summary(loop: ControlLoop, mission: Mission, log_path: Path) -> dict[str, A
         "max_tick_ms": round(loop.stats.max_tick_s * 1e3, 3),
         **loop.stats.latency_ms(),
         "rejected": _rejected(loop),
+        "shard": loop.shard.stats() if loop.shard is not None else None,
         "link_stats": link_stats(list({id(link.transport): link.transport
                                        for link in loop.links}.values())),
     })

@@ -28,7 +28,7 @@ from gcs.control.fleet import FleetController
 from gcs.control.tick import Snapshot, TickOutput
 from gcs.core.command import DrcaStep
 from gcs.core.drca import MODE_NAMES
-from gcs.core.fleet_state import FleetSnapshot, StateFusion
+from gcs.core.fleet_state import FleetSnapshot, StateFusion, airborne
 from gcs.core.monitor import VelocityMonitor
 from gcs.core.params import DrcaParams
 from gcs.errors import GcsError
@@ -37,6 +37,7 @@ from gcs.io.mavlink.autopilots import IN_AIR, ON_GROUND
 from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
+from gcs.io.shard import ShardLink
 from gcs.kernels import drca_step_for
 from gcs.log.background import BackgroundFlightLog
 from gcs.log.flightlog import FlightLogWriter
@@ -234,6 +235,9 @@ class ControlLoop:
         self.rejected = {"setpoints": 0, "send_errors": 0, "tick_errors": 0}
         """Counts of what the loop refused or survived (the summary's ``rejected``)."""
         self._limited: dict[tuple[str, object], tuple[float, int]] = {}
+        self.shard: ShardLink | None = None
+        """Sharded (``[shard]``): our states out and the other shards' vehicles in, at each
+        tick (gcs.io.shard); set by the app once its Zenoh session is open."""
 
     @property
     def hold_all(self) -> bool:
@@ -307,9 +311,10 @@ class ControlLoop:
         pos, vel, _ = self.controller.sanitize(snap.pos_ned_m, snap.vel_ned_m_s)
         on_ground = self.on_ground = self.ground_now(pos, vel)
         self._check_airborne(pos)
+        obstacles = None if self.shard is None else self.shard.exchange(self.ids, snap)
         tick = self.controller.step(Snapshot(
             t_s, snap.pos_ned_m, snap.vel_ned_m_s, on_ground, fresh=snap.fresh & self.link_up,
-            d_sep_m=snap.d_sep_m, excluded=self._excluded()))
+            d_sep_m=snap.d_sep_m, excluded=self._excluded(), obstacles=obstacles))
         for index, action in tick.actions:
             self._enqueue(index, action)
         self._check_done()
@@ -321,6 +326,9 @@ class ControlLoop:
                                        "from the fused position (another frame?)")
         self._send_setpoints(tick)
         self.sent_s = self.clock.now_s()
+        if self.shard is not None and obstacles is not None:
+            self.shard.observe(tick.pos_ned_m, tick.present, obstacles,
+                               airborne(obstacles.pos_ned_m))
         if tick.phase != self.phase:
             for i in (k for k, (a, b) in enumerate(zip(self.phase, tick.phase, strict=True))
                       if a != b):

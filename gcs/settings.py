@@ -216,9 +216,45 @@ class ZenohSettings:
                                       f"(e.g. tcp/router:7447), got {endpoint!r}")
         if self.mode == "client" and not self.connect:
             raise ConfigError("zenoh.connect: client mode needs at least one router endpoint")
-        if not self.fleet or any(c in self.fleet for c in "/*$?#"):
+        if not _key_segment(self.fleet):
             raise ConfigError(f"zenoh.fleet: must be one key segment (no / * $ ? #), "
                               f"got {self.fleet!r}")
+
+
+def _key_segment(text: object) -> bool:
+    return isinstance(text, str) and bool(text) and not any(c in text for c in "/*$?#")
+
+
+@dataclass(frozen=True, slots=True)
+class ShardSettings:
+    """``[shard]``: this daemon is one shard of a fleet larger than one MAVLink network
+    (docs/sharding.md). It publishes its vehicles' states on ``drca/<fleet>/shard/<id>/states``
+    every tick and avoids the vehicles of the other shards it hears there."""
+
+    id: str | None = None
+    """This shard's name (one key segment); None (no ``[shard]``): not sharded."""
+    peers: tuple[str, ...] = ()
+    """The other shards whose vehicles are avoided; empty: every shard of the fleet. States
+    from any other shard are refused and counted."""
+    forget_s: float = 30.0
+    """A remote vehicle unheard of for this long stops being an obstacle [s]."""
+
+    def __post_init__(self) -> None:
+        if self.id is not None and not _key_segment(self.id):
+            raise ConfigError(f"shard.id: must be one key segment (no / * $ ? #), "
+                              f"got {self.id!r}")
+        for i, peer in enumerate(self.peers, 1):
+            if not _key_segment(peer) or peer == self.id:
+                raise ConfigError(f"shard.peers[{i}]: must be another shard's id (one key "
+                                  f"segment, not this shard's {self.id!r}), got {peer!r}")
+        if self.peers and self.id is None:
+            raise ConfigError("shard.peers: needs shard.id")
+        if not (math.isfinite(self.forget_s) and self.forget_s > 0):
+            raise ConfigError(f"shard.forget_s: must be > 0, got {self.forget_s}")
+
+    @property
+    def enabled(self) -> bool:
+        return self.id is not None
 
 
 @dataclass(frozen=True, slots=True)
@@ -260,6 +296,7 @@ class Settings:
     mocap: MocapSettings = field(default_factory=MocapSettings)
     zenoh: ZenohSettings = field(default_factory=ZenohSettings)
     fleet: FleetSettings = field(default_factory=FleetSettings)
+    shard: ShardSettings = field(default_factory=ShardSettings)
     gcs_system_id: int = 255
     command_path: str = "velocity"
     log_dir: Path = Path("logs")
@@ -322,6 +359,9 @@ class Settings:
         if not 0 <= self.realtime_priority <= 99:
             raise ConfigError(f"gcs.realtime_priority: must be in 0..99, got "
                               f"{self.realtime_priority}")
+        if self.shard.enabled and not self.zenoh.enabled:
+            raise ConfigError("shard.id: a shard talks to the others on Zenoh: needs "
+                              "[zenoh] enabled = true")
         if self.signing_key is not None:
             try:
                 key = bytes.fromhex(self.signing_key)
@@ -366,6 +406,7 @@ RANGES: dict[str, Range] = {
     "drca.dt_s": Range(0, 60, lo_open=True),
     "drca.accel_tau_s": Range(0, 60, lo_open=True),
     "geofence.margin_m": Range(0, None),
+    "shard.forget_s": Range(0, 3600, lo_open=True),
 }
 MAX_CONFIG_BYTES = 1 << 20
 """A config file larger than this (1 MiB) is refused before it is parsed."""

@@ -13,6 +13,7 @@ import asyncio
 import contextlib
 import logging
 import socket
+import time
 from collections import OrderedDict
 from dataclasses import replace
 from typing import BinaryIO
@@ -119,7 +120,6 @@ class SitlServer:
             await self._bind(loop)
             if self.cfg.truth_log is not None:
                 self._truth = self._stack.enter_context(open(self.cfg.truth_log, "wb"))
-                truth_log.write_header(self._truth, [v.sys_id for v in self.cfg.vehicles])
             if self.cfg.mocap is not None:
                 ids = np.array([v.sys_id for v in self.cfg.vehicles])
                 mocap_cfg = self.cfg.mocap
@@ -129,7 +129,10 @@ class SitlServer:
         except BaseException:
             await self._stack.aclose()
             raise
-        self._t0 = loop.time()
+        self._t0, t0_unix_s = loop.time(), time.time()
+        if self._truth is not None:     # before the first tick writes a record
+            truth_log.write_header(self._truth, [v.sys_id for v in self.cfg.vehicles],
+                                   t0_unix_s=t0_unix_s, speedup=self.cfg.speedup)
         self._runner = loop.create_task(self._run(), name="sitl_mock")
         return self
 

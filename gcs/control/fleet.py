@@ -27,9 +27,10 @@ import numpy as np
 
 from gcs.control.tick import Avoider, Event, RunOutcome, Snapshot, TickOutput, separation_events
 from gcs.core import drca
-from gcs.core.command import CommandOutput, DrcaStep, run_path, setpoints_sane
+from gcs.core.command import CommandOutput, DrcaStep, head_rows, run_path, setpoints_sane
 from gcs.core.fleet_state import airborne
 from gcs.core.params import DrcaParams
+from gcs.core.remote_fleet import Obstacles
 from gcs.core.separation import SeparationTracker
 from gcs.mission.executor import MissionExecutor
 from gcs.mission.model import Command, Mission
@@ -166,8 +167,28 @@ class FleetController:
     # ---- one tick ------------------------------------------------------------------------
     def _command_path(self, pos: np.ndarray, vel: np.ndarray, v_d: np.ndarray,
                       present: np.ndarray, d_sep_m: np.ndarray | None) -> CommandOutput:
-        return run_path(self.command_path, pos, vel, v_d, self.params, active=self.active,
+        active = self.active         # rows beyond the controller's are obstacles: inactive
+        if len(pos) > len(active):
+            active = np.concatenate((active, np.zeros(len(pos) - len(active), bool)))
+        return run_path(self.command_path, pos, vel, v_d, self.params, active=active,
                         present=present, d_sep_m=d_sep_m, drca_step=self._drca_step)
+
+    def _avoid_with(self, obstacles: Obstacles | None, pos: np.ndarray, vel: np.ndarray,
+                    v_d: np.ndarray, present: np.ndarray,
+                    d_sep_m: np.ndarray | None) -> CommandOutput:
+        """The avoidance method over the controller's rows and, after them, the obstacles
+        (airborne ones present; they keep their velocity); the output's rows are the
+        controller's."""
+        if obstacles is None or not len(obstacles):
+            return self._avoid(pos, vel, v_d, present, d_sep_m)
+        n = len(pos)
+        own_d_sep = np.full(n, self.params.d_sep_m) if d_sep_m is None else d_sep_m
+        out = self._avoid(np.concatenate((pos, obstacles.pos_ned_m)),
+                          np.concatenate((vel, obstacles.vel_ned_m_s)),
+                          np.concatenate((v_d, obstacles.vel_ned_m_s)),
+                          np.concatenate((present, airborne(obstacles.pos_ned_m))),
+                          np.concatenate((own_d_sep, obstacles.d_sep_m)))
+        return head_rows(out, n)
 
     def sanitize(self, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -193,7 +214,7 @@ class FleetController:
                                      events)
         actions += self._step_idle(~guided & known, pos, ground, v_d, phase)
         present = airborne(pos) & known
-        out = self._avoid(pos, vel, v_d, present, snap.d_sep_m)
+        out = self._avoid_with(snap.obstacles, pos, vel, v_d, present, snap.d_sep_m)
         res = out.drca
         for run in self.runs.values():
             if run.metrics is not self.metrics:

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gcs.core.command import CommandOutput
+from gcs.core.remote_fleet import Obstacles
 
 #: (pos_ned_m, vel_ned_m_s, vel_des_ned_m_s, present, d_sep_m) -> CommandOutput
 Avoider = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None],
@@ -36,6 +37,9 @@ class Snapshot:
     """(N,) per-vehicle separation (grown for stale vehicles) [m]; None: params.d_sep_m."""
     excluded: np.ndarray | None = None
     """(N,) bool: vehicles that must get no setpoints (lost, alarmed, landing on their own)."""
+    obstacles: Obstacles | None = None
+    """Other shards' vehicles (gcs.core.remote_fleet): avoided, never commanded, in no
+    metric of this controller's runs."""
 
 
 @dataclass(frozen=True, slots=True)

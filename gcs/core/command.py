@@ -14,8 +14,10 @@ Arrays: rows are vehicles; (N, 3) arrays are NED.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -49,6 +51,18 @@ class CommandOutput:
     """(N, 3) velocity setpoint sent (NaN horizontally on the acceleration path) [m/s; NED]."""
     setpoint_acc_ned_m_s2: np.ndarray
     """(N, 3) acceleration setpoint sent; NaN on the velocity path [m/s^2; NED]."""
+
+
+def _head(obj: object, n: int) -> dict[str, Any]:
+    return {f.name: getattr(obj, f.name)[:n] for f in dataclasses.fields(obj)     # type: ignore
+            if isinstance(getattr(obj, f.name), np.ndarray)}
+
+
+def head_rows(out: CommandOutput, n: int) -> CommandOutput:
+    """``out`` with only its first ``n`` rows: the controller's own vehicles, when the rows
+    after them were obstacles (other shards' vehicles, gcs.core.remote_fleet)."""
+    return dataclasses.replace(out, drca=dataclasses.replace(out.drca, **_head(out.drca, n)),
+                               **_head(out, n))
 
 
 def apply_geofence(pos_ned_m: np.ndarray, vel_des_ned_m_s: np.ndarray,

@@ -74,6 +74,7 @@ def loop_status(loop: Any) -> dict[str, Any]:
             "north_min_m": fence.north_min_m, "north_max_m": fence.north_max_m,
             "east_min_m": fence.east_min_m, "east_max_m": fence.east_max_m},
         "command_path": loop.settings.command_path,
+        **({"shard": loop.shard.stats()} if getattr(loop, "shard", None) is not None else {}),
     }
 
 

@@ -31,6 +31,7 @@ from gcs.app import (
 from gcs.clock import Clock, LoopClock
 from gcs.errors import LinkTimeout
 from gcs.io.mavlink.autopilots import ON_GROUND
+from gcs.io.shard import open_shard
 from gcs.io.telemetry import TelemetryPublisher
 from gcs.io.zenoh_session import Keys, dumps
 from gcs.log.background import BackgroundFlightLog
@@ -140,6 +141,7 @@ async def run_service(settings: Settings, *, log_path: Path, stop: asyncio.Event
         telemetry = await stack.enter_async_context(TelemetryPublisher(
             zenoh_settings, loop, None, status_extra=service.status))
         keys = Keys(zenoh_settings.fleet)
+        loop.shard = open_shard(stack, settings, telemetry.session)
         commands = CommandServer(telemetry.session, keys, service)
         runs = RunPublisher(telemetry.session, keys, loop)
         if on_service is not None:

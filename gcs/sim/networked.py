@@ -22,7 +22,14 @@ from gcs.control.summary import run_summary
 from gcs.errors import GcsError
 from gcs.mission.model import Mission
 from gcs.procs import terminate
-from gcs.settings import FleetSettings, MocapSettings, Settings, VehicleSettings, ZenohSettings
+from gcs.settings import (
+    FleetSettings,
+    MocapSettings,
+    Settings,
+    ShardSettings,
+    VehicleSettings,
+    ZenohSettings,
+)
 from gcs.sim.truth import belief_agrees, grade_truth
 
 SITL_START_TIMEOUT_S = 15.0
@@ -102,7 +109,8 @@ async def run_networked(mission: Mission, *, log_path: Path,
                         realtime_priority: int = 0,
                         on_loop: Callable[[Any], None] | None = None,
                         fleet: FleetSettings | None = None,
-                        tick_source: str | None = None) -> dict[str, Any]:
+                        tick_source: str | None = None,
+                        shard: ShardSettings | None = None) -> dict[str, Any]:
     """Fly ``mission`` on sitl-mock through the daemon; returns the daemon's JSON summary.
 
     ``fleet``: the daemon's fleet frame (default :func:`sim_fleet`; ``FleetSettings()`` for
@@ -111,7 +119,8 @@ async def run_networked(mission: Mission, *, log_path: Path,
     ``zenoh``: telemetry settings (default ``ZenohSettings()``: a peer listening on
     tcp/127.0.0.1:7447; tests pass their own endpoints or ``enabled=False``); ``stop``: set it
     to end the run early (the daemon's SIGINT path: hold, then land);
-    ``realtime_priority``, ``tick_source``: gcs.realtime_priority, gcs.tick_source.
+    ``realtime_priority``, ``tick_source``: gcs.realtime_priority, gcs.tick_source;
+    ``shard``: the daemon is that shard (its Zenoh settings must reach the others).
     """
     mocap_port = free_udp_port()
     truth_path = log_path.with_suffix(".truth")
@@ -125,7 +134,7 @@ async def run_networked(mission: Mission, *, log_path: Path,
             command_path=command_path, log_dir=log_path.parent,
             fleet=fleet or sim_fleet(),
             zenoh=zenoh or ZenohSettings(), realtime_priority=realtime_priority,
-            tick_source=tick_source)
+            tick_source=tick_source, shard=shard or ShardSettings())
         summary = await run_daemon(settings, mission, log_path=log_path, overrides=overrides,
                                    stop=stop, on_loop=on_loop)
     return with_truth(summary, truth_path, mission, overrides)

@@ -1,0 +1,170 @@
+"""The other shards' vehicles: obstacles that every vehicle of this shard avoids (docs/sharding.md).
+
+A shard is one daemon and the vehicles of its MAVLink network(s). Each publishes its vehicles'
+fused states every tick; this table keeps, per remote vehicle (shard, system id), the newest
+sample that passed the gate (finite, plausible, a separation in range, measured no later than
+:data:`FUTURE_TOLERANCE_S` ahead of our clock). At a tick each remote vehicle is an obstacle at its
+sampled position, moving at its sampled velocity, with the separation its own shard gave it grown
+by the age of the sample as a stale vehicle's is (gcs.core.fleet_state): d_sep + 2 min(speed
+age, cap), so the pair rule keeps d_sep from everywhere it may have gone since. A vehicle not
+heard of for ``forget_s`` is dropped (its shard is gone; its autopilot's failsafe has it).
+
+Pure numpy; times are Unix seconds given by the caller (shards share a clock: docs/sharding.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gcs.core.plausibility import Plausibility
+
+#: A sample measured later than this ahead of our clock is refused (clock skew, forgery) [s].
+FUTURE_TOLERANCE_S = 0.5
+#: A remote separation above this is refused as absurd [m].
+MAX_REMOTE_D_SEP_M = 50.0
+
+
+@dataclass(frozen=True, slots=True)
+class Obstacles:
+    """M remote vehicles as one tick sees them (rows)."""
+
+    pos_ned_m: np.ndarray
+    """(M, 3) sampled position [m; NED, fleet frame]."""
+    vel_ned_m_s: np.ndarray
+    """(M, 3) sampled velocity [m/s; NED]."""
+    d_sep_m: np.ndarray
+    """(M,) separation, grown by the sample's age [m]."""
+    age_s: np.ndarray
+    """(M,) now - the sample's measurement time [s]."""
+
+    def __len__(self) -> int:
+        return len(self.d_sep_m)
+
+    @staticmethod
+    def none() -> Obstacles:
+        return Obstacles(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0))
+
+
+@dataclass(slots=True)
+class _ShardTable:
+    """One remote shard's vehicles, rows sorted by system id."""
+
+    ids: np.ndarray
+    pos: np.ndarray
+    vel: np.ndarray
+    d_sep: np.ndarray
+    t_unix: np.ndarray
+
+
+@dataclass(slots=True)
+class RemoteStats:
+    samples: int = 0
+    """Vehicle samples accepted."""
+    rejected_samples: int = 0
+    """Vehicle samples refused by the gate (each costs that sample only)."""
+    old_samples: int = 0
+    """Samples older than the one kept (delivered out of order): ignored."""
+    forgotten: int = 0
+    """Remote vehicles dropped after ``forget_s`` unheard."""
+
+
+@dataclass
+class RemoteFleet:
+    """The newest accepted state of every remote vehicle; see the module docstring."""
+
+    forget_s: float = 30.0
+    uncertainty_cap_m: float = 2.0
+    plausibility: Plausibility = field(default_factory=Plausibility)
+    stats: RemoteStats = field(default_factory=RemoteStats)
+    _shards: dict[str, _ShardTable] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return sum(len(t.ids) for t in self._shards.values())
+
+    @property
+    def shards(self) -> list[str]:
+        return sorted(self._shards)
+
+    def update(self, shard: str, sys_id: np.ndarray, pos_ned_m: np.ndarray,
+               vel_ned_m_s: np.ndarray, d_sep_m: np.ndarray, t_unix_s: np.ndarray,
+               now_unix_s: float) -> int:
+        """Take one message's samples of ``shard``'s vehicles; returns how many were accepted.
+
+        Arrays are rows of samples: (K,), (K, 3), (K, 3), (K,), (K,). A sample refused by the
+        gate leaves that vehicle's previous one in place; of two samples of one vehicle in a
+        message the later row wins.
+        """
+        ids = np.asarray(sys_id, dtype=np.int64)
+        pos, vel = np.asarray(pos_ned_m, float), np.asarray(vel_ned_m_s, float)
+        d_sep, t = np.asarray(d_sep_m, float), np.asarray(t_unix_s, float)
+        with np.errstate(all="ignore"):
+            ok = (self.plausibility.sample_ok(pos, vel) & np.isfinite(d_sep)
+                  & (d_sep >= 0.0) & (d_sep <= MAX_REMOTE_D_SEP_M) & np.isfinite(t)
+                  & (t <= now_unix_s + FUTURE_TOLERANCE_S))
+        self.stats.rejected_samples += int((~ok).sum())
+        ids, pos, vel, d_sep, t = ids[ok], pos[ok], vel[ok], d_sep[ok], t[ok]
+        _, last = np.unique(ids[::-1], return_index=True)      # the later row of a duplicate
+        keep = len(ids) - 1 - last
+        ids, pos, vel, d_sep, t = ids[keep], pos[keep], vel[keep], d_sep[keep], t[keep]
+        old = self._shards.get(shard)
+        if old is not None:
+            at = np.searchsorted(old.ids, ids)
+            seen = (at < len(old.ids)) & (old.ids[np.minimum(at, len(old.ids) - 1)] == ids)
+            older = np.zeros(len(ids), bool)
+            older[seen] = t[seen] < old.t_unix[at[seen]]
+            self.stats.old_samples += int(older.sum())
+            ids, pos, vel, d_sep, t = ids[~older], pos[~older], vel[~older], d_sep[~older], \
+                t[~older]
+            rest = ~np.isin(old.ids, ids)
+            ids = np.concatenate((old.ids[rest], ids))
+            pos = np.concatenate((old.pos[rest], pos))
+            vel = np.concatenate((old.vel[rest], vel))
+            d_sep = np.concatenate((old.d_sep[rest], d_sep))
+            t = np.concatenate((old.t_unix[rest], t))
+            accepted = int(len(ids) - rest.sum())
+        else:
+            accepted = len(ids)
+        order = np.argsort(ids, kind="stable")
+        self._shards[shard] = _ShardTable(ids[order], pos[order], vel[order], d_sep[order],
+                                          t[order])
+        self.stats.samples += accepted
+        return accepted
+
+    def obstacles(self, now_unix_s: float) -> Obstacles:
+        """Every remote vehicle heard of within ``forget_s``, its separation grown by its age."""
+        tables = []
+        for shard in list(self._shards):
+            table = self._shards[shard]
+            live = now_unix_s - table.t_unix <= self.forget_s
+            if not live.all():
+                self.stats.forgotten += int((~live).sum())
+                table = _ShardTable(table.ids[live], table.pos[live], table.vel[live],
+                                    table.d_sep[live], table.t_unix[live])
+                if len(table.ids):
+                    self._shards[shard] = table
+                else:
+                    del self._shards[shard]
+                    continue
+            tables.append(table)
+        if not tables:
+            return Obstacles.none()
+        pos = np.concatenate([t.pos for t in tables])
+        vel = np.concatenate([t.vel for t in tables])
+        age = np.maximum(now_unix_s - np.concatenate([t.t_unix for t in tables]), 0.0)
+        speed = np.linalg.norm(vel[:, :2], axis=1)
+        growth = 2.0 * np.minimum(speed * age, self.uncertainty_cap_m)
+        return Obstacles(pos, vel, np.concatenate([t.d_sep for t in tables]) + growth, age)
+
+
+def nearest_m(pos_ned_m: np.ndarray, present: np.ndarray, obstacles: Obstacles,
+              obstacle_present: np.ndarray) -> float:
+    """Smallest horizontal distance between a present own vehicle and a present obstacle [m];
+    inf if there is no such pair."""
+    own = np.asarray(pos_ned_m)[np.asarray(present, bool), :2]
+    other = obstacles.pos_ned_m[np.asarray(obstacle_present, bool), :2]
+    if not len(own) or not len(other):
+        return float("inf")
+    diff = own[:, None, :] - other[None, :, :]
+    return float(np.sqrt(np.min(np.einsum("ijk,ijk->ij", diff, diff))))

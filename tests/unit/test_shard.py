@@ -1,0 +1,172 @@
+"""Sharding without a network (docs/sharding.md): the states wire format, the remote-vehicle
+table and its gate, and two fleet controllers, each blind to the other's vehicles but through
+the exchanged states, in virtual time."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gcs.control.fleet import FleetController
+from gcs.control.tick import Snapshot
+from gcs.core.params import DrcaParams
+from gcs.core.remote_fleet import FUTURE_TOLERANCE_S, Obstacles, RemoteFleet
+from gcs.io.shard import HEADER, RECORD, WireError, decode, encode, shard_of
+from gcs.mission import parse_mission
+from gcs.settings import DAEMON_DRCA
+
+DT_S = 0.02
+NOW = 1.8e9
+
+
+def _one(sys_id=1, pos=(0.0, 0.0, -1.0), vel=(1.0, 0.0, 0.0), d_sep=1.0, t=NOW):
+    return (np.array([sys_id]), np.array([pos]), np.array([vel]), np.array([d_sep]),
+            np.array([t]))
+
+
+def test_states_round_trip_and_a_wrong_message_is_refused_whole():
+    ids, pos, vel, d_sep, t = _one()
+    payload = encode(ids, pos, vel, d_sep, t, NOW)
+    assert len(payload) == HEADER.size + RECORD.itemsize
+    states = decode(payload)
+    assert states.stamp_unix_s == NOW and states.records["sys_id"].tolist() == [1]
+    np.testing.assert_array_equal(states.records["pos_ned_m"], pos)
+    with pytest.raises(WireError, match="records need"):
+        decode(payload[:-1])
+    with pytest.raises(WireError, match="magic"):
+        decode(b"XXXX" + payload[4:])
+    with pytest.raises(WireError, match="header"):
+        decode(payload[:3])
+    assert shard_of("lab", "drca/lab/shard/b/states") == "b"
+    assert shard_of("lab", "drca/other/shard/b/states") is None
+    assert shard_of("lab", "drca/lab/shard/b/c/states") is None
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=4 * RECORD.itemsize + HEADER.size))
+def test_any_bytes_decode_or_raise_wire_error_and_the_table_keeps_only_plausible_samples(data):
+    try:
+        states = decode(data)
+    except WireError:
+        return
+    remote = RemoteFleet()
+    r = states.records
+    remote.update("b", r["sys_id"], r["pos_ned_m"], r["vel_ned_m_s"], r["d_sep_m"],
+                  r["t_unix_s"], NOW)
+    obs = remote.obstacles(NOW)
+    assert np.isfinite(obs.pos_ned_m).all() and np.isfinite(obs.d_sep_m).all()
+    assert (obs.age_s >= 0).all() and remote.stats.samples + remote.stats.rejected_samples \
+        == len(r)
+
+
+@pytest.mark.parametrize(("field", "value"), [
+    ("pos", (np.nan, 0.0, -1.0)), ("pos", (5000.0, 0.0, -1.0)), ("vel", (100.0, 0.0, 0.0)),
+    ("d_sep", -1.0), ("d_sep", np.inf), ("t", NOW + FUTURE_TOLERANCE_S + 1.0)])
+def test_a_refused_sample_costs_that_sample_only(field, value):
+    remote = RemoteFleet()
+    remote.update("b", *_one(), now_unix_s=NOW)
+    bad = dict(zip(("sys_id", "pos", "vel", "d_sep", "t"), (1, (0.0, 0.0, -1.0),
+                                                             (1.0, 0.0, 0.0), 1.0, NOW + 0.1)))
+    bad[field] = value
+    assert remote.update("b", *_one(**bad), now_unix_s=NOW + 0.1) == 0
+    assert remote.stats.rejected_samples == 1
+    np.testing.assert_array_equal(remote.obstacles(NOW + 0.1).pos_ned_m, [[0.0, 0.0, -1.0]])
+
+
+def test_separation_grows_with_the_samples_age_and_a_silent_vehicle_is_forgotten():
+    remote = RemoteFleet(forget_s=5.0, uncertainty_cap_m=2.0)
+    remote.update("b", *_one(vel=(1.0, 0.0, 0.0), d_sep=1.0, t=NOW), now_unix_s=NOW)
+    remote.update("c", *_one(sys_id=1, pos=(9.0, 0.0, -1.0), vel=(0.0, 0.0, 0.0), t=NOW),
+                  now_unix_s=NOW)
+    obs = remote.obstacles(NOW + 0.5)
+    np.testing.assert_allclose(obs.d_sep_m, [1.0 + 2 * 0.5, 1.0])     # moving: grown; still: not
+    np.testing.assert_allclose(remote.obstacles(NOW + 4.0).d_sep_m, [1.0 + 2 * 2.0, 1.0])
+    assert len(remote.obstacles(NOW + 5.5)) == 0 and remote.stats.forgotten == 2
+
+
+def test_an_out_of_order_sample_is_ignored_and_two_shards_reuse_a_system_id():
+    remote = RemoteFleet()
+    remote.update("b", *_one(pos=(1.0, 0.0, -1.0), t=NOW), now_unix_s=NOW)
+    remote.update("b", *_one(pos=(2.0, 0.0, -1.0), t=NOW - 0.1), now_unix_s=NOW)
+    remote.update("c", *_one(pos=(3.0, 0.0, -1.0), t=NOW), now_unix_s=NOW)
+    assert remote.stats.old_samples == 1 and len(remote) == 2
+    np.testing.assert_allclose(sorted(remote.obstacles(NOW).pos_ned_m[:, 0]), [1.0, 3.0])
+
+
+# ---- two shards in virtual time -----------------------------------------------------------
+HEAD_ON = """\
+vehicle 1, start => ({x0}, {y});
+takeoff 1, alt => 1;
+goto 1, ({x1}, {y}), speed => 1;
+arrive 1, timeout => 40;
+land 1;
+"""
+
+
+class Shard:
+    """One shard: a controller over its one vehicle, flown ideally (it does what it is told)."""
+
+    def __init__(self, mission: str, params: DrcaParams) -> None:
+        m = parse_mission(mission, "m.mission")
+        self.fleet = FleetController([1], params)
+        self.fleet.start_run("m", m)
+        self.pos = np.array([[*m.vehicles[0].start_ne_m, 0.0]])
+        self.vel = np.zeros((1, 3))
+        self.remote = RemoteFleet()
+
+    def step(self, t_s: float, obstacles: Obstacles | None) -> None:
+        out = self.fleet.step(Snapshot(t_s, self.pos.copy(), self.vel.copy(),
+                                       -self.pos[:, 2] < 0.03, np.ones(1, bool),
+                                       obstacles=obstacles))
+        assert out.command.setpoint_vel_ned_m_s.shape == (1, 3)      # its own rows only
+        self.vel = out.command.setpoint_vel_ned_m_s.copy()
+        self.pos = self.pos + self.vel * DT_S
+        self.pos[:, 2] = np.minimum(self.pos[:, 2], 0.0)
+
+
+def _fly_two(params: DrcaParams, exchange: bool) -> float:
+    """Vehicle 1 of shard a and vehicle 1 of shard b head-on across the border (east 0, 0.2);
+    returns their true minimum horizontal distance while both are airborne."""
+    a = Shard(HEAD_ON.format(x0=-6, x1=6, y=0), params)
+    b = Shard(HEAD_ON.format(x0=6, x1=-6, y=0.2), params)
+    best = np.inf
+    for k in range(int(30 / DT_S)):
+        t, unix = k * DT_S, NOW + k * DT_S
+        if exchange:               # each publishes its state; each avoids the other's last one
+            for me, other in ((a, b), (b, a)):
+                me.remote.update("other", np.array([1]), other.pos, other.vel,
+                                 np.array([params.d_sep_m]), np.array([unix]), unix)
+        a_obs = a.remote.obstacles(unix) if exchange else None
+        b_obs = b.remote.obstacles(unix) if exchange else None
+        a.step(t, a_obs)
+        b.step(t, b_obs)
+        if -a.pos[0, 2] > 0.5 and -b.pos[0, 2] > 0.5:
+            best = min(best, float(np.linalg.norm(a.pos[0, :2] - b.pos[0, :2])))
+    return best
+
+
+@pytest.mark.parametrize("maneuver", ["all_turn_left", "barrier"])
+def test_two_shards_keep_d_sep_across_the_border_only_through_the_exchanged_states(maneuver):
+    params = DrcaParams(**DAEMON_DRCA) if maneuver == "barrier" else DrcaParams()
+    blind = _fly_two(params, exchange=False)
+    assert blind < 0.3                              # each blind to the other: they meet
+    shared = _fly_two(params, exchange=True)
+    assert shared >= params.d_sep_m - 0.05, shared
+
+
+def test_a_grounded_remote_vehicle_is_not_avoided():
+    params = DrcaParams()
+    fleet = FleetController([1], params)
+    fleet.hold(0)
+    grounded = Obstacles(np.array([[0.5, 0.0, 0.0]]), np.zeros((1, 3)), np.array([1.0]),
+                         np.zeros(1))
+    flying = Obstacles(np.array([[0.5, 0.0, -1.0]]), np.zeros((1, 3)), np.array([1.0]),
+                       np.zeros(1))
+    here = np.array([[0.0, 0.0, -1.0]])
+    for obs, in_bound in ((grounded, False), (flying, True)):
+        out = fleet.step(Snapshot(0.0, here, np.zeros((1, 3)), np.zeros(1, bool),
+                                  np.ones(1, bool), obstacles=obs))
+        assert bool(out.command.drca.in_bound[0]) is in_bound
+        assert fleet.metrics.collisions == 0           # obstacles are in no metric of ours
