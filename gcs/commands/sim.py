@@ -24,13 +24,17 @@ from gcs.commands.common import (
     run_log_path,
 )
 from gcs.commands.telemetry_args import add_publisher_flags, publisher_zenoh_from_args
-from gcs.errors import GcsError
+from gcs.errors import ConfigError, GcsError
+from gcs.settings import ShardSettings
 
 EXAMPLES = """\
 drca-gcs sim missions/scenario1_head_on.mission --lockstep --json
 drca-gcs sim missions/scenario1_head_on.mission --lockstep --param eps=0.5 --method orca
 drca-gcs sim missions/scenario4_four_vehicle.mission          # sitl-mock + daemon, real time
 drca-gcs sim missions/scenario4_four_vehicle.mission --zenoh-listen tcp/0.0.0.0:7447  # LAN
+drca-gcs sim missions/shard_west.mission --shard west --zenoh-listen tcp/127.0.0.1:7501 &
+drca-gcs sim missions/shard_east.mission --shard east --zenoh-listen tcp/127.0.0.1:7502 \
+    --zenoh-connect tcp/127.0.0.1:7501           # two shards avoiding each other's vehicles
 """
 
 
@@ -58,14 +62,21 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-duration-s", type=float, default=600.0, metavar="S",
                         help="lockstep: stop the run after S simulated seconds (default 600)")
     add_publisher_flags(parser)
+    shard = parser.add_argument_group("sharding (docs/sharding.md; networked only)")
+    shard.add_argument("--shard", metavar="ID", help="this daemon is shard ID: it publishes its "
+                       "vehicles' states and avoids the other shards' (on its Zenoh session)")
+    shard.add_argument("--shard-peer", action="append", default=[], metavar="ID",
+                       help="avoid only these shards' vehicles (repeatable; default: every "
+                            "shard of the fleet)")
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     mission, params = load_checked(args.mission, args.param)
-    if args.lockstep and (args.zenoh_listen or args.zenoh_connect):
-        raise GcsError("sim: --zenoh-listen and --zenoh-connect need the networked run "
-                       "(no --lockstep: it publishes nothing)")
+    if args.lockstep and (args.zenoh_listen or args.zenoh_connect or args.shard
+                          or args.shard_peer):
+        raise GcsError("sim: --zenoh-listen, --zenoh-connect and --shard need the networked "
+                       "run (no --lockstep: it publishes nothing)")
     if not args.lockstep:
         return _run_networked(args, mission)
     from gcs.sim.lockstep import SimOptions, run_lockstep
@@ -100,13 +111,15 @@ def _run_networked(args: argparse.Namespace, mission) -> int:
     if args.method not in (None, "drca") or args.no_drca or args.command_delay_s:
         raise GcsError("sim: --method, --no-drca and --command-delay-s need --lockstep")
     zenoh = publisher_zenoh_from_args(args)
+    shard = _shard_from_args(args, zenoh.enabled)
     log_path = args.log or run_log_path(args.log_dir, mission.name, "networked")
 
     async def fly() -> tuple[dict, bool]:
         async with stop_on_signals() as stop, watch_flight(enabled(args.quiet)) as on_loop:
             summary = await run_networked(mission, log_path=log_path,
                                           overrides=dict(args.param), command_path=args.path,
-                                          zenoh=zenoh, stop=stop, on_loop=on_loop)
+                                          zenoh=zenoh, stop=stop, on_loop=on_loop,
+                                          shard=shard)
             return summary, stop.is_set()
 
     try:
@@ -118,6 +131,19 @@ def _run_networked(args: argparse.Namespace, mission) -> int:
     if stopped:
         return EXIT_INTERRUPTED
     return EXIT_OK if summary["completed"] and summary["collisions"] == 0 else EXIT_RUN_FAILED
+
+
+def _shard_from_args(args: argparse.Namespace, zenoh_enabled: bool) -> ShardSettings:
+    """--shard / --shard-peer as ShardSettings; a broken rule names the flag."""
+    if args.shard_peer and args.shard is None:
+        raise GcsError("--shard-peer needs --shard")
+    if args.shard is not None and not zenoh_enabled:
+        raise GcsError("--shard: a shard talks to the others on Zenoh: drop --no-zenoh")
+    try:
+        return ShardSettings(id=args.shard, peers=tuple(args.shard_peer))
+    except ConfigError as exc:
+        flag = "--shard-peer" if str(exc).startswith("shard.peers") else "--shard"
+        raise GcsError(f"{flag}: {str(exc).partition(': ')[2]}") from exc
 
 
 def _report_log(args: argparse.Namespace, log_path: Path, mission: str, mode: str) -> None:
