@@ -67,9 +67,8 @@ def test_any_bytes_decode_or_raise_wire_error_and_the_table_keeps_only_plausible
 def test_a_refused_sample_costs_that_sample_only(field, value):
     remote = RemoteFleet()
     remote.update("b", *_one(), now_unix_s=NOW)
-    bad = dict(zip(("sys_id", "pos", "vel", "d_sep", "t"), (1, (0.0, 0.0, -1.0),
-                                                             (1.0, 0.0, 0.0), 1.0, NOW + 0.1)))
-    bad[field] = value
+    bad = {"sys_id": 1, "pos": (0.0, 0.0, -1.0), "vel": (1.0, 0.0, 0.0), "d_sep": 1.0,
+           "t": NOW + 0.1, field: value}
     assert remote.update("b", *_one(**bad), now_unix_s=NOW + 0.1) == 0
     assert remote.stats.rejected_samples == 1
     np.testing.assert_array_equal(remote.obstacles(NOW + 0.1).pos_ned_m, [[0.0, 0.0, -1.0]])
