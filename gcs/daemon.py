@@ -235,6 +235,8 @@ class ControlLoop:
         self.rejected = {"setpoints": 0, "send_errors": 0, "tick_errors": 0}
         """Counts of what the loop refused or survived (the summary's ``rejected``)."""
         self._limited: dict[tuple[str, object], tuple[float, int]] = {}
+        self._cooperating = np.zeros(n, bool)
+        """(N,) as of the last tick: flown on DRCA setpoints (what the shards are told)."""
         self.shard: ShardLink | None = None
         """Sharded (``[shard]``): our states out and the other shards' vehicles in, at each
         tick (gcs.io.shard); set by the app once its Zenoh session is open."""
@@ -311,7 +313,8 @@ class ControlLoop:
         pos, vel, _ = self.controller.sanitize(snap.pos_ned_m, snap.vel_ned_m_s)
         on_ground = self.on_ground = self.ground_now(pos, vel)
         self._check_airborne(pos)
-        obstacles = None if self.shard is None else self.shard.exchange(self.ids, snap)
+        obstacles = (None if self.shard is None else
+                     self.shard.exchange(self.ids, snap, self._cooperating))
         tick = self.controller.step(Snapshot(
             t_s, snap.pos_ned_m, snap.vel_ned_m_s, on_ground, fresh=snap.fresh & self.link_up,
             d_sep_m=snap.d_sep_m, excluded=self._excluded(), obstacles=obstacles))
@@ -326,6 +329,7 @@ class ControlLoop:
                                        "from the fused position (another frame?)")
         self._send_setpoints(tick)
         self.sent_s = self.clock.now_s()
+        self._cooperating = tick.send & tick.sane & self.controller.active
         if self.shard is not None and obstacles is not None:
             self.shard.observe(tick.pos_ned_m, tick.present, obstacles,
                                airborne(obstacles.pos_ned_m))

@@ -238,8 +238,15 @@ class ShardSettings:
     from any other shard are refused and counted."""
     forget_s: float = 30.0
     """A remote vehicle unheard of for this long stops being an obstacle [s]."""
+    fleet: str | None = None
+    """The key segment the shards of one fleet share: ``drca/<fleet>/shard/...``; None:
+    ``[zenoh] fleet``. Shards whose vehicles reuse system ids need their own ``[zenoh] fleet``
+    (telemetry ``vehicle/<id>`` keys, the service's commands) and one ``shard.fleet``."""
 
     def __post_init__(self) -> None:
+        if self.fleet is not None and not _key_segment(self.fleet):
+            raise ConfigError(f"shard.fleet: must be one key segment (no / * $ ? #), "
+                              f"got {self.fleet!r}")
         if self.id is not None and not _key_segment(self.id):
             raise ConfigError(f"shard.id: must be one key segment (no / * $ ? #), "
                               f"got {self.id!r}")

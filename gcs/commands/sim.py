@@ -61,10 +61,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         help="lockstep: delay every horizontal setpoint by S seconds")
     parser.add_argument("--max-duration-s", type=float, default=600.0, metavar="S",
                         help="lockstep: stop the run after S simulated seconds (default 600)")
+    parser.add_argument("--speedup", type=float, default=1.0, metavar="X",
+                        help="networked: run the daemon's clock and sitl-mock X times real "
+                             "time (0.5: slow motion, for more vehicles than the machine flies "
+                             "in real time; benchmarks only, bench/shard_border.py)")
     add_publisher_flags(parser)
     shard = parser.add_argument_group("sharding (docs/sharding.md; networked only)")
     shard.add_argument("--shard", metavar="ID", help="this daemon is shard ID: it publishes its "
                        "vehicles' states and avoids the other shards' (on its Zenoh session)")
+    shard.add_argument("--shard-fleet", metavar="NAME",
+                       help="the key space the shards share, drca/NAME/shard/ (default: "
+                            "--fleet; give each shard its own --fleet when vehicle ids repeat)")
     shard.add_argument("--shard-peer", action="append", default=[], metavar="ID",
                        help="avoid only these shards' vehicles (repeatable; default: every "
                             "shard of the fleet)")
@@ -74,9 +81,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     mission, params = load_checked(args.mission, args.param)
     if args.lockstep and (args.zenoh_listen or args.zenoh_connect or args.shard
-                          or args.shard_peer):
-        raise GcsError("sim: --zenoh-listen, --zenoh-connect and --shard need the networked "
-                       "run (no --lockstep: it publishes nothing)")
+                          or args.shard_peer or args.speedup != 1.0):
+        raise GcsError("sim: --zenoh-listen, --zenoh-connect, --shard and --speedup need the "
+                       "networked run (no --lockstep: it publishes nothing)")
     if not args.lockstep:
         return _run_networked(args, mission)
     from gcs.sim.lockstep import SimOptions, run_lockstep
@@ -103,7 +110,9 @@ def run(args: argparse.Namespace) -> int:
 def _run_networked(args: argparse.Namespace, mission) -> int:
     """sitl-mock + mocap emulator + the daemon, in real time, over loopback UDP."""
     import asyncio
+    import functools
 
+    from gcs.clock import ScaledTimeLoop
     from gcs.commands.progress import enabled, watch_flight
     from gcs.commands.run import stop_on_signals
     from gcs.sim.networked import run_networked
@@ -112,6 +121,9 @@ def _run_networked(args: argparse.Namespace, mission) -> int:
         raise GcsError("sim: --method, --no-drca and --command-delay-s need --lockstep")
     zenoh = publisher_zenoh_from_args(args)
     shard = _shard_from_args(args, zenoh.enabled)
+    if not (0.1 <= args.speedup <= 100):
+        raise GcsError(f"--speedup: must be in [0.1, 100], got {args.speedup:g}")
+    sitl_args = [] if args.speedup == 1.0 else ["--speedup", f"{args.speedup:g}"]
     log_path = args.log or run_log_path(args.log_dir, mission.name, "networked")
 
     async def fly() -> tuple[dict, bool]:
@@ -119,11 +131,14 @@ def _run_networked(args: argparse.Namespace, mission) -> int:
             summary = await run_networked(mission, log_path=log_path,
                                           overrides=dict(args.param), command_path=args.path,
                                           zenoh=zenoh, stop=stop, on_loop=on_loop,
-                                          shard=shard)
+                                          shard=shard, sitl_args=sitl_args)
             return summary, stop.is_set()
 
+    loop_factory = None if args.speedup == 1.0 else functools.partial(ScaledTimeLoop,
+                                                                      args.speedup)
     try:
-        summary, stopped = asyncio.run(fly())
+        with asyncio.Runner(loop_factory=loop_factory) as runner:
+            summary, stopped = runner.run(fly())
     finally:
         if log_path.exists():
             _report_log(args, log_path, mission.name, "networked")
@@ -135,14 +150,16 @@ def _run_networked(args: argparse.Namespace, mission) -> int:
 
 def _shard_from_args(args: argparse.Namespace, zenoh_enabled: bool) -> ShardSettings:
     """--shard / --shard-peer as ShardSettings; a broken rule names the flag."""
-    if args.shard_peer and args.shard is None:
-        raise GcsError("--shard-peer needs --shard")
+    if (args.shard_peer or args.shard_fleet) and args.shard is None:
+        raise GcsError("--shard-peer and --shard-fleet need --shard")
     if args.shard is not None and not zenoh_enabled:
         raise GcsError("--shard: a shard talks to the others on Zenoh: drop --no-zenoh")
     try:
-        return ShardSettings(id=args.shard, peers=tuple(args.shard_peer))
+        return ShardSettings(id=args.shard, peers=tuple(args.shard_peer),
+                             fleet=args.shard_fleet)
     except ConfigError as exc:
-        flag = "--shard-peer" if str(exc).startswith("shard.peers") else "--shard"
+        flag = {"shard.peers": "--shard-peer", "shard.fleet": "--shard-fleet"}.get(
+            str(exc).partition("[")[0].partition(":")[0], "--shard")
         raise GcsError(f"{flag}: {str(exc).partition(': ')[2]}") from exc
 
 

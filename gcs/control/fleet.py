@@ -77,6 +77,8 @@ class FleetController:
         self._avoid = avoid or self._command_path
         """The avoidance method: the command path by default (lockstep may fly ORCA)."""
         self._drca_step = drca_step
+        self._obstacles_active: np.ndarray | None = None
+        """While a tick runs with obstacles: (M,) which obstacle rows are active."""
         self.runs: dict[str, FleetRun] = {}
         """Runs not yet finished, by id."""
         self.run_of: dict[int, str] = {}
@@ -167,9 +169,9 @@ class FleetController:
     # ---- one tick ------------------------------------------------------------------------
     def _command_path(self, pos: np.ndarray, vel: np.ndarray, v_d: np.ndarray,
                       present: np.ndarray, d_sep_m: np.ndarray | None) -> CommandOutput:
-        active = self.active         # rows beyond the controller's are obstacles: inactive
-        if len(pos) > len(active):
-            active = np.concatenate((active, np.zeros(len(pos) - len(active), bool)))
+        active = self.active
+        if self._obstacles_active is not None:      # rows beyond the controller's: obstacles
+            active = np.concatenate((active, self._obstacles_active))
         return run_path(self.command_path, pos, vel, v_d, self.params, active=active,
                         present=present, d_sep_m=d_sep_m, drca_step=self._drca_step)
 
@@ -177,17 +179,22 @@ class FleetController:
                     v_d: np.ndarray, present: np.ndarray,
                     d_sep_m: np.ndarray | None) -> CommandOutput:
         """The avoidance method over the controller's rows and, after them, the obstacles
-        (airborne ones present; they keep their velocity); the output's rows are the
-        controller's."""
+        (airborne ones present; their v_d is their velocity). A cooperating obstacle is an
+        active row (its own shard flies it on the same DRCA: the barrier gives each side half
+        of the pair), the others are not; the output's rows are the controller's."""
         if obstacles is None or not len(obstacles):
             return self._avoid(pos, vel, v_d, present, d_sep_m)
         n = len(pos)
         own_d_sep = np.full(n, self.params.d_sep_m) if d_sep_m is None else d_sep_m
-        out = self._avoid(np.concatenate((pos, obstacles.pos_ned_m)),
-                          np.concatenate((vel, obstacles.vel_ned_m_s)),
-                          np.concatenate((v_d, obstacles.vel_ned_m_s)),
-                          np.concatenate((present, airborne(obstacles.pos_ned_m))),
-                          np.concatenate((own_d_sep, obstacles.d_sep_m)))
+        self._obstacles_active = obstacles.cooperating
+        try:
+            out = self._avoid(np.concatenate((pos, obstacles.pos_ned_m)),
+                              np.concatenate((vel, obstacles.vel_ned_m_s)),
+                              np.concatenate((v_d, obstacles.vel_ned_m_s)),
+                              np.concatenate((present, airborne(obstacles.pos_ned_m))),
+                              np.concatenate((own_d_sep, obstacles.d_sep_m)))
+        finally:
+            self._obstacles_active = None
         return head_rows(out, n)
 
     def sanitize(self, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray

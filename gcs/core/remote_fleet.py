@@ -38,13 +38,17 @@ class Obstacles:
     """(M,) separation, grown by the sample's age [m]."""
     age_s: np.ndarray
     """(M,) now - the sample's measurement time [s]."""
+    cooperating: np.ndarray
+    """(M,) bool: its own shard flies it on DRCA setpoints (it does its half of every pair);
+    otherwise (holding on its autopilot, landing, lost, ``drca => 0``) it does not maneuver."""
 
     def __len__(self) -> int:
         return len(self.d_sep_m)
 
     @staticmethod
     def none() -> Obstacles:
-        return Obstacles(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0))
+        return Obstacles(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0),
+                         np.zeros(0, bool))
 
 
 @dataclass(slots=True)
@@ -56,6 +60,11 @@ class _ShardTable:
     vel: np.ndarray
     d_sep: np.ndarray
     t_unix: np.ndarray
+    coop: np.ndarray
+
+    def rows(self, keep: np.ndarray) -> _ShardTable:
+        return _ShardTable(self.ids[keep], self.pos[keep], self.vel[keep], self.d_sep[keep],
+                           self.t_unix[keep], self.coop[keep])
 
 
 @dataclass(slots=True)
@@ -89,14 +98,13 @@ class RemoteFleet:
 
     def update(self, shard: str, sys_id: np.ndarray, pos_ned_m: np.ndarray,
                vel_ned_m_s: np.ndarray, d_sep_m: np.ndarray, t_unix_s: np.ndarray,
-               now_unix_s: float) -> int:
+               cooperating: np.ndarray, now_unix_s: float) -> int:
         """Take one message's samples of ``shard``'s vehicles; returns how many were accepted.
 
-        Arrays are rows of samples: (K,), (K, 3), (K, 3), (K,), (K,). A sample refused by the
-        gate leaves that vehicle's previous one in place; of two samples of one vehicle in a
-        message the later row wins.
+        Arrays are rows of samples: (K,), (K, 3), (K, 3), (K,), (K,), (K,). A sample refused by
+        the gate leaves that vehicle's previous one in place; of two samples of one vehicle in
+        a message the later row wins.
         """
-        ids = np.asarray(sys_id, dtype=np.int64)
         pos, vel = np.asarray(pos_ned_m, float), np.asarray(vel_ned_m_s, float)
         d_sep, t = np.asarray(d_sep_m, float), np.asarray(t_unix_s, float)
         with np.errstate(all="ignore"):
@@ -104,33 +112,27 @@ class RemoteFleet:
                   & (d_sep >= 0.0) & (d_sep <= MAX_REMOTE_D_SEP_M) & np.isfinite(t)
                   & (t <= now_unix_s + FUTURE_TOLERANCE_S))
         self.stats.rejected_samples += int((~ok).sum())
-        ids, pos, vel, d_sep, t = ids[ok], pos[ok], vel[ok], d_sep[ok], t[ok]
-        _, last = np.unique(ids[::-1], return_index=True)      # the later row of a duplicate
-        keep = len(ids) - 1 - last
-        ids, pos, vel, d_sep, t = ids[keep], pos[keep], vel[keep], d_sep[keep], t[keep]
+        new = _ShardTable(np.asarray(sys_id, np.int64), pos, vel, d_sep, t,
+                          np.asarray(cooperating, bool)).rows(ok)
+        _, last = np.unique(new.ids[::-1], return_index=True)   # the later row of a duplicate
+        new = new.rows(len(new.ids) - 1 - last)
         old = self._shards.get(shard)
         if old is not None:
-            at = np.searchsorted(old.ids, ids)
-            seen = (at < len(old.ids)) & (old.ids[np.minimum(at, len(old.ids) - 1)] == ids)
-            older = np.zeros(len(ids), bool)
-            older[seen] = t[seen] < old.t_unix[at[seen]]
+            at = np.searchsorted(old.ids, new.ids)
+            seen = (at < len(old.ids)) & (old.ids[np.minimum(at, len(old.ids) - 1)] == new.ids)
+            older = np.zeros(len(new.ids), bool)
+            older[seen] = new.t_unix[seen] < old.t_unix[at[seen]]
             self.stats.old_samples += int(older.sum())
-            ids, pos, vel, d_sep, t = ids[~older], pos[~older], vel[~older], d_sep[~older], \
-                t[~older]
-            rest = ~np.isin(old.ids, ids)
-            ids = np.concatenate((old.ids[rest], ids))
-            pos = np.concatenate((old.pos[rest], pos))
-            vel = np.concatenate((old.vel[rest], vel))
-            d_sep = np.concatenate((old.d_sep[rest], d_sep))
-            t = np.concatenate((old.t_unix[rest], t))
-            accepted = int(len(ids) - rest.sum())
+            new = new.rows(~older)
+            rest = old.rows(~np.isin(old.ids, new.ids))
+            merged = _ShardTable(*(np.concatenate((a, b)) for a, b in zip(
+                (rest.ids, rest.pos, rest.vel, rest.d_sep, rest.t_unix, rest.coop),
+                (new.ids, new.pos, new.vel, new.d_sep, new.t_unix, new.coop), strict=True)))
         else:
-            accepted = len(ids)
-        order = np.argsort(ids, kind="stable")
-        self._shards[shard] = _ShardTable(ids[order], pos[order], vel[order], d_sep[order],
-                                          t[order])
-        self.stats.samples += accepted
-        return accepted
+            merged = new
+        self._shards[shard] = merged.rows(np.argsort(merged.ids, kind="stable"))
+        self.stats.samples += len(new.ids)
+        return len(new.ids)
 
     def obstacles(self, now_unix_s: float) -> Obstacles:
         """Every remote vehicle heard of within ``forget_s``, its separation grown by its age."""
@@ -140,8 +142,7 @@ class RemoteFleet:
             live = now_unix_s - table.t_unix <= self.forget_s
             if not live.all():
                 self.stats.forgotten += int((~live).sum())
-                table = _ShardTable(table.ids[live], table.pos[live], table.vel[live],
-                                    table.d_sep[live], table.t_unix[live])
+                table = table.rows(live)
                 if len(table.ids):
                     self._shards[shard] = table
                 else:
@@ -155,7 +156,8 @@ class RemoteFleet:
         age = np.maximum(now_unix_s - np.concatenate([t.t_unix for t in tables]), 0.0)
         speed = np.linalg.norm(vel[:, :2], axis=1)
         growth = 2.0 * np.minimum(speed * age, self.uncertainty_cap_m)
-        return Obstacles(pos, vel, np.concatenate([t.d_sep for t in tables]) + growth, age)
+        return Obstacles(pos, vel, np.concatenate([t.d_sep for t in tables]) + growth, age,
+                         np.concatenate([t.coop for t in tables]))
 
 
 def nearest_m(pos_ned_m: np.ndarray, present: np.ndarray, obstacles: Obstacles,

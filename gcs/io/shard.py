@@ -3,10 +3,11 @@
 Wire format of ``drca/<fleet>/shard/<id>/states`` (little-endian, one message per tick):
 a 16-byte header ``magic "DRSH", version u8 (1), reserved u8, count u16, stamp f64`` (the
 sender's Unix time at publication), then ``count`` records of :data:`RECORD` (68 bytes each):
-system id, flags (reserved), position and velocity [m, m/s; NED, fleet frame], separation [m]
-and the Unix time the state was measured. A message of any other length, magic or version is
-refused whole (:class:`WireError`); a record that fails the gate costs that vehicle's sample only
-(gcs.core.remote_fleet).
+system id, flags (bit 0: the vehicle is flown on DRCA setpoints this tick, it does its half of
+every pair; the other bits reserved, zero), position and velocity [m, m/s; NED, fleet frame],
+separation [m] and the Unix time the state was measured. A message of any other length, magic
+or version is refused whole (:class:`WireError`); a record that fails the gate costs that
+vehicle's sample only (gcs.core.remote_fleet).
 
 :class:`ShardLink` owns the publisher and subscriber on a session it is given. Zenoh's callback
 thread only keeps each shard's newest payload (latest wins, counted as superseded); the loop
@@ -15,6 +16,7 @@ decodes them at its tick (:meth:`ShardLink.exchange`).
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import struct
 import threading
@@ -33,6 +35,8 @@ from gcs.settings import Settings, ShardSettings
 
 MAGIC, VERSION = b"DRSH", 1
 HEADER = struct.Struct("<4sBBHd")
+#: RECORD flags bit: the vehicle is flown on DRCA setpoints (cooperates in avoidance).
+FLAG_COOPERATING = 1
 RECORD = np.dtype([("sys_id", "<u2"), ("flags", "<u2"), ("pos_ned_m", "<f8", (3,)),
                    ("vel_ned_m_s", "<f8", (3,)), ("d_sep_m", "<f8"), ("t_unix_s", "<f8")])
 #: Samples of the oldest remote state used per tick kept for the age percentiles.
@@ -52,8 +56,10 @@ class States:
 
 
 def encode(sys_id: np.ndarray, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
-           d_sep_m: np.ndarray, t_unix_s: np.ndarray, stamp_unix_s: float) -> bytes:
+           d_sep_m: np.ndarray, t_unix_s: np.ndarray, cooperating: np.ndarray,
+           stamp_unix_s: float) -> bytes:
     rec = np.zeros(len(sys_id), RECORD)
+    rec["flags"] = np.where(cooperating, FLAG_COOPERATING, 0)
     rec["sys_id"], rec["pos_ned_m"], rec["vel_ned_m_s"] = sys_id, pos_ned_m, vel_ned_m_s
     rec["d_sep_m"], rec["t_unix_s"] = d_sep_m, t_unix_s
     return HEADER.pack(MAGIC, VERSION, 0, len(rec), stamp_unix_s) + rec.tobytes()
@@ -76,10 +82,14 @@ def decode(payload: bytes) -> States:
 def open_shard(stack: contextlib.ExitStack | contextlib.AsyncExitStack, settings: Settings,
                session: zenoh.Session) -> ShardLink | None:
     """The shard link of ``settings.shard`` on ``session`` (closed with ``stack``), or None
-    when the daemon is not sharded."""
+    when the daemon is not sharded. Under a scaled event loop (gcs.clock.ScaledTimeLoop:
+    benchmarks in slow or fast motion) the shards' shared clock is the Unix time scaled by its
+    speed-up, so that ages are in the simulation's seconds in every process."""
     if not settings.shard.enabled:
         return None
-    link = ShardLink(settings.shard, settings.zenoh.fleet, session)
+    speedup = float(getattr(asyncio.get_running_loop(), "speedup", 1.0))
+    link = ShardLink(settings.shard, settings.shard.fleet or settings.zenoh.fleet, session,
+                     unix_clock=time.time if speedup == 1.0 else lambda: time.time() * speedup)
     stack.callback(link.close)
     return link
 
@@ -143,13 +153,15 @@ class ShardLink:
             self._inbox[shard] = (payload, rx)
 
     # ---- the loop's tick -----------------------------------------------------------------
-    def exchange(self, ids: list[int], snap: FleetSnapshot) -> Obstacles:
-        """Publish our vehicles' states (the known ones) and return the remote obstacles."""
+    def exchange(self, ids: list[int], snap: FleetSnapshot,
+                 cooperating: np.ndarray) -> Obstacles:
+        """Publish our vehicles' states (the known ones; ``cooperating``: (N,) flown on DRCA
+        setpoints) and return the remote obstacles."""
         now = self.now()
         known = np.isfinite(snap.pos_ned_m).all(axis=1) & np.isfinite(snap.age_s)
         payload = encode(np.asarray(ids)[known], snap.pos_ned_m[known],
                          np.nan_to_num(snap.vel_ned_m_s[known]), snap.d_sep_m[known],
-                         now - snap.age_s[known], now)
+                         now - snap.age_s[known], np.asarray(cooperating, bool)[known], now)
         try:
             self._pub.put(payload)
             self.counts["sent"] += 1
@@ -167,17 +179,20 @@ class ShardLink:
                 continue
             r = states.records
             self.remote.update(shard, r["sys_id"], r["pos_ned_m"], r["vel_ned_m_s"],
-                               r["d_sep_m"], r["t_unix_s"], now)
+                               r["d_sep_m"], r["t_unix_s"], (r["flags"] & FLAG_COOPERATING) > 0,
+                               now)
         return self.remote.obstacles(now)
 
     def observe(self, pos_ned_m: np.ndarray, present: np.ndarray, obstacles: Obstacles,
                 obstacle_present: np.ndarray) -> None:
-        """After a tick: the border's believed separation and the oldest remote state used."""
+        """After a tick: the border's believed separation and the oldest state of an airborne
+        remote vehicle used (one on the ground is avoided by nobody: its age does not count)."""
         self.min_border_separation_m = min(
             self.min_border_separation_m, nearest_m(pos_ned_m, present, obstacles,
                                                     obstacle_present))
-        if len(obstacles):
-            self._oldest[self._next % AGE_WINDOW_TICKS] = float(obstacles.age_s.max())
+        if obstacle_present.any():
+            self._oldest[self._next % AGE_WINDOW_TICKS] = float(
+                obstacles.age_s[obstacle_present].max())
             self._next += 1
 
     def stats(self) -> dict[str, Any]:

@@ -46,19 +46,20 @@ def test_shards_exchange_states_and_refuse_a_non_peer_and_a_malformed_message():
         b = ShardLink(ShardSettings(id="b"), FLEET, s_b)
         snap_a = _snapshot([[0, 0, -1], [3, 0, -1]])
         snap_b = _snapshot([[0, 6, -1]])
-        _until(lambda: (len(a.exchange([1, 2], snap_a)), len(b.exchange([1], snap_b)))
+        two, one = np.ones(2, bool), np.ones(1, bool)
+        _until(lambda: (len(a.exchange([1, 2], snap_a, two)), len(b.exchange([1], snap_b, one)))
                == (1, 2))                            # both publish on every try
         np.testing.assert_allclose(b.remote.obstacles(time.time()).pos_ned_m,
                                    [[0, 0, -1], [3, 0, -1]])
         # a shard a is not locked to (x), and garbage in b's name
         good = encode(np.array([9]), np.array([[1.0, 1.0, -1.0]]), np.zeros((1, 3)),
-                      np.array([1.0]), np.array([time.time()]), time.time())
+                      np.array([1.0]), np.array([time.time()]), np.ones(1, bool), time.time())
         hostile.put(states_key(FLEET, "x"), good)
         _until(lambda: a.counts["refused_not_peer"] >= 1)
         received = a.counts["received"]
         hostile.put(states_key(FLEET, "b"), b"DRSH\x01\x00\xff\xff" + bytes(8))
         _until(lambda: a.counts["received"] > received)
-        obstacles = a.exchange([1, 2], snap_a)
+        obstacles = a.exchange([1, 2], snap_a, two)
         assert a.counts["refused_malformed"] == 1 and "records need" in a.last_error
         assert len(obstacles) == 1                    # b's last good sample stays; no x
         np.testing.assert_allclose(obstacles.pos_ned_m, [[0, 6, -1]])

@@ -140,3 +140,43 @@ def test_healthchecks_ask_the_service_itself():
     assert "8000" in " ".join(services["router"]["healthcheck"]["test"])   # zenohd REST plugin
     for name in ("router", "daemon", "dashboard"):
         assert services[name]["healthcheck"]["retries"] >= 1, name
+
+
+# --- the sharded example: two networks, two daemons, one router ------------------------------
+SHARDS_FILE = ROOT / "docker-compose.shards.yml"
+
+
+def test_the_sharded_compose_file_validates_and_its_shards_hear_each_other():
+    result = _compose("config", "-q", file=SHARDS_FILE)
+    assert result.returncode == 0 and result.stderr == "", result.stderr
+    result = _compose("config", "--format", "json", file=SHARDS_FILE)
+    services = json.loads(result.stdout)["services"]
+    shards, sitls = {}, {}
+    for name, service in services.items():
+        command = service.get("command")
+        if name == "router":
+            continue
+        if command[0] == "sitl-mock":
+            args = sitl_parser().parse_args(command[1:])
+            args.mission = str(ROOT / args.mission)
+            sitls[name] = config_from_args(args)
+            continue
+        args = build_parser().parse_args(command[1:])
+        settings = load_settings(ROOT / args.config)
+        if args.command == "fly":
+            mission = load_mission(ROOT / args.mission)
+            assert list(mission.sys_ids) == settings.vehicle_ids(), name
+        else:
+            assert args.command == "serve", name
+            shards[settings.shard.id] = (settings, service["network_mode"].removeprefix(
+                "service:"))
+    assert set(shards) == {"west", "east"}
+    for shard_id, (settings, sitl_name) in shards.items():
+        other = ({"west", "east"} - {shard_id}).pop()
+        assert settings.shard.fleet == "lab" and settings.shard.peers == (other,)
+        assert settings.zenoh.fleet == shard_id              # own telemetry and commands
+        assert settings.zenoh.connect == ("tcp/router:7447",)
+        sitl = sitls[sitl_name]
+        assert [v.endpoint for v in settings.vehicles] == \
+            [f"udpout:{sitl.host}:{sitl.base_port + v.sys_id - 1}" for v in sitl.vehicles]
+        assert settings.mocap.listen == "{}:{}".format(*sitl.mocap.target)

@@ -13,7 +13,7 @@ from gcs.control.fleet import FleetController
 from gcs.control.tick import Snapshot
 from gcs.core.params import DrcaParams
 from gcs.core.remote_fleet import FUTURE_TOLERANCE_S, Obstacles, RemoteFleet
-from gcs.io.shard import HEADER, RECORD, WireError, decode, encode, shard_of
+from gcs.io.shard import FLAG_COOPERATING, HEADER, RECORD, WireError, decode, encode, shard_of
 from gcs.mission import parse_mission
 from gcs.settings import DAEMON_DRCA
 
@@ -21,18 +21,19 @@ DT_S = 0.02
 NOW = 1.8e9
 
 
-def _one(sys_id=1, pos=(0.0, 0.0, -1.0), vel=(1.0, 0.0, 0.0), d_sep=1.0, t=NOW):
+def _one(sys_id=1, pos=(0.0, 0.0, -1.0), vel=(1.0, 0.0, 0.0), d_sep=1.0, t=NOW, coop=True):
     return (np.array([sys_id]), np.array([pos]), np.array([vel]), np.array([d_sep]),
-            np.array([t]))
+            np.array([t]), np.array([coop]))
 
 
 def test_states_round_trip_and_a_wrong_message_is_refused_whole():
-    ids, pos, vel, d_sep, t = _one()
-    payload = encode(ids, pos, vel, d_sep, t, NOW)
+    ids, pos, vel, d_sep, t, coop = _one()
+    payload = encode(ids, pos, vel, d_sep, t, coop, NOW)
     assert len(payload) == HEADER.size + RECORD.itemsize
     states = decode(payload)
     assert states.stamp_unix_s == NOW and states.records["sys_id"].tolist() == [1]
     np.testing.assert_array_equal(states.records["pos_ned_m"], pos)
+    assert states.records["flags"].tolist() == [FLAG_COOPERATING]
     with pytest.raises(WireError, match="records need"):
         decode(payload[:-1])
     with pytest.raises(WireError, match="magic"):
@@ -54,7 +55,7 @@ def test_any_bytes_decode_or_raise_wire_error_and_the_table_keeps_only_plausible
     remote = RemoteFleet()
     r = states.records
     remote.update("b", r["sys_id"], r["pos_ned_m"], r["vel_ned_m_s"], r["d_sep_m"],
-                  r["t_unix_s"], NOW)
+                  r["t_unix_s"], r["flags"] & FLAG_COOPERATING > 0, NOW)
     obs = remote.obstacles(NOW)
     assert np.isfinite(obs.pos_ned_m).all() and np.isfinite(obs.d_sep_m).all()
     assert (obs.age_s >= 0).all() and remote.stats.samples + remote.stats.rejected_samples \
@@ -136,7 +137,8 @@ def _fly_two(params: DrcaParams, exchange: bool) -> float:
         if exchange:               # each publishes its state; each avoids the other's last one
             for me, other in ((a, b), (b, a)):
                 me.remote.update("other", np.array([1]), other.pos, other.vel,
-                                 np.array([params.d_sep_m]), np.array([unix]), unix)
+                                 np.array([params.d_sep_m]), np.array([unix]),
+                                 np.array([True]), unix)
         a_obs = a.remote.obstacles(unix) if exchange else None
         b_obs = b.remote.obstacles(unix) if exchange else None
         a.step(t, a_obs)
@@ -160,9 +162,9 @@ def test_a_grounded_remote_vehicle_is_not_avoided():
     fleet = FleetController([1], params)
     fleet.hold(0)
     grounded = Obstacles(np.array([[0.5, 0.0, 0.0]]), np.zeros((1, 3)), np.array([1.0]),
-                         np.zeros(1))
+                         np.zeros(1), np.ones(1, bool))
     flying = Obstacles(np.array([[0.5, 0.0, -1.0]]), np.zeros((1, 3)), np.array([1.0]),
-                       np.zeros(1))
+                       np.zeros(1), np.ones(1, bool))
     here = np.array([[0.0, 0.0, -1.0]])
     for obs, in_bound in ((grounded, False), (flying, True)):
         out = fleet.step(Snapshot(0.0, here, np.zeros((1, 3)), np.zeros(1, bool),
