@@ -1,6 +1,6 @@
 """Two sharded daemons, each flying N sitl-mock vehicles, crossing flows through their border.
 
-Shard "west" flies an N-vehicle block (a square grid, 6 m apart) from west of the crossing square
+Shard "west" flies an N-vehicle block (a square grid, 8 m apart) from west of the crossing square
 to east of it; shard "south" flies another from south to north. Each is a ``drca-gcs sim``
 process (its own daemon, sitl-mock and MAVLink network; vehicle ids 1..N in both), the two
 connected only by Zenoh on loopback. Graded on truth: each shard's own pairs (its summary) and
@@ -113,37 +113,39 @@ def _round(x: float | None) -> float | None:
     return None if x is None else round(x, 3)
 
 
-def _row(label: str, s: dict, border: str, age: str) -> str:
-    return (f"| {label} | {s['vehicles']} | {s['completed']} | {s['duration_s']} | {s['ticks']} "
-            f"| {s['overruns']} | {s['tick_p50_ms']} / {s['tick_p99_ms']} | "
+def _row(label: str, speedup: float, s: dict, border: str, age: str) -> str:
+    return (f"| {label} | {speedup:g} | {s['vehicles']} | {s['completed']} | "
+            f"{s['duration_s']} | {s['ticks']} | {s['overruns']} | {s['tick_p50_ms']} / {s['tick_p99_ms']} | "
             f"{_round(s['true_min_separation_m'])} | {s['true_collisions']} | {border} | {age} |")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--vehicles", type=int, default=100, help="per shard")
-    ap.add_argument("--spacing-m", type=float, default=6.0)
-    ap.add_argument("--speedup", type=float, default=1.0,
-                    help="every daemon and sitl-mock at X times real time (0.5: slow motion)")
+    ap.add_argument("--spacing-m", type=float, default=8.0)
+    ap.add_argument("--speedups", default="1,0.5",
+                    help="the sharded run at each of these (every daemon and sitl-mock at X "
+                         "times real time; 0.5: slow motion); the one-daemon run at the last")
     ap.add_argument("--skip-single", action="store_true", help="no one-daemon comparison")
     ap.add_argument("--write", type=Path)
     args = ap.parse_args()
-    SPEEDUP[1] = f"{args.speedup:g}"
+    speedups = [float(x) for x in args.speedups.split(",")]
+    results = []
     with tempfile.TemporaryDirectory() as tmp_dir:
         tmp = Path(tmp_dir)
-        result = asyncio.run(sharded(args.vehicles, args.spacing_m, tmp))
-        print(json.dumps(result, indent=1, default=str))
+        for speedup in speedups:
+            SPEEDUP[1] = f"{speedup:g}"
+            results.append((speedup, asyncio.run(sharded(args.vehicles, args.spacing_m, tmp))))
+            print(json.dumps(results[-1][1], indent=1, default=str))
         one = None if args.skip_single else asyncio.run(single(args.vehicles, args.spacing_m,
                                                                tmp))[0]
         if one is not None:
             print(json.dumps(one, indent=1, default=str))
-    border = (f"{result['true_border_min_separation_m']} "
-              f"({len(result['true_border_pairs_below_d_sep'])} pairs below d_sep)")
     lines = [
         "## Sharding: two daemons, crossing flows through their border (`bench/shard_border.py`)",
         "",
         f"Command: `.venv/bin/python bench/shard_border.py --vehicles {args.vehicles} "
-        f"--spacing-m {args.spacing_m:g} --speedup {args.speedup:g} --write BENCHMARKS.md` "
+        f"--spacing-m {args.spacing_m:g} --speedups {args.speedups} --write BENCHMARKS.md` "
         f"({os.cpu_count()} cores, "
         f"load average {', '.join(f'{x:.1f}' for x in os.getloadavg())} at the end). "
         f"Shard west flies {args.vehicles} sitl-mock vehicles (a grid {args.spacing_m:g} m "
@@ -154,18 +156,26 @@ def main() -> None:
         "across the border by both truth logs on one time axis. Remote age: the oldest other "
         "shard's state used at each tick (measurement to use), p50 / p99.",
         "",
-        "| run | vehicles | completed | duration [s] | ticks | overruns | tick p50 / p99 [ms] "
-        "| true min separation in the daemon's fleet [m] | true collisions | true border "
+        "Speed-up: every daemon and sitl-mock on one clock at that many times real time "
+        "(`drca-gcs sim --speedup`); at 0.5 each process has twice the wall time per tick. "
+        "Times in the table are in simulated seconds (a real millisecond is 1/speed-up of "
+        "them). tick = tick start to the last setpoint sent.",
+        "",
+        "| run | speed-up | vehicles | completed | duration [s] | ticks | overruns "
+        "| tick p50 / p99 [ms] | true min separation in the daemon's fleet [m] | true collisions | true border "
         "min separation [m] | remote age p50 / p99 [ms] |",
-        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for name in ("west", "south"):
-        s = result[name]
-        sh = s["shard"] or {}
-        lines.append(_row(f"shard {name}", s, border,
-                          f"{sh.get('remote_age_p50_ms')} / {sh.get('remote_age_p99_ms')}"))
+    for speedup, result in results:
+        border = (f"{result['true_border_min_separation_m']} "
+                  f"({len(result['true_border_pairs_below_d_sep'])} pairs below d_sep)")
+        for name in ("west", "south"):
+            s = result[name]
+            sh = s["shard"] or {}
+            lines.append(_row(f"shard {name}", speedup, s, border,
+                              f"{sh.get('remote_age_p50_ms')} / {sh.get('remote_age_p99_ms')}"))
     if one is not None:
-        lines.append(_row("one daemon, both flows", one, "(no border)", "-"))
+        lines.append(_row("one daemon, both flows", speedups[-1], one, "(no border)", "-"))
     report = "\n".join(lines)
     print(report)
     if args.write:
