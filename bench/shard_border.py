@@ -115,7 +115,8 @@ def _round(x: float | None) -> float | None:
 
 def _row(label: str, speedup: float, s: dict, border: str, age: str) -> str:
     return (f"| {label} | {speedup:g} | {s['vehicles']} | {s['completed']} | "
-            f"{s['duration_s']} | {s['ticks']} | {s['overruns']} | {s['tick_p50_ms']} / {s['tick_p99_ms']} | "
+            f"{s['duration_s']} | {s['ticks']} | {s['overruns']} | "
+            f"{s['tick_p50_ms']} / {s['tick_p99_ms']} | "
             f"{_round(s['true_min_separation_m'])} | {s['true_collisions']} | {border} | {age} |")
 
 
@@ -162,8 +163,8 @@ def main() -> None:
         "them). tick = tick start to the last setpoint sent.",
         "",
         "| run | speed-up | vehicles | completed | duration [s] | ticks | overruns "
-        "| tick p50 / p99 [ms] | true min separation in the daemon's fleet [m] | true collisions | true border "
-        "min separation [m] | remote age p50 / p99 [ms] |",
+        "| tick p50 / p99 [ms] | true min separation in the daemon's fleet [m] "
+        "| true collisions | true border min separation [m] | remote age p50 / p99 [ms] |",
         "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for speedup, result in results:
