@@ -66,6 +66,16 @@ def test_a_config_flies_the_barrier_on_px4s_response_unless_its_drca_names_a_man
      r"gcs.tick_source: must be one of \('mocap', 'clock'\), got 'vicon'"),
     ("[gcs]\nlog_rotate_s = 1\n[[vehicle]]\nsystem_id = 1\nendpoint = 'udpout:h:1'\n",
      r"gcs.log_rotate_s: "),
+    ("[shard]\nid = 'a'\n[zenoh]\nenabled = false\n[[vehicle]]\nsystem_id = 1\n"
+     "endpoint = 'udpout:h:1'\n", r"shard.id: a shard talks to the others on Zenoh"),
+    ("[shard]\nid = 'a'\npeers = ['b', 'a']\n[[vehicle]]\nsystem_id = 1\n"
+     "endpoint = 'udpout:h:1'\n", r"shard.peers\[2\]: must be another shard's id"),
+    ("[shard]\nid = 'a/b'\n[[vehicle]]\nsystem_id = 1\nendpoint = 'udpout:h:1'\n",
+     r"shard.id: must be one key segment"),
+    ("[shard]\nid = 'a'\nforget_s = 0\n[[vehicle]]\nsystem_id = 1\nendpoint = 'udpout:h:1'\n",
+     r"shard.forget_s: "),
+    ("[shard]\npeers = ['b']\n[[vehicle]]\nsystem_id = 1\nendpoint = 'udpout:h:1'\n",
+     r"shard.peers: needs shard.id"),
     ("[gcs]\n", r"at least one \[\[vehicle\]\]"),
     ("[gcs\n", r"c.toml: "),
 ])
