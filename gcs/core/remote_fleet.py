@@ -111,12 +111,17 @@ class RemoteFleet:
             ok = (self.plausibility.sample_ok(pos, vel) & np.isfinite(d_sep)
                   & (d_sep >= 0.0) & (d_sep <= MAX_REMOTE_D_SEP_M) & np.isfinite(t)
                   & (t <= now_unix_s + FUTURE_TOLERANCE_S))
-        self.stats.rejected_samples += int((~ok).sum())
         new = _ShardTable(np.asarray(sys_id, np.int64), pos, vel, d_sep, t,
-                          np.asarray(cooperating, bool)).rows(ok)
+                          np.asarray(cooperating, bool))
+        old = self._shards.get(shard)
+        if ok.all() and self._replaces(old, new):       # the usual message: every vehicle again
+            self._shards[shard] = new
+            self.stats.samples += len(new.ids)
+            return len(new.ids)
+        self.stats.rejected_samples += int((~ok).sum())
+        new = new.rows(ok)
         _, last = np.unique(new.ids[::-1], return_index=True)   # the later row of a duplicate
         new = new.rows(len(new.ids) - 1 - last)
-        old = self._shards.get(shard)
         if old is not None:
             at = np.searchsorted(old.ids, new.ids)
             seen = (at < len(old.ids)) & (old.ids[np.minimum(at, len(old.ids) - 1)] == new.ids)
@@ -133,6 +138,16 @@ class RemoteFleet:
         self._shards[shard] = merged.rows(np.argsort(merged.ids, kind="stable"))
         self.stats.samples += len(new.ids)
         return len(new.ids)
+
+    @staticmethod
+    def _replaces(old: _ShardTable | None, new: _ShardTable) -> bool:
+        """``new`` (all accepted) can simply replace ``old``: its ids strictly increasing (so
+        unique and in the table's order) and, if ``old`` exists, the same ids, none older."""
+        ids = new.ids
+        if len(ids) > 1 and not bool((ids[1:] > ids[:-1]).all()):
+            return False
+        return old is None or (np.array_equal(old.ids, ids)
+                               and not bool((new.t_unix < old.t_unix).any()))
 
     def obstacles(self, now_unix_s: float) -> Obstacles:
         """Every remote vehicle heard of within ``forget_s``, its separation grown by its age."""
@@ -168,5 +183,7 @@ def nearest_m(pos_ned_m: np.ndarray, present: np.ndarray, obstacles: Obstacles,
     other = obstacles.pos_ned_m[np.asarray(obstacle_present, bool), :2]
     if not len(own) or not len(other):
         return float("inf")
-    diff = own[:, None, :] - other[None, :, :]
-    return float(np.sqrt(np.min(np.einsum("ijk,ijk->ij", diff, diff))))
+    # |a - b|^2 = |a|^2 + |b|^2 - 2 a.b, one matrix product for every pair; positions are
+    # plausible (|x| <= 1 km), so the cancellation error is far below a millimetre
+    d2 = (own * own).sum(1)[:, None] + (other * other).sum(1)[None, :] - 2.0 * own @ other.T
+    return float(np.sqrt(max(float(d2.min()), 0.0)))

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from gcs.control.fleet import FleetController
 from gcs.control.tick import Snapshot
 from gcs.core.params import DrcaParams
-from gcs.core.remote_fleet import FUTURE_TOLERANCE_S, Obstacles, RemoteFleet
+from gcs.core.remote_fleet import FUTURE_TOLERANCE_S, Obstacles, RemoteFleet, nearest_m
 from gcs.io.shard import FLAG_COOPERATING, HEADER, RECORD, WireError, decode, encode, shard_of
 from gcs.mission import parse_mission
 from gcs.settings import DAEMON_DRCA
@@ -171,3 +171,16 @@ def test_a_grounded_remote_vehicle_is_not_avoided():
                                   np.ones(1, bool), obstacles=obs))
         assert bool(out.command.drca.in_bound[0]) is in_bound
         assert fleet.metrics.collisions == 0           # obstacles are in no metric of ours
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(1, 12), st.integers(1, 12), st.integers(0, 2**32 - 1))
+def test_nearest_border_distance_is_the_brute_force_minimum(n, m, seed):
+    rng = np.random.default_rng(seed)
+    own = rng.uniform(-1000, 1000, (n, 3))
+    other = own[rng.integers(0, n, m)] + rng.normal(0, 0.5, (m, 3))   # some of them close
+    present, other_present = rng.random(n) < 0.8, rng.random(m) < 0.8
+    obs = Obstacles(other, np.zeros((m, 3)), np.ones(m), np.zeros(m), np.ones(m, bool))
+    brute = [np.linalg.norm(a[:2] - b[:2]) for a in own[present] for b in other[other_present]]
+    got = nearest_m(own, present, obs, other_present)
+    assert got == np.inf if not brute else abs(got - min(brute)) < 1e-6
