@@ -106,7 +106,8 @@ async def sharded(n: int, spacing_m: float, tmp: Path) -> dict:
 async def single(n: int, spacing_m: float, tmp: Path) -> tuple[dict, float]:
     both = flow(n, spacing_m, "east") + flow(n, spacing_m, "north", first_id=n + 1)
     (tmp / "one.mission").write_text(mission(both))
-    return await sim(tmp / "one.mission", tmp / "one.mcap", "--no-zenoh")
+    return await sim(tmp / "one.mission", tmp / "one.mcap", "--fleet", "one",  # telemetry
+                     "--zenoh-listen", f"tcp/127.0.0.1:{free_tcp_port()}")  # on, as shards
 
 
 def _round(x: float | None) -> float | None:
