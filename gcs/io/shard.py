@@ -159,9 +159,11 @@ class ShardLink:
         setpoints) and return the remote obstacles."""
         now = self.now()
         known = np.isfinite(snap.pos_ned_m).all(axis=1) & np.isfinite(snap.age_s)
-        payload = encode(np.asarray(ids)[known], snap.pos_ned_m[known],
-                         np.nan_to_num(snap.vel_ned_m_s[known]), snap.d_sep_m[known],
-                         now - snap.age_s[known], np.asarray(cooperating, bool)[known], now)
+        rows = np.flatnonzero(known)
+        rows = rows[np.argsort(np.asarray(ids)[rows], kind="stable")]   # by id: the receiver's
+        payload = encode(np.asarray(ids)[rows], snap.pos_ned_m[rows],    # table order
+                         np.nan_to_num(snap.vel_ned_m_s[rows]), snap.d_sep_m[rows],
+                         now - snap.age_s[rows], np.asarray(cooperating, bool)[rows], now)
         try:
             self._pub.put(payload)
             self.counts["sent"] += 1
