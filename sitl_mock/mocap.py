@@ -100,8 +100,10 @@ class MocapEmulator:
         return encode_frame(self.frame_number, timestamp_us, self.body_ids, pos, quat)
 
 
-Snapshot = Callable[[], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
-"""Returns (pos_ned_m (N, 3), roll, pitch, yaw (N,)) of the fleet now."""
+Snapshot = Callable[[], tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                              np.ndarray]]
+"""Returns (t_s, pos_ned_m (N, 3), vel_ned_m_s (N, 3), roll, pitch, yaw (N,)): the fleet's newest
+physics state and the loop time it was computed at."""
 
 
 class _Sender(asyncio.DatagramProtocol):
@@ -152,10 +154,15 @@ class MocapPublisher:
             await asyncio.sleep(deadline - now)
 
     def _publish(self, loop: asyncio.AbstractEventLoop) -> None:
-        pos, roll, pitch, yaw = self._snapshot()
+        t_s, pos, vel, roll, pitch, yaw = self._snapshot()
         # the loop's clock (time.monotonic in production): frames keep the simulation's time
-        # when the loop's is virtual (tests/virtual)
-        data = self.emulator.frame(round(loop.time() * 1e6), pos, roll, pitch, yaw)
+        # when the loop's is virtual (tests/virtual). The pose is the physics state carried to
+        # the frame's time at its velocity: a simulator starved for tens of ms would otherwise
+        # send one pose under new timestamps, a frozen body to the daemon's velocity monitor,
+        # which a real mocap system (a measurement per frame) never shows
+        now_s = loop.time()
+        pos = pos + vel * max(now_s - t_s, 0.0)
+        data = self.emulator.frame(round(now_s * 1e6), pos, roll, pitch, yaw)
         if data is None:
             return
         if self.cfg.latency_s <= 0:

@@ -112,6 +112,8 @@ class SitlServer:
         self._runner: asyncio.Task[None] | None = None
         self._stack = contextlib.AsyncExitStack()
         self._truth: BinaryIO | None = None
+        self._state_loop_t = 0.0
+        """Loop time of the newest physics state (a mocap frame carries it to its own time)."""
 
     # --------------------------------------------------------------- lifecycle
     async def __aenter__(self) -> SitlServer:
@@ -130,6 +132,7 @@ class SitlServer:
             await self._stack.aclose()
             raise
         self._t0, t0_unix_s = loop.time(), time.time()
+        self._state_loop_t = self._t0
         if self._truth is not None:     # before the first tick writes a record
             truth_log.write_header(self._truth, [v.sys_id for v in self.cfg.vehicles],
                                    t0_unix_s=t0_unix_s, speedup=self.cfg.speedup)
@@ -209,6 +212,8 @@ class SitlServer:
         guidance = np.array([v.flight.guidance for v in vehicles], dtype=float)
         armed = np.array([v.flight.armed for v in vehicles], dtype=bool)
         fleet.step(guidance, armed, dt_s)
+        if self._loop is not None:
+            self._state_loop_t = self._loop.time()
         s = fleet.state
         if self._truth is not None:
             truth_log.write_record(self._truth, t_s, s.pos_ned_m)
@@ -221,9 +226,11 @@ class SitlServer:
             if messages:
                 ep.broadcast(messages)
 
-    def _snapshot(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _snapshot(self) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                 np.ndarray]:
         f = self.fleet
-        return f.state.pos_ned_m, f.roll_rad, f.pitch_rad, f.yaw_rad
+        return (self._state_loop_t, f.state.pos_ned_m, f.state.vel_ned_m_s, f.roll_rad,
+                f.pitch_rad, f.yaw_rad)
 
     # ------------------------------------------------------------------- stats
     def stats(self) -> dict[int, dict[str, int]]:

@@ -116,3 +116,30 @@ def test_emulator_noise_drop_and_frame_numbers():
     assert err.std() == pytest.approx(0.01, rel=0.1) and abs(err.mean()) < 0.002
     again = MocapEmulator(cfg, np.array([1, 2]))
     assert again.frame(0, pos, z, z, z) == frames[0]  # seeded
+
+
+def test_frames_of_a_starved_simulator_carry_its_state_to_their_own_time():
+    """The physics stalled (its newest state is 40 ms old at each frame): frames still move with
+    the body, stamped at their own time; one pose under advancing timestamps would look like a
+    frozen body to the daemon's velocity monitor (an alarm on every vehicle at once)."""
+    from sitl_mock.mocap import MocapPublisher
+
+    class Loop:
+        t = 0.0
+
+        def time(self) -> float:
+            return self.t
+
+    state = (0.0, np.array([[0.0, 0.0, -1.0]]), np.array([[1.0, 0.0, 0.0]]),
+             *(np.zeros(1),) * 3)
+    pub = MocapPublisher(MocapConfig(("127.0.0.1", 1), latency_s=0.0, noise_std_m=0.0),
+                         np.array([1]), lambda: state)
+    sent: list[bytes] = []
+    pub._send = sent.append                       # no socket: the frames themselves
+    loop = Loop()
+    for loop.t in (0.01, 0.02, 0.03, 0.04):
+        pub._publish(loop)                        # type: ignore[arg-type]
+    frames = [decode_frame(f) for f in sent]
+    assert [f.timestamp_us for f in frames] == [10_000, 20_000, 30_000, 40_000]
+    north = np.array([f.pos_m[0] @ np.asarray(ENU_TO_NED)[0] for f in frames])
+    np.testing.assert_allclose(np.diff(north), 0.01, atol=1e-6)    # 1 m/s over 10 ms frames
