@@ -97,6 +97,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/telemetry_cost.py --write $(BENCH_MD)
 	$(BIN)/python bench/loop_latency.py --sizes 4,25,100 --write $(BENCH_MD)
 	$(BIN)/python bench/sitl_load.py --vehicles 25 50 100 200 --write $(BENCH_MD)
+	$(BIN)/python bench/shard_border.py --vehicles 100 --write $(BENCH_MD)
 	$(MAKE) dashboard-figure
 	$(BIN)/python bench/elapsed.py --start $(BENCH_START) --write $(BENCH_MD)
 
