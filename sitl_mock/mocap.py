@@ -117,8 +117,11 @@ class _Sender(asyncio.DatagramProtocol):
 class MocapPublisher:
     """Async context manager: a UDP socket that publishes frames at cfg.rate_hz."""
 
-    def __init__(self, cfg: MocapConfig, body_ids: np.ndarray, snapshot: Snapshot) -> None:
+    def __init__(self, cfg: MocapConfig, body_ids: np.ndarray, snapshot: Snapshot,
+                 speedup: float = 1.0) -> None:
         self.emulator = MocapEmulator(cfg, body_ids)
+        self.speedup = speedup
+        """Simulated seconds per second of the loop's clock (sitl-mock --speedup)."""
         self.cfg = cfg
         self.sent = 0
         self._snapshot = snapshot
@@ -161,7 +164,7 @@ class MocapPublisher:
         # send one pose under new timestamps, a frozen body to the daemon's velocity monitor,
         # which a real mocap system (a measurement per frame) never shows
         now_s = loop.time()
-        pos = pos + vel * max(now_s - t_s, 0.0)
+        pos = pos + vel * (max(now_s - t_s, 0.0) * self.speedup)
         data = self.emulator.frame(round(now_s * 1e6), pos, roll, pitch, yaw)
         if data is None:
             return

@@ -127,7 +127,8 @@ class SitlServer:
                 mocap_cfg = self.cfg.mocap
                 target = resolve(*mocap_cfg.target)
                 self.mocap = await self._stack.enter_async_context(
-                    MocapPublisher(replace(mocap_cfg, target=target), ids, self._snapshot))
+                    MocapPublisher(replace(mocap_cfg, target=target), ids, self._snapshot,
+                                   self.cfg.speedup))
         except BaseException:
             await self._stack.aclose()
             raise

@@ -118,10 +118,12 @@ def test_emulator_noise_drop_and_frame_numbers():
     assert again.frame(0, pos, z, z, z) == frames[0]  # seeded
 
 
-def test_frames_of_a_starved_simulator_carry_its_state_to_their_own_time():
+@pytest.mark.parametrize("speedup", [1.0, 0.5])
+def test_frames_of_a_starved_simulator_carry_its_state_to_their_own_time(speedup):
     """The physics stalled (its newest state is 40 ms old at each frame): frames still move with
     the body, stamped at their own time; one pose under advancing timestamps would look like a
-    frozen body to the daemon's velocity monitor (an alarm on every vehicle at once)."""
+    frozen body to the daemon's velocity monitor (an alarm on every vehicle at once). At
+    --speedup 0.5 a loop second is half a simulated one: the body moves half as far."""
     from sitl_mock.mocap import MocapPublisher
 
     class Loop:
@@ -133,7 +135,7 @@ def test_frames_of_a_starved_simulator_carry_its_state_to_their_own_time():
     state = (0.0, np.array([[0.0, 0.0, -1.0]]), np.array([[1.0, 0.0, 0.0]]),
              *(np.zeros(1),) * 3)
     pub = MocapPublisher(MocapConfig(("127.0.0.1", 1), latency_s=0.0, noise_std_m=0.0),
-                         np.array([1]), lambda: state)
+                         np.array([1]), lambda: state, speedup)
     sent: list[bytes] = []
     pub._send = sent.append                       # no socket: the frames themselves
     loop = Loop()
@@ -142,4 +144,4 @@ def test_frames_of_a_starved_simulator_carry_its_state_to_their_own_time():
     frames = [decode_frame(f) for f in sent]
     assert [f.timestamp_us for f in frames] == [10_000, 20_000, 30_000, 40_000]
     north = np.array([f.pos_m[0] @ np.asarray(ENU_TO_NED)[0] for f in frames])
-    np.testing.assert_allclose(np.diff(north), 0.01, atol=1e-6)    # 1 m/s over 10 ms frames
+    np.testing.assert_allclose(np.diff(north), 0.01 * speedup, atol=1e-6)   # 1 m/s, 10 ms
