@@ -96,7 +96,7 @@ async def sharded(n: int, spacing_m: float, tmp: Path) -> dict:
     ep_w, ep_s = (f"tcp/127.0.0.1:{free_tcp_port()}" for _ in range(2))
     (w, _), (s, _) = await asyncio.gather(
         sim(tmp / "west.mission", tmp / "west.mcap", "--shard", "west", "--fleet", "west",
-            "--shard-fleet", FLEET, "--zenoh-listen", ep_w),
+            "--shard-fleet", FLEET, "--zenoh-listen", ep_w, "--zenoh-connect", ep_s),
         sim(tmp / "south.mission", tmp / "south.mcap", "--shard", "south", "--fleet", "south",
             "--shard-fleet", FLEET, "--zenoh-listen", ep_s, "--zenoh-connect", ep_w))
     border = grade_border({"west": tmp / "west.truth", "south": tmp / "south.truth"}, D_SEP_M)

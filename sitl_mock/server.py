@@ -213,8 +213,7 @@ class SitlServer:
         guidance = np.array([v.flight.guidance for v in vehicles], dtype=float)
         armed = np.array([v.flight.armed for v in vehicles], dtype=bool)
         fleet.step(guidance, armed, dt_s)
-        if self._loop is not None:
-            self._state_loop_t = self._loop.time()
+        self._state_loop_t = self._t0 + t_s / self.cfg.speedup    # the loop time of t_s
         s = fleet.state
         if self._truth is not None:
             truth_log.write_record(self._truth, t_s, s.pos_ned_m)

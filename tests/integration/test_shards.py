@@ -85,8 +85,10 @@ async def test_two_sharded_daemons_keep_d_sep_across_their_border_on_truth(tmp_p
     """Each daemon flies two sitl-mock vehicles head-on into the other's two (0.3 m lateral
     offset: blind, they would pass at 0.3 m); each knows the others only from Zenoh."""
     west_ep, east_ep = endpoint(), endpoint()
+    # started at once, each connects to the other: whichever listens first is reached at once
     (rc_w, west, truth_w), (rc_e, east, truth_e) = await asyncio.gather(
-        _sim("shard_west.mission", "west", tmp_path, "--zenoh-listen", west_ep),
+        _sim("shard_west.mission", "west", tmp_path, "--zenoh-listen", west_ep,
+             "--zenoh-connect", east_ep),
         _sim("shard_east.mission", "east", tmp_path, "--zenoh-listen", east_ep,
              "--zenoh-connect", west_ep))
     border = grade_border({"west": truth_w, "east": truth_e}, d_sep_m=1.0)
@@ -94,11 +96,11 @@ async def test_two_sharded_daemons_keep_d_sep_across_their_border_on_truth(tmp_p
                                          "overruns", "shard")},
             "east": {k: east[k] for k in ("completed", "failed", "true_min_separation_m",
                                          "overruns", "shard")}, **border}
+    for summary in (west, east):       # first: did each hear the other (Zenoh connected)?
+        shard = summary["shard"]
+        assert shard["remote_vehicles"] == 2 and shard["rejected_samples"] == 0, shard
+        assert shard["min_border_separation_m"] >= 1.0, shard
+        assert shard["remote_age_p99_ms"] < 200, shard
     assert rc_w == 0 and rc_e == 0 and west["completed"] and east["completed"], seen
     assert border["true_border_pairs_below_d_sep"] == [], seen
     assert border["true_border_min_separation_m"] >= 1.0, seen
-    for summary in (west, east):
-        shard = summary["shard"]
-        assert shard["remote_vehicles"] == 2 and shard["rejected_samples"] == 0, seen
-        assert shard["min_border_separation_m"] >= 1.0, seen
-        assert shard["remote_age_p99_ms"] < 200, seen
