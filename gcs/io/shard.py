@@ -110,13 +110,12 @@ class ShardLink:
     """This shard's side of the exchange; see the module docstring."""
 
     def __init__(self, settings: ShardSettings, fleet: str, session: zenoh.Session,
-                 remote: RemoteFleet | None = None,
                  unix_clock: Callable[[], float] = time.time) -> None:
         assert settings.id is not None
         self.settings, self.fleet, self.now = settings, fleet, unix_clock
-        self.remote = remote or RemoteFleet(forget_s=settings.forget_s)
+        self.remote = RemoteFleet(forget_s=settings.forget_s)
         self._lock = threading.Lock()
-        self._inbox: dict[str, tuple[bytes, float]] = {}
+        self._inbox: dict[str, bytes] = {}
         self.counts = {"sent": 0, "received": 0, "superseded": 0, "refused_not_peer": 0,
                        "refused_malformed": 0, "send_errors": 0}
         self.last_error: str | None = None
@@ -142,7 +141,7 @@ class ShardLink:
         shard = shard_of(self.fleet, str(sample.key_expr))
         if shard == self.settings.id:
             return                                   # our own publication
-        payload, rx = sample.payload.to_bytes(), self.now()
+        payload = sample.payload.to_bytes()
         with self._lock:
             if shard is None or (self.settings.peers and shard not in self.settings.peers):
                 self.counts["refused_not_peer"] += 1
@@ -150,7 +149,7 @@ class ShardLink:
             self.counts["received"] += 1
             if shard in self._inbox:
                 self.counts["superseded"] += 1
-            self._inbox[shard] = (payload, rx)
+            self._inbox[shard] = payload
 
     # ---- the loop's tick -----------------------------------------------------------------
     def exchange(self, ids: list[int], snap: FleetSnapshot,
@@ -172,7 +171,7 @@ class ShardLink:
             self.last_error = f"put: {exc}"
         with self._lock:
             inbox, self._inbox = self._inbox, {}
-        for shard, (data, _rx) in inbox.items():
+        for shard, data in inbox.items():
             try:
                 states = decode(data)
             except WireError as exc:
