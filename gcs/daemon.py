@@ -237,6 +237,8 @@ class ControlLoop:
         self._limited: dict[tuple[str, object], tuple[float, int]] = {}
         self._cooperating = np.zeros(n, bool)
         """(N,) as of the last tick: flown on DRCA setpoints (what the shards are told)."""
+        self._vel_des_ned_m_s = np.zeros((n, 3))
+        """(N, 3) as of the last tick: the velocity each vehicle was to fly (v_d, likewise)."""
         self.shard: ShardLink | None = None
         """Sharded (``[shard]``): our states out and the other shards' vehicles in, at each
         tick (gcs.io.shard); set by the app once its Zenoh session is open."""
@@ -314,7 +316,8 @@ class ControlLoop:
         on_ground = self.on_ground = self.ground_now(pos, vel)
         self._check_airborne(pos)
         obstacles = (None if self.shard is None else
-                     self.shard.exchange(self.ids, snap, self._cooperating))
+                     self.shard.exchange(self.ids, snap, self._cooperating,
+                                         self._vel_des_ned_m_s))
         tick = self.controller.step(Snapshot(
             t_s, snap.pos_ned_m, snap.vel_ned_m_s, on_ground, fresh=snap.fresh & self.link_up,
             d_sep_m=snap.d_sep_m, excluded=self._excluded(), obstacles=obstacles))
@@ -330,6 +333,7 @@ class ControlLoop:
         self._send_setpoints(tick)
         self.sent_s = self.clock.now_s()
         self._cooperating = tick.send & tick.sane & self.controller.active
+        self._vel_des_ned_m_s = out.vel_des_ned_m_s
         if self.shard is not None and obstacles is not None:
             self.shard.observe(tick.pos_ned_m, tick.present, obstacles,
                                airborne(obstacles.pos_ned_m))

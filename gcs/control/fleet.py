@@ -77,8 +77,8 @@ class FleetController:
         self._avoid = avoid or self._command_path
         """The avoidance method: the command path by default (lockstep may fly ORCA)."""
         self._drca_step = drca_step
-        self._obstacles_active: np.ndarray | None = None
-        """While a tick runs with obstacles: (M,) which obstacle rows are active."""
+        self._border: Obstacles | None = None
+        """While a tick runs with obstacles (other shards' vehicles): them."""
         self.runs: dict[str, FleetRun] = {}
         """Runs not yet finished, by id."""
         self.run_of: dict[int, str] = {}
@@ -169,32 +169,35 @@ class FleetController:
     # ---- one tick ------------------------------------------------------------------------
     def _command_path(self, pos: np.ndarray, vel: np.ndarray, v_d: np.ndarray,
                       present: np.ndarray, d_sep_m: np.ndarray | None) -> CommandOutput:
-        active = self.active
-        if self._obstacles_active is not None:      # rows beyond the controller's: obstacles
-            active = np.concatenate((active, self._obstacles_active))
+        active, priority = self.active, None
+        if self._border is not None:                # rows beyond the controller's: obstacles
+            active = np.concatenate((active, self._border.cooperating))
+            priority = self._border.priority(np.asarray(self.ids))
         return run_path(self.command_path, pos, vel, v_d, self.params, active=active,
-                        present=present, d_sep_m=d_sep_m, drca_step=self._drca_step)
+                        present=present, d_sep_m=d_sep_m, priority=priority,
+                        drca_step=self._drca_step)
 
     def _avoid_with(self, obstacles: Obstacles | None, pos: np.ndarray, vel: np.ndarray,
                     v_d: np.ndarray, present: np.ndarray,
                     d_sep_m: np.ndarray | None) -> CommandOutput:
         """The avoidance method over the controller's rows and, after them, the obstacles
-        (airborne ones present; their v_d is their velocity). A cooperating obstacle is an
-        active row (its own shard flies it on the same DRCA: the barrier gives each side half
-        of the pair), the others are not; the output's rows are the controller's."""
+        (airborne ones present; their v_d is the one their shard sent). A cooperating obstacle
+        is an active row (its own shard flies it on the same DRCA: the barrier gives each side
+        half of the pair), the others are not; deadlock breaking orders the rows as every shard
+        does (Obstacles.priority); the output's rows are the controller's."""
         if obstacles is None or not len(obstacles):
             return self._avoid(pos, vel, v_d, present, d_sep_m)
         n = len(pos)
         own_d_sep = np.full(n, self.params.d_sep_m) if d_sep_m is None else d_sep_m
-        self._obstacles_active = obstacles.cooperating
+        self._border = obstacles
         try:
             out = self._avoid(np.concatenate((pos, obstacles.pos_ned_m)),
                               np.concatenate((vel, obstacles.vel_ned_m_s)),
-                              np.concatenate((v_d, obstacles.vel_ned_m_s)),
+                              np.concatenate((v_d, obstacles.vel_des_ned_m_s)),
                               np.concatenate((present, airborne(obstacles.pos_ned_m))),
                               np.concatenate((own_d_sep, obstacles.d_sep_m)))
         finally:
-            self._obstacles_active = None
+            self._border = None
         return head_rows(out, n)
 
     def sanitize(self, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray

@@ -174,28 +174,36 @@ def brake_accel(vel_ne_m_s: np.ndarray, brake_m_s2: float, tick_s: float) -> np.
 def filter_accel(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
                  intent_ne_m_s: np.ndarray, i_idx: np.ndarray, j_idx: np.ndarray,
                  active: np.ndarray, turning: np.ndarray, params: DrcaParams,
-                 gain_s: float) -> BarrierResult:
+                 gain_s: float, d_sep_m: np.ndarray | None = None,
+                 priority: np.ndarray | None = None) -> BarrierResult:
     """Filtered acceleration of every vehicle (inactive ones get u_d).
 
     i_idx, j_idx: directed in-bound pairs (every unordered pair in both directions, as
     neighbors.pairs_within returns them). intent_ne_m_s: (N, 2) desired velocity v_d, used only
-    by the liveness bias.
+    by the liveness bias and deadlock breaking. d_sep_m: (N,) per-vehicle separation (a stale
+    vehicle's is grown); a pair keeps D = the mean of its two + margin (default params.d_sep_m).
+    priority: (N,) deadlock breaking's order, higher goes first (default: the row index; shards
+    pass one that every shard computes alike: gcs.core.remote_fleet.border_priority).
     """
     n = pos_ne_m.shape[0]
     u_a, tick = params.u_max_m_s2, params.tick_s
     t_look = horizon_s(params)
     d_keep = separation_m(params)
+    d_veh = None if d_sep_m is None else np.asarray(d_sep_m, float)
+    rank = np.arange(n) if priority is None else np.asarray(priority)
     # Constraints of every directed pair whose i runs the filter.
     nrm, beta, own, other, gap = _pair_constraints(
         pos_ne_m, vel_ne_m_s, i_idx, j_idx, active, tick, t_look, d_keep,
-        prune_margin_m(vel_ne_m_s, params), params.barrier_margin_m)
+        prune_margin_m(vel_ne_m_s, params), params.barrier_margin_m, d_veh)
+    d_dir = d_keep if d_veh is None else (
+        0.5 * (d_veh[own] + d_veh[other]) + params.barrier_margin_m)
     blocked = _blocked(pos_ne_m, vel_ne_m_s, intent_ne_m_s, own, other, gap, active, params,
-                       d_keep)
+                       d_dir)
     # A blocked vehicle turns too (dead ahead of a non-cooperative obstacle, nothing else would
     # ever move it sideways).
     u_nom = _nominal(u_d_ne_m_s2, intent_ne_m_s, turning | blocked, active, params, gain_s)
     u_nom = _yield(u_nom, pos_ne_m, intent_ne_m_s, nrm, own, other, gap, active, blocked,
-                   params, d_keep)
+                   params, d_dir, rank)
     s_nrm, s_beta = _speed_constraint(vel_ne_m_s, params)
     slack = (nrm * u_nom[own]).sum(1) - beta
     bad = np.zeros(n, bool)
@@ -230,23 +238,30 @@ def prune_margin_m(vel: np.ndarray, params: DrcaParams) -> float:
 
 def _pair_constraints(pos: np.ndarray, vel: np.ndarray, i_idx: np.ndarray, j_idx: np.ndarray,
                       active: np.ndarray, tick: float, t_look: float, d_keep: float,
-                      prune_m: float | None = None,
-                      margin_m: float = 0.0) -> tuple[np.ndarray, ...]:
+                      prune_m: float | None = None, margin_m: float = 0.0,
+                      d_sep_m: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
     """Half-planes n.u >= beta, one per directed pair (i, j) with i active.
 
-    Pairs whose segments are certainly farther than D + prune_margin_m apart are left out
-    (their half-planes cannot bind within |u| <= u_max: see :func:`prune_margin_m`).
+    d_keep: D of every pair; with d_sep_m ((N,) per-vehicle separation) a pair's D is instead
+    the mean of its two plus margin_m. Pairs whose segments are certainly farther than
+    D + prune_margin_m apart are left out (their half-planes cannot bind within |u| <= u_max:
+    see :func:`prune_margin_m`).
     Returns (nrm (K, 2), beta (K,), own (K,) = i, other (K,) = j, gap (K,) segment distance).
     """
     upper = i_idx < j_idx
     a_idx, b_idx = i_idx[upper], j_idx[upper]
     seg = vel * t_look
+    d_pair: float | np.ndarray = d_keep
+    if d_sep_m is not None:
+        d_pair = 0.5 * (d_sep_m[a_idx] + d_sep_m[b_idx]) + margin_m
     if prune_m is not None and a_idx.size:
         reach = np.sqrt(seg[:, 0] ** 2 + seg[:, 1] ** 2)
         rx, ry = pos[b_idx, 0] - pos[a_idx, 0], pos[b_idx, 1] - pos[a_idx, 1]
-        lim = d_keep + prune_m + reach[a_idx] + reach[b_idx]
+        lim = d_pair + prune_m + reach[a_idx] + reach[b_idx]
         near = rx * rx + ry * ry < lim * lim
         a_idx, b_idx = a_idx[near], b_idx[near]
+        if isinstance(d_pair, np.ndarray):
+            d_pair = d_pair[near]
     c_a, c_b = segment_closest(pos[a_idx], seg[a_idx], pos[b_idx], seg[b_idx])
     diff = c_a - c_b
     gap = np.linalg.norm(diff, axis=1)
@@ -260,8 +275,8 @@ def _pair_constraints(pos: np.ndarray, vel: np.ndarray, i_idx: np.ndarray, j_idx
     # Never ask for more than braking gives (gap), except in real danger: a pair whose segments
     # a lagging vehicle let come within RESTORE_BELOW_M of d_sep is pushed back by RESTORE_M per
     # tick (the ideal double integrator never gets there: the certificate keeps gap >= D).
-    danger = gap < d_keep - margin_m + RESTORE_BELOW_M
-    keep_d = np.minimum(np.where(danger, gap + RESTORE_M, gap), d_keep)
+    danger = gap < d_pair - margin_m + RESTORE_BELOW_M
+    keep_d = np.minimum(np.where(danger, gap + RESTORE_M, gap), d_pair)
     coop = active[a_idx] & active[b_idx]
     # Side a (normal +dirn) and side b (normal -dirn); a non-cooperative partner's side is all
     # the other's: its bound is then measured from the partner's closest point.
@@ -326,7 +341,7 @@ def _nominal(u_d: np.ndarray, intent: np.ndarray, turning: np.ndarray, active: n
 
 def _blocked(pos: np.ndarray, vel: np.ndarray, intent: np.ndarray, own: np.ndarray,
              other: np.ndarray, gap: np.ndarray, active: np.ndarray, params: DrcaParams,
-             d_keep: float) -> np.ndarray:
+             d_keep: float | np.ndarray) -> np.ndarray:
     """(N,) bool: wants to move, slower than BLOCKED_SPEED_SHARE |v_d|, a close one ahead."""
     want = np.linalg.norm(intent, axis=1)
     slow = active & (want >= params.hover_speed_m_s) & (
@@ -340,13 +355,14 @@ def _blocked(pos: np.ndarray, vel: np.ndarray, intent: np.ndarray, own: np.ndarr
 
 def _yield(u_nom: np.ndarray, pos: np.ndarray, intent: np.ndarray, nrm: np.ndarray,
            own: np.ndarray, other: np.ndarray, gap: np.ndarray, active: np.ndarray,
-           blocked: np.ndarray, params: DrcaParams, d_keep: float) -> np.ndarray:
-    """Deadlock breaking by a fixed priority (the vehicle's index: higher goes first).
+           blocked: np.ndarray, params: DrcaParams, d_keep: float | np.ndarray,
+           priority: np.ndarray) -> np.ndarray:
+    """Deadlock breaking by a fixed priority (``priority``: higher goes first).
 
     A vehicle is *blocked* (:func:`_blocked`) when it wants to move (|v_d| >= hover speed), is
     slower than
     BLOCKED_SPEED_SHARE |v_d|, and has a neighbour within YIELD_RANGE_M of D ahead of it (toward
-    v_d). A blocked vehicle with a blocked close neighbour of higher index yields: its nominal
+    v_d). A blocked vehicle with a blocked close neighbour of higher priority yields: its nominal
     becomes u_max/2 straight away from those neighbours, so the jam opens in a fixed order. A
     close vehicle right ahead of a blocked one that is not blocked itself (hovering, say) steps
     sideways out of its path at u_max/2, and returns to its own goal once the other has passed.
@@ -354,7 +370,7 @@ def _yield(u_nom: np.ndarray, pos: np.ndarray, intent: np.ndarray, nrm: np.ndarr
     n = pos.shape[0]
     close = gap < d_keep + YIELD_RANGE_M
     ahead = ((pos[other] - pos[own]) * intent[own]).sum(1) > 0
-    give = close & blocked[own] & blocked[other] & (other > own)
+    give = close & blocked[own] & blocked[other] & (priority[other] > priority[own])
     # A vehicle that is not blocked itself and stands right ahead of a blocked one steps out of
     # its way: sideways from the blocked vehicle's desired path (to the turn side if dead ahead).
     way = close & ahead & blocked[own] & ~blocked[other] & active[other]

@@ -95,11 +95,12 @@ def velocity_gain_s(params: DrcaParams) -> float:
 def run_path(path: str, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
              vel_des_ned_m_s: np.ndarray, params: DrcaParams, *,
              active: np.ndarray | None = None, present: np.ndarray | None = None,
-             d_sep_m: np.ndarray | None = None,
+             d_sep_m: np.ndarray | None = None, priority: np.ndarray | None = None,
              drca_step: DrcaStep = drca.step) -> CommandOutput:
     """One tick of the named command path ("velocity" or "acceleration") for all vehicles.
 
-    pos_ned_m, vel_ned_m_s, vel_des_ned_m_s: (N, 3). active, present, d_sep_m: see drca.step.
+    pos_ned_m, vel_ned_m_s, vel_des_ned_m_s: (N, 3). active, present, d_sep_m, priority (the
+    barrier's only): see drca.step.
     drca_step: the DRCA implementation to run (default the numpy reference).
     """
     if path not in PATHS:
@@ -110,7 +111,7 @@ def run_path(path: str, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
     u_d = (v_d[:, :2] - vel_ne) / gain_s
     # the barrier maneuver also needs v_d and the gain (gcs.kernels runs it on numpy)
     extra = {} if params.maneuver == "all_turn_left" else {
-        "vel_des_ne_m_s": v_d[:, :2], "gain_s": gain_s}
+        "vel_des_ne_m_s": v_d[:, :2], "gain_s": gain_s, "priority": priority}
     result = drca_step(pos_ned_m[:, :2], vel_ne, u_d, params,
                        active=active, present=present, d_sep_m=d_sep_m, **extra)
     nan3 = np.full_like(v_d, np.nan)

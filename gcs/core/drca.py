@@ -135,7 +135,8 @@ def _min_per_vehicle(n_veh: int, idx: np.ndarray, values: np.ndarray,
 def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
          params: DrcaParams, *, active: np.ndarray | None = None,
          present: np.ndarray | None = None, d_sep_m: np.ndarray | None = None,
-         vel_des_ne_m_s: np.ndarray | None = None, gain_s: float | None = None) -> DrcaResult:
+         vel_des_ne_m_s: np.ndarray | None = None, gain_s: float | None = None,
+         priority: np.ndarray | None = None) -> DrcaResult:
     """DRCA control for every vehicle against every other, from one snapshot.
 
     pos_ne_m, vel_ne_m_s: (N, 2) [m], [m/s; NE]. u_d_ne_m_s2: (N, 2) desired control [m/s^2; NE].
@@ -144,7 +145,8 @@ def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
     obstacle and get u_d. d_sep_m: (N,) per-vehicle separation; a pair uses the mean of its two
     (default: params.d_sep_m for all). vel_des_ne_m_s: (N, 2) desired velocity v_d and gain_s
     the command path's u_d = (v_d - v)/gain_s, used by the barrier maneuver's liveness bias only
-    (default: the velocity and params.vel_tau_s). Inputs are not modified.
+    (default: the velocity and params.vel_tau_s). priority: (N,), the barrier's deadlock-breaking
+    order (default the row index; see barrier.filter_accel). Inputs are not modified.
     """
     pos = np.asarray(pos_ne_m, dtype=float)
     vel = np.asarray(vel_ne_m_s, dtype=float)
@@ -164,7 +166,7 @@ def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
         intent = vel if vel_des_ne_m_s is None else np.asarray(vel_des_ne_m_s, float)
         return _barrier_step(pos, vel, u_d_tn[:, :1] * t_ax + u_d_tn[:, 1:] * n_ax, intent,
                              d_veh, params, params.vel_tau_s if gain_s is None else gain_s,
-                             i_idx, j_idx, active & present)
+                             i_idx, j_idx, active & present, priority)
     pair = _pair_geometry(pos, vel, d_veh, i_idx, j_idx)
     in_bound = np.bincount(i_idx, minlength=n_veh) > 0
     collision = np.bincount(i_idx, weights=pair["collision"], minlength=n_veh) > 0
@@ -189,7 +191,8 @@ def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
 
 def _barrier_step(pos: np.ndarray, vel: np.ndarray, u_d_box: np.ndarray, intent: np.ndarray,
                   d_veh: np.ndarray, params: DrcaParams, gain_s: float, i_idx: np.ndarray,
-                  j_idx: np.ndarray, running: np.ndarray) -> DrcaResult:
+                  j_idx: np.ndarray, running: np.ndarray,
+                  priority: np.ndarray | None) -> DrcaResult:
     """The barrier maneuver (gcs/core/barrier.py): mode maneuver where the filter acted.
 
     The flags are DRCA's (in bound, conflict, collision), from the cone test without angles.
@@ -208,7 +211,7 @@ def _barrier_step(pos: np.ndarray, vel: np.ndarray, u_d_box: np.ndarray, intent:
                                       params.hover_speed_m_s, running,
                                       params.barrier_bias_horizon_s)
     res = barrier.filter_accel(pos, vel, u_d_box, intent, i_idx, j_idx, running, turning,
-                               params, gain_s)
+                               params, gain_s, d_veh, priority)
     mode = np.where(res.active, MODE_MANEUVER, np.where(in_bound, MODE_MAINTAIN, MODE_FREE))
     mode = np.where(running, mode, MODE_FREE).astype(np.int8)
     full = np.full((n_veh, 2), params.eps_m_s)

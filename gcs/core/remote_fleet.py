@@ -9,6 +9,12 @@ by the age of the sample as a stale vehicle's is (gcs.core.fleet_state): d_sep +
 age, cap), so the pair rule keeps d_sep from everywhere it may have gone since. A vehicle not
 heard of for ``forget_s`` is dropped (its shard is gone; its autopilot's failsafe has it).
 
+Each sample also carries the velocity its shard wants the vehicle to fly (v_d), so that the
+barrier's deadlock breaking sees a blocked remote vehicle as blocked, and every shard orders a
+border pair alike (:meth:`Obstacles.priority`: by shard id, then system id). With the row index
+instead, each shard put its own vehicles first: both sides of a blocked border pair yielded, or
+both waited for the other to step aside.
+
 Pure numpy; times are Unix seconds given by the caller (shards share a clock: docs/sharding.md).
 """
 
@@ -34,6 +40,8 @@ class Obstacles:
     """(M, 3) sampled position [m; NED, fleet frame]."""
     vel_ned_m_s: np.ndarray
     """(M, 3) sampled velocity [m/s; NED]."""
+    vel_des_ned_m_s: np.ndarray
+    """(M, 3) the velocity its shard wanted it to fly (v_d) [m/s; NED]."""
     d_sep_m: np.ndarray
     """(M,) separation, grown by the sample's age [m]."""
     age_s: np.ndarray
@@ -41,14 +49,29 @@ class Obstacles:
     cooperating: np.ndarray
     """(M,) bool: its own shard flies it on DRCA setpoints (it does its half of every pair);
     otherwise (holding on its autopilot, landing, lost, ``drca => 0``) it does not maneuver."""
+    shard: np.ndarray
+    """(M,) str: the shard it belongs to."""
+    sys_id: np.ndarray
+    """(M,) its system id in that shard."""
+    own_shard: str = ""
+    """The shard that sees them (ours)."""
 
     def __len__(self) -> int:
         return len(self.d_sep_m)
 
     @staticmethod
     def none() -> Obstacles:
-        return Obstacles(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0),
-                         np.zeros(0, bool))
+        return Obstacles(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0),
+                         np.zeros(0), np.zeros(0, bool), np.zeros(0, str), np.zeros(0, np.int64))
+
+    def priority(self, own_ids: np.ndarray) -> np.ndarray:
+        """(N + M,) rank of our N vehicles, then these M, by (shard id, system id): the same
+        order of any two vehicles in every shard."""
+        names = np.concatenate((np.full(len(own_ids), self.own_shard), self.shard.astype(str)))
+        ids = np.concatenate((np.asarray(own_ids, np.int64), self.sys_id))
+        rank = np.empty(len(ids), np.int64)
+        rank[np.lexsort((ids, names))] = np.arange(len(ids))
+        return rank
 
 
 @dataclass(slots=True)
@@ -58,13 +81,16 @@ class _ShardTable:
     ids: np.ndarray
     pos: np.ndarray
     vel: np.ndarray
+    vel_des: np.ndarray
     d_sep: np.ndarray
     t_unix: np.ndarray
     coop: np.ndarray
 
+    def columns(self) -> tuple[np.ndarray, ...]:
+        return (self.ids, self.pos, self.vel, self.vel_des, self.d_sep, self.t_unix, self.coop)
+
     def rows(self, keep: np.ndarray) -> _ShardTable:
-        return _ShardTable(self.ids[keep], self.pos[keep], self.vel[keep], self.d_sep[keep],
-                           self.t_unix[keep], self.coop[keep])
+        return _ShardTable(*(column[keep] for column in self.columns()))
 
 
 @dataclass(slots=True)
@@ -85,6 +111,8 @@ class RemoteFleet:
 
     forget_s: float = 30.0
     uncertainty_cap_m: float = 2.0
+    own_shard: str = ""
+    """Ours (for :meth:`Obstacles.priority`)."""
     plausibility: Plausibility = field(default_factory=Plausibility)
     stats: RemoteStats = field(default_factory=RemoteStats)
     _shards: dict[str, _ShardTable] = field(default_factory=dict)
@@ -97,21 +125,23 @@ class RemoteFleet:
         return sorted(self._shards)
 
     def update(self, shard: str, sys_id: np.ndarray, pos_ned_m: np.ndarray,
-               vel_ned_m_s: np.ndarray, d_sep_m: np.ndarray, t_unix_s: np.ndarray,
-               cooperating: np.ndarray, now_unix_s: float) -> int:
+               vel_ned_m_s: np.ndarray, vel_des_ned_m_s: np.ndarray, d_sep_m: np.ndarray,
+               t_unix_s: np.ndarray, cooperating: np.ndarray, now_unix_s: float) -> int:
         """Take one message's samples of ``shard``'s vehicles; returns how many were accepted.
 
-        Arrays are rows of samples: (K,), (K, 3), (K, 3), (K,), (K,), (K,). A sample refused by
-        the gate leaves that vehicle's previous one in place; of two samples of one vehicle in
-        a message the later row wins.
+        Arrays are rows of samples: (K,), (K, 3), (K, 3), (K, 3), (K,), (K,), (K,). A sample
+        refused by the gate leaves that vehicle's previous one in place; of two samples of one
+        vehicle in a message the later row wins.
         """
         pos, vel = np.asarray(pos_ned_m, float), np.asarray(vel_ned_m_s, float)
+        vel_des = np.asarray(vel_des_ned_m_s, float)
         d_sep, t = np.asarray(d_sep_m, float), np.asarray(t_unix_s, float)
         with np.errstate(all="ignore"):
-            ok = (self.plausibility.sample_ok(pos, vel) & np.isfinite(d_sep)
+            ok = (self.plausibility.sample_ok(pos, vel)
+                  & self.plausibility.velocity_ok(vel_des) & np.isfinite(d_sep)
                   & (d_sep >= 0.0) & (d_sep <= MAX_REMOTE_D_SEP_M) & np.isfinite(t)
                   & (t <= now_unix_s + FUTURE_TOLERANCE_S))
-        new = _ShardTable(np.asarray(sys_id, np.int64), pos, vel, d_sep, t,
+        new = _ShardTable(np.asarray(sys_id, np.int64), pos, vel, vel_des, d_sep, t,
                           np.asarray(cooperating, bool))
         old = self._shards.get(shard)
         if ok.all() and self._replaces(old, new):       # the usual message: every vehicle again
@@ -131,8 +161,7 @@ class RemoteFleet:
             new = new.rows(~older)
             rest = old.rows(~np.isin(old.ids, new.ids))
             merged = _ShardTable(*(np.concatenate((a, b)) for a, b in zip(
-                (rest.ids, rest.pos, rest.vel, rest.d_sep, rest.t_unix, rest.coop),
-                (new.ids, new.pos, new.vel, new.d_sep, new.t_unix, new.coop), strict=True)))
+                rest.columns(), new.columns(), strict=True)))
         else:
             merged = new
         self._shards[shard] = merged.rows(np.argsort(merged.ids, kind="stable"))
@@ -151,7 +180,7 @@ class RemoteFleet:
 
     def obstacles(self, now_unix_s: float) -> Obstacles:
         """Every remote vehicle heard of within ``forget_s``, its separation grown by its age."""
-        tables = []
+        tables, names = [], []
         for shard in list(self._shards):
             table = self._shards[shard]
             live = now_unix_s - table.t_unix <= self.forget_s
@@ -164,15 +193,16 @@ class RemoteFleet:
                     del self._shards[shard]
                     continue
             tables.append(table)
+            names.append(np.full(len(table.ids), shard))
         if not tables:
             return Obstacles.none()
-        pos = np.concatenate([t.pos for t in tables])
-        vel = np.concatenate([t.vel for t in tables])
-        age = np.maximum(now_unix_s - np.concatenate([t.t_unix for t in tables]), 0.0)
+        ids, pos, vel, vel_des, d_sep, t_unix, coop = (
+            np.concatenate(column) for column in zip(*(t.columns() for t in tables), strict=True))
+        age = np.maximum(now_unix_s - t_unix, 0.0)
         speed = np.linalg.norm(vel[:, :2], axis=1)
         growth = 2.0 * np.minimum(speed * age, self.uncertainty_cap_m)
-        return Obstacles(pos, vel, np.concatenate([t.d_sep for t in tables]) + growth, age,
-                         np.concatenate([t.coop for t in tables]))
+        return Obstacles(pos, vel, vel_des, d_sep + growth, age, coop, np.concatenate(names),
+                         ids, self.own_shard)
 
 
 def nearest_m(pos_ned_m: np.ndarray, present: np.ndarray, obstacles: Obstacles,

@@ -1,11 +1,13 @@
 """Shards on Zenoh: this daemon's vehicle states out, the other shards' in (docs/sharding.md).
 
 Wire format of ``drca/<fleet>/shard/<id>/states`` (little-endian, one message per tick):
-a 16-byte header ``magic "DRSH", version u8 (1), reserved u8, count u16, stamp f64`` (the
-sender's Unix time at publication), then ``count`` records of :data:`RECORD` (68 bytes each):
+a 16-byte header ``magic "DRSH", version u8 (2), reserved u8, count u16, stamp f64`` (the
+sender's Unix time at publication), then ``count`` records of :data:`RECORD` (92 bytes each):
 system id, flags (bit 0: the vehicle is flown on DRCA setpoints this tick, it does its half of
-every pair; the other bits reserved, zero), position and velocity [m, m/s; NED, fleet frame],
-separation [m] and the Unix time the state was measured. A message of any other length, magic
+every pair; the other bits reserved, zero), position, velocity and the velocity its shard wants
+it to fly (v_d, as of its last tick) [m, m/s; NED, fleet frame], separation [m] and the Unix
+time the state was measured. (Version 1 had no v_d: every shard took a remote vehicle for one
+flying as it wanted, never blocked.) A message of any other length, magic
 or version is refused whole (:class:`WireError`); a record that fails the gate costs that
 vehicle's sample only (gcs.core.remote_fleet).
 
@@ -33,12 +35,13 @@ from gcs.core.remote_fleet import Obstacles, RemoteFleet, nearest_m
 from gcs.errors import GcsError
 from gcs.settings import Settings, ShardSettings
 
-MAGIC, VERSION = b"DRSH", 1
+MAGIC, VERSION = b"DRSH", 2
 HEADER = struct.Struct("<4sBBHd")
 #: RECORD flags bit: the vehicle is flown on DRCA setpoints (cooperates in avoidance).
 FLAG_COOPERATING = 1
 RECORD = np.dtype([("sys_id", "<u2"), ("flags", "<u2"), ("pos_ned_m", "<f8", (3,)),
-                   ("vel_ned_m_s", "<f8", (3,)), ("d_sep_m", "<f8"), ("t_unix_s", "<f8")])
+                   ("vel_ned_m_s", "<f8", (3,)), ("vel_des_ned_m_s", "<f8", (3,)),
+                   ("d_sep_m", "<f8"), ("t_unix_s", "<f8")])
 #: Samples of the oldest remote state used per tick kept for the age percentiles.
 AGE_WINDOW_TICKS = 30_000
 
@@ -56,11 +59,12 @@ class States:
 
 
 def encode(sys_id: np.ndarray, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
-           d_sep_m: np.ndarray, t_unix_s: np.ndarray, cooperating: np.ndarray,
-           stamp_unix_s: float) -> bytes:
+           vel_des_ned_m_s: np.ndarray, d_sep_m: np.ndarray, t_unix_s: np.ndarray,
+           cooperating: np.ndarray, stamp_unix_s: float) -> bytes:
     rec = np.zeros(len(sys_id), RECORD)
     rec["flags"] = np.where(cooperating, FLAG_COOPERATING, 0)
     rec["sys_id"], rec["pos_ned_m"], rec["vel_ned_m_s"] = sys_id, pos_ned_m, vel_ned_m_s
+    rec["vel_des_ned_m_s"] = vel_des_ned_m_s
     rec["d_sep_m"], rec["t_unix_s"] = d_sep_m, t_unix_s
     return HEADER.pack(MAGIC, VERSION, 0, len(rec), stamp_unix_s) + rec.tobytes()
 
@@ -113,7 +117,7 @@ class ShardLink:
                  unix_clock: Callable[[], float] = time.time) -> None:
         assert settings.id is not None
         self.settings, self.fleet, self.now = settings, fleet, unix_clock
-        self.remote = RemoteFleet(forget_s=settings.forget_s)
+        self.remote = RemoteFleet(forget_s=settings.forget_s, own_shard=settings.id)
         self._lock = threading.Lock()
         self._inbox: dict[str, bytes] = {}
         self.counts = {"sent": 0, "received": 0, "superseded": 0, "refused_not_peer": 0,
@@ -152,16 +156,18 @@ class ShardLink:
             self._inbox[shard] = payload
 
     # ---- the loop's tick -----------------------------------------------------------------
-    def exchange(self, ids: list[int], snap: FleetSnapshot,
-                 cooperating: np.ndarray) -> Obstacles:
+    def exchange(self, ids: list[int], snap: FleetSnapshot, cooperating: np.ndarray,
+                 vel_des_ned_m_s: np.ndarray) -> Obstacles:
         """Publish our vehicles' states (the known ones; ``cooperating``: (N,) flown on DRCA
-        setpoints) and return the remote obstacles."""
+        setpoints; ``vel_des_ned_m_s``: (N, 3) the velocity each is to fly) and return the
+        remote obstacles."""
         now = self.now()
         known = np.isfinite(snap.pos_ned_m).all(axis=1) & np.isfinite(snap.age_s)
         rows = np.flatnonzero(known)
         rows = rows[np.argsort(np.asarray(ids)[rows], kind="stable")]   # by id: the receiver's
         payload = encode(np.asarray(ids)[rows], snap.pos_ned_m[rows],    # table order
-                         np.nan_to_num(snap.vel_ned_m_s[rows]), snap.d_sep_m[rows],
+                         np.nan_to_num(snap.vel_ned_m_s[rows]),
+                         np.nan_to_num(np.asarray(vel_des_ned_m_s)[rows]), snap.d_sep_m[rows],
                          now - snap.age_s[rows], np.asarray(cooperating, bool)[rows], now)
         try:
             self._pub.put(payload)
@@ -180,8 +186,8 @@ class ShardLink:
                 continue
             r = states.records
             self.remote.update(shard, r["sys_id"], r["pos_ned_m"], r["vel_ned_m_s"],
-                               r["d_sep_m"], r["t_unix_s"], (r["flags"] & FLAG_COOPERATING) > 0,
-                               now)
+                               r["vel_des_ned_m_s"], r["d_sep_m"], r["t_unix_s"],
+                               (r["flags"] & FLAG_COOPERATING) > 0, now)
         return self.remote.obstacles(now)
 
     def observe(self, pos_ned_m: np.ndarray, present: np.ndarray, obstacles: Obstacles,

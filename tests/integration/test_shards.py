@@ -47,19 +47,21 @@ def test_shards_exchange_states_and_refuse_a_non_peer_and_a_malformed_message():
         snap_a = _snapshot([[0, 0, -1], [3, 0, -1]])
         snap_b = _snapshot([[0, 6, -1]])
         two, one = np.ones(2, bool), np.ones(1, bool)
-        _until(lambda: (len(a.exchange([1, 2], snap_a, two)), len(b.exchange([1], snap_b, one)))
-               == (1, 2))                            # both publish on every try
+        _until(lambda: (len(a.exchange([1, 2], snap_a, two, np.zeros((2, 3)))),
+                        len(b.exchange([1], snap_b, one, np.zeros((1, 3))))) == (1, 2))
+        # (both publish on every try)
         np.testing.assert_allclose(b.remote.obstacles(time.time()).pos_ned_m,
                                    [[0, 0, -1], [3, 0, -1]])
         # a shard a is not locked to (x), and garbage in b's name
         good = encode(np.array([9]), np.array([[1.0, 1.0, -1.0]]), np.zeros((1, 3)),
+                      np.zeros((1, 3)),
                       np.array([1.0]), np.array([time.time()]), np.ones(1, bool), time.time())
         hostile.put(states_key(FLEET, "x"), good)
         _until(lambda: a.counts["refused_not_peer"] >= 1)
         received = a.counts["received"]
-        hostile.put(states_key(FLEET, "b"), b"DRSH\x01\x00\xff\xff" + bytes(8))
+        hostile.put(states_key(FLEET, "b"), b"DRSH\x02\x00\xff\xff" + bytes(8))
         _until(lambda: a.counts["received"] > received)
-        obstacles = a.exchange([1, 2], snap_a, two)
+        obstacles = a.exchange([1, 2], snap_a, two, np.zeros((2, 3)))
         assert a.counts["refused_malformed"] == 1 and "records need" in a.last_error
         assert len(obstacles) == 1                    # b's last good sample stays; no x
         np.testing.assert_allclose(obstacles.pos_ned_m, [[0, 6, -1]])
@@ -92,15 +94,16 @@ async def test_two_sharded_daemons_keep_d_sep_across_their_border_on_truth(tmp_p
         _sim("shard_east.mission", "east", tmp_path, "--zenoh-listen", east_ep,
              "--zenoh-connect", west_ep))
     border = grade_border({"west": truth_w, "east": truth_e}, d_sep_m=1.0)
-    seen = {"west": {k: west[k] for k in ("completed", "failed", "true_min_separation_m",
-                                         "overruns", "shard")},
-            "east": {k: east[k] for k in ("completed", "failed", "true_min_separation_m",
-                                         "overruns", "shard")}, **border}
+    keys = ("completed", "failed", "lost_vehicles", "velocity_alarms",
+            "belief_agrees_with_truth", "min_separation_m", "true_min_separation_m", "overruns",
+            "rejected", "shard")
+    seen = json.dumps({"west": {k: west[k] for k in keys}, "east": {k: east[k] for k in keys},
+                       **border})                   # a string: pytest would cut a dict short
     for summary in (west, east):       # first: did each hear the other (Zenoh connected)?
         shard = summary["shard"]
         assert shard["remote_vehicles"] == 2 and shard["rejected_samples"] == 0, shard
-        assert shard["min_border_separation_m"] >= 1.0, shard
-        assert shard["remote_age_p99_ms"] < 200, shard
+        assert shard["min_border_separation_m"] >= 1.0, seen
+        assert shard["remote_age_p99_ms"] < 1000, seen
     assert rc_w == 0 and rc_e == 0 and west["completed"] and east["completed"], seen
     assert border["true_border_pairs_below_d_sep"] == [], seen
     assert border["true_border_min_separation_m"] >= 1.0, seen

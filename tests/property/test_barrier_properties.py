@@ -146,3 +146,18 @@ def test_pruned_pairs_could_never_bind(fleet):
     dropped = np.array([(o, t) not in kept_pairs for o, t in
                         zip(full[2].tolist(), full[3].tolist(), strict=True)], bool)
     assert np.all(full[1][dropped] <= -PARAMS.u_max_m_s2)
+
+
+def test_a_pair_keeps_the_mean_of_its_per_vehicle_separations():
+    """A stale vehicle's separation is grown (gcs.core.fleet_state; a remote one's by its age):
+    the filter keeps that pair's D, not params.d_sep_m's. A wants to fly north into B, 2 m
+    away; with both at d_sep 1 m it may, with B's grown to 3 m (pair D 2.2 m) it may not."""
+    pos = np.array([[0.0, 0.0], [2.0, 0.0]])
+    vel = np.zeros((2, 2))
+    v_d = np.array([[1.0, 0.0], [0.0, 0.0]])
+    u_d = (v_d - vel) / PARAMS.vel_tau_s
+    north = {}
+    for d_sep in ((1.0, 1.0), (1.0, 3.0)):
+        res = drca.step(pos, vel, u_d, PARAMS, d_sep_m=np.array(d_sep), vel_des_ne_m_s=v_d)
+        north[d_sep[1]] = float(res.u_ne_m_s2[0, 0])
+    assert north[1.0] > 0.5 and north[3.0] <= 0.0, north

@@ -21,18 +21,29 @@ DT_S = 0.02
 NOW = 1.8e9
 
 
-def _one(sys_id=1, pos=(0.0, 0.0, -1.0), vel=(1.0, 0.0, 0.0), d_sep=1.0, t=NOW, coop=True):
-    return (np.array([sys_id]), np.array([pos]), np.array([vel]), np.array([d_sep]),
-            np.array([t]), np.array([coop]))
+def _one(sys_id=1, pos=(0.0, 0.0, -1.0), vel=(1.0, 0.0, 0.0), vel_des=(1.0, 0.0, 0.0),
+         d_sep=1.0, t=NOW, coop=True):
+    return (np.array([sys_id]), np.array([pos]), np.array([vel]), np.array([vel_des]),
+            np.array([d_sep]), np.array([t]), np.array([coop]))
+
+
+def _obstacles(pos, vel=None, d_sep=None) -> Obstacles:
+    """Cooperating remote vehicles of shard "b" (ids 1..M), sampled now."""
+    pos = np.asarray(pos, float)
+    m = len(pos)
+    vel = np.zeros((m, 3)) if vel is None else np.asarray(vel, float)
+    return Obstacles(pos, vel, vel.copy(), np.ones(m) if d_sep is None else d_sep, np.zeros(m),
+                     np.ones(m, bool), np.full(m, "b"), np.arange(1, m + 1), "a")
 
 
 def test_states_round_trip_and_a_wrong_message_is_refused_whole():
-    ids, pos, vel, d_sep, t, coop = _one()
-    payload = encode(ids, pos, vel, d_sep, t, coop, NOW)
+    ids, pos, vel, vel_des, d_sep, t, coop = _one(vel_des=(0.5, -0.5, 0.0))
+    payload = encode(ids, pos, vel, vel_des, d_sep, t, coop, NOW)
     assert len(payload) == HEADER.size + RECORD.itemsize
     states = decode(payload)
     assert states.stamp_unix_s == NOW and states.records["sys_id"].tolist() == [1]
     np.testing.assert_array_equal(states.records["pos_ned_m"], pos)
+    np.testing.assert_array_equal(states.records["vel_des_ned_m_s"], vel_des)
     assert states.records["flags"].tolist() == [FLAG_COOPERATING]
     with pytest.raises(WireError, match="records need"):
         decode(payload[:-1])
@@ -54,8 +65,8 @@ def test_any_bytes_decode_or_raise_wire_error_and_the_table_keeps_only_plausible
         return
     remote = RemoteFleet()
     r = states.records
-    remote.update("b", r["sys_id"], r["pos_ned_m"], r["vel_ned_m_s"], r["d_sep_m"],
-                  r["t_unix_s"], r["flags"] & FLAG_COOPERATING > 0, NOW)
+    remote.update("b", r["sys_id"], r["pos_ned_m"], r["vel_ned_m_s"], r["vel_des_ned_m_s"],
+                  r["d_sep_m"], r["t_unix_s"], r["flags"] & FLAG_COOPERATING > 0, NOW)
     obs = remote.obstacles(NOW)
     assert np.isfinite(obs.pos_ned_m).all() and np.isfinite(obs.d_sep_m).all()
     assert (obs.age_s >= 0).all() and remote.stats.samples + remote.stats.rejected_samples \
@@ -64,12 +75,13 @@ def test_any_bytes_decode_or_raise_wire_error_and_the_table_keeps_only_plausible
 
 @pytest.mark.parametrize(("field", "value"), [
     ("pos", (np.nan, 0.0, -1.0)), ("pos", (5000.0, 0.0, -1.0)), ("vel", (100.0, 0.0, 0.0)),
+    ("vel_des", (0.0, np.nan, 0.0)), ("vel_des", (0.0, 100.0, 0.0)),
     ("d_sep", -1.0), ("d_sep", np.inf), ("t", NOW + FUTURE_TOLERANCE_S + 1.0)])
 def test_a_refused_sample_costs_that_sample_only(field, value):
     remote = RemoteFleet()
     remote.update("b", *_one(), now_unix_s=NOW)
-    bad = {"sys_id": 1, "pos": (0.0, 0.0, -1.0), "vel": (1.0, 0.0, 0.0), "d_sep": 1.0,
-           "t": NOW + 0.1, field: value}
+    bad = {"sys_id": 1, "pos": (0.0, 0.0, -1.0), "vel": (1.0, 0.0, 0.0),
+           "vel_des": (1.0, 0.0, 0.0), "d_sep": 1.0, "t": NOW + 0.1, field: value}
     assert remote.update("b", *_one(**bad), now_unix_s=NOW + 0.1) == 0
     assert remote.stats.rejected_samples == 1
     np.testing.assert_array_equal(remote.obstacles(NOW + 0.1).pos_ned_m, [[0.0, 0.0, -1.0]])
@@ -136,7 +148,7 @@ def _fly_two(params: DrcaParams, exchange: bool) -> float:
         t, unix = k * DT_S, NOW + k * DT_S
         if exchange:               # each publishes its state; each avoids the other's last one
             for me, other in ((a, b), (b, a)):
-                me.remote.update("other", np.array([1]), other.pos, other.vel,
+                me.remote.update("other", np.array([1]), other.pos, other.vel, other.vel,
                                  np.array([params.d_sep_m]), np.array([unix]),
                                  np.array([True]), unix)
         a_obs = a.remote.obstacles(unix) if exchange else None
@@ -161,10 +173,7 @@ def test_a_grounded_remote_vehicle_is_not_avoided():
     params = DrcaParams()
     fleet = FleetController([1], params)
     fleet.hold(0)
-    grounded = Obstacles(np.array([[0.5, 0.0, 0.0]]), np.zeros((1, 3)), np.array([1.0]),
-                         np.zeros(1), np.ones(1, bool))
-    flying = Obstacles(np.array([[0.5, 0.0, -1.0]]), np.zeros((1, 3)), np.array([1.0]),
-                       np.zeros(1), np.ones(1, bool))
+    grounded, flying = _obstacles([[0.5, 0.0, 0.0]]), _obstacles([[0.5, 0.0, -1.0]])
     here = np.array([[0.0, 0.0, -1.0]])
     for obs, in_bound in ((grounded, False), (flying, True)):
         out = fleet.step(Snapshot(0.0, here, np.zeros((1, 3)), np.zeros(1, bool),
@@ -180,7 +189,28 @@ def test_nearest_border_distance_is_the_brute_force_minimum(n, m, seed):
     own = rng.uniform(-1000, 1000, (n, 3))
     other = own[rng.integers(0, n, m)] + rng.normal(0, 0.5, (m, 3))   # some of them close
     present, other_present = rng.random(n) < 0.8, rng.random(m) < 0.8
-    obs = Obstacles(other, np.zeros((m, 3)), np.ones(m), np.zeros(m), np.ones(m, bool))
+    obs = _obstacles(other)
     brute = [np.linalg.norm(a[:2] - b[:2]) for a in own[present] for b in other[other_present]]
     got = nearest_m(own, present, obs, other_present)
     assert got == np.inf if not brute else abs(got - min(brute)) < 1e-6
+
+
+def test_a_blocked_border_pair_yields_in_one_order_in_both_shards():
+    """Two vehicles of shards a and b want to fly through each other and stand blocked, 1.3 m
+    apart. Each shard sees its own vehicle as row 0 and the other's as row 1; deadlock
+    breaking must still pick the same one to back off in both (with the row index as the
+    order, both backed off, then both came back: a limit cycle at the border)."""
+    params = DrcaParams(**DAEMON_DRCA)
+    here, there = np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.3, -1.0])
+    backs_off = {}
+    for me, other, pos, heading in (("a", "b", (here, there), 1.0),
+                                    ("b", "a", (there, here), -1.0)):
+        fleet = FleetController([1], params)
+        want = np.array([[0.0, heading, 0.0]])                 # v_d: through the other
+        obs = Obstacles(pos[1][None, :], np.zeros((1, 3)), -want, np.ones(1), np.zeros(1),
+                        np.ones(1, bool), np.array([other]), np.array([1]), me)
+        out = fleet._avoid_with(obs, pos[0][None, :], np.zeros((1, 3)), want,
+                                np.ones(1, bool), None)
+        u = out.drca.u_ne_m_s2[0]
+        backs_off[me] = bool(u[1] * heading < -0.5)          # accelerating away from the other
+    assert sorted(backs_off.values()) == [False, True], backs_off
