@@ -49,12 +49,15 @@ browser-deps:
 
 # pytest-xdist: most networked tests sleep in real time, so 4 workers pay off on 2 cores;
 # --dist loadgroup keeps a module's shared fixture on one worker (tests/conftest.py).
+# Tests marked `alone` run four real-time processes each (two sharded daemons, two simulators):
+# beside three other workers on 2 cores their mocap arrives 0.25 s late, so they run afterwards.
 PYTEST_WORKERS ?= 4
 test: $(STAMP) browser-deps
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 	$(BIN)/lint-imports
-	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup
+	$(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadgroup -m "not sitl and not alone"
+	$(BIN)/python -m pytest -q -m "alone and not sitl"
 
 # Real autopilots (docs/autopilots.md): tests/sitl cold-starts ArduCopter SITL instances and flies
 # them through `drca-gcs run --config`. Not part of `make test` (pytest deselects marker sitl).

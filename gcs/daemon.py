@@ -507,8 +507,12 @@ class ControlLoop:
         tel_fresh = self.tel_age_s <= self.settings.telemetry_timeout_s
         valid = tel_fresh & (np.array(snap.source) == "mocap") & self.fusion.telemetry_ok
         reported = np.where(valid[:, None], reported, 0.0)   # only checked samples go on
+        # what the vehicle may have changed between the two measurements (a late mocap frame)
+        apart_s = np.maximum(self.tracker.measurement_age_s(), self.tel_age_s)
+        slack = self.params.u_max_m_s2 * np.where(valid, apart_s, 0.0)
         raised = self.monitor.update(reported, snap.vel_ned_m_s[:, :2], valid,
-                                     self.params.tick_s, commanded_vel_ne_m_s=commanded_ne_m_s)
+                                     self.params.tick_s, commanded_vel_ne_m_s=commanded_ne_m_s,
+                                     slack_m_s=slack)
         for i in np.flatnonzero(raised):
             sys_id = self.ids[i]
             self.state.alarms.add(sys_id)

@@ -67,6 +67,9 @@ class MocapTracker:
         self.offset_m = np.array(settings.offset_m, dtype=float)
         self.filter = AlphaBetaFilter(len(body_ids))
         self.rx_t_s = np.full(len(body_ids), -np.inf)
+        self.late_s = np.zeros(len(body_ids))
+        """(N,) how much later than the learnt sender clock each body's last frame arrived [s]:
+        its measurement was this much older than its arrival (a delayed network or sender)."""
         self.quat_wxyz = np.full((len(body_ids), 4), np.nan)
         """(N, 4) each body's newest attitude [w, x, y, z; body FLU -> mocap frame]."""
         self.stats = MocapStats()
@@ -146,11 +149,18 @@ class MocapTracker:
         self.quat_wxyz[idx] = quat
         self.last_rx_s = rx_s
         self.rx_t_s[idx] = rx_s
+        assert self._offset_s is not None                    # learnt by _clock_ok
+        self.late_s[idx] = max(rx_s - frame_t_s - self._offset_s, 0.0)
         self.frame_used.set()
 
     def age_s(self) -> np.ndarray:
         """(N,) seconds since each body's last frame arrived (inf: never)."""
         return self._now_s() - self.rx_t_s
+
+    def measurement_age_s(self) -> np.ndarray:
+        """(N,) seconds since each body's last frame was measured: its arrival age plus how
+        late it arrived (inf: never)."""
+        return self.age_s() + self.late_s
 
 
 class _Protocol(asyncio.DatagramProtocol):

@@ -82,6 +82,7 @@ async def _sim(mission: str, shard: str, tmp: Path, *zenoh_flags: str):
     return proc.returncode, json.loads(out), log.with_suffix(".truth")
 
 
+@pytest.mark.alone                 # four real-time processes: not beside other tests (Makefile)
 @pytest.mark.asyncio
 async def test_two_sharded_daemons_keep_d_sep_across_their_border_on_truth(tmp_path):
     """Each daemon flies two sitl-mock vehicles head-on into the other's two (0.3 m lateral
@@ -103,7 +104,7 @@ async def test_two_sharded_daemons_keep_d_sep_across_their_border_on_truth(tmp_p
         shard = summary["shard"]
         assert shard["remote_vehicles"] == 2 and shard["rejected_samples"] == 0, shard
         assert shard["min_border_separation_m"] >= 1.0, seen
-        assert shard["remote_age_p99_ms"] < 1000, seen
+        assert shard["remote_age_p99_ms"] < 200, seen
     assert rc_w == 0 and rc_e == 0 and west["completed"] and east["completed"], seen
     assert border["true_border_pairs_below_d_sep"] == [], seen
     assert border["true_border_min_separation_m"] >= 1.0, seen

@@ -191,3 +191,31 @@ def test_setpoint_gate_passes_drca_output_and_refuses_absurd_values(path):
     broken[0, 0], broken[1, 1] = np.nan, 1e30
     out.setpoint_vel_ned_m_s[2, 2] = 40.0
     assert setpoints_sane(out, params).tolist() == [False, False, False, True, True, True]
+
+
+def test_a_late_frame_counts_its_lateness_in_the_measurement_age():
+    """A frame 0.19 s late (within the late tolerance) is used, and the tracker knows that it
+    describes the body as it was 0.19 s before it arrived."""
+    clock = Clock()
+    tracker = MocapTracker([1], MocapSettings(), clock)
+    _fly(tracker, clock, 0, 10, 0)
+    assert tracker.measurement_age_s()[0] == pytest.approx(0.0, abs=1e-9)
+    clock.t += 0.2        # frame 10 is due 0.01 s after frame 9: it arrives 0.19 s late
+    tracker.feed(_frame(10, 100_000, north_m=0.05))
+    assert tracker.stats.late_frames == 0 and tracker.age_s()[0] == pytest.approx(0.0)
+    assert tracker.measurement_age_s()[0] == pytest.approx(0.19, abs=1e-6)
+
+
+def test_the_monitor_allows_what_a_vehicle_can_change_between_late_measurements():
+    """A vehicle accelerating at 1.4 m/s^2 whose mocap frames describe it 0.3 s late reads
+    0.42 m/s slower on mocap than it reports: with the slack for 0.3 s at 2.83 m/s^2 that is no
+    disagreement; the same error with fresh frames (no slack) is one."""
+    for slack, trips in ((2.83 * 0.3, False), (0.0, True)):
+        mon = VelocityMonitor(1)
+        for k in range(100):
+            true_v = min(1.4 * k * 0.02, 1.0)
+            mocap_v = max(true_v - 0.42, 0.0)
+            mon.update(np.array([[true_v, 0.0]]), np.array([[mocap_v, 0.0]]), np.array([True]),
+                       0.02, commanded_vel_ne_m_s=np.array([[1.0, 0.0]]),
+                       slack_m_s=np.array([slack]))
+        assert bool(mon.alarm[0]) is trips, slack
