@@ -1,18 +1,31 @@
-"""The daemon's flight log, written by a thread of its own so the control tick never waits on it.
+"""The daemon's flight log, written by a process of its own so the control tick never waits on it.
 
 Encoding one tick for Foxglove costs about one MCAP message per vehicle (≈ 3.3 ms at 100
-vehicles on this machine with orjson, most of it mcap's own per-message work); the tick only
-hands its arrays over. Records keep their order (one queue, one writer thread). ``close`` drains the
-queue, so a clean stop loses nothing; a kill -9 loses what is queued plus the open chunk
-(≤ 0.5 s). The arrays handed over must not be modified afterwards: each tick's are new.
+vehicles on this machine with orjson, most of it mcap's own per-message work). On a thread of
+the daemon's process that work held the interpreter's lock the loop needed: a mocap frame that
+arrived while the writer ran waited for it (py-spy, 100 vehicles: the writer took 17 % of the
+samples, as much as the tick itself). So the writer runs in a child process (spawned: the
+daemon has Zenoh's and asyncio's threads, which a fork would copy half-way); the tick only
+hands its arrays over (a multiprocessing queue: pickled by the queue's feeder thread, about
+0.05 ms a tick at 100 vehicles).
+
+Records keep their order (one queue, one writer). ``close`` drains the queue, so a clean stop
+loses nothing; a kill -9 of the daemon loses what is queued plus the open chunk (≤ 0.5 s): the
+writer sees its parent gone, writes what it has and closes the file. The writer ignores SIGINT
+and SIGTERM (a terminal's Ctrl-C and a service manager's stop reach the whole process group):
+the daemon stops it once the loop has logged its last record. The arrays handed over must not be
+modified afterwards: each tick's are new.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import multiprocessing as mp
+import os
 import queue
-import sys
-import threading
+import signal
+import time
 from pathlib import Path
 from typing import Any
 
@@ -20,15 +33,57 @@ from gcs.log.flightlog import FlightLogWriter
 
 log = logging.getLogger(__name__)
 
-#: The interpreter's thread switch interval while a background log runs [s]: the loop thread
-#: waits at most this long for the GIL the writer holds (Python's default is 5 ms).
-SWITCH_INTERVAL_S = 0.0005
-#: Ticks the queue holds before a tick record is dropped (counted) rather than block the loop.
+#: Ticks the queue holds before a tick record is dropped (counted) rather than grow without end.
 QUEUE_TICKS = 500
+#: How long ``close`` waits for the writer to drain [s] before it is terminated.
+CLOSE_TIMEOUT_S = 60.0
+#: The writer checks this often that its parent is alive [s].
+PARENT_POLL_S = 1.0
+
+_Item = tuple[str, tuple[Any, ...], dict[str, Any]] | None
+
+
+def _serve(items: mp.Queue[_Item], path: str, kwargs: dict[str, Any], parent: int) -> None:
+    """The writer process: apply every queued call to the writer, in order, until None."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    writer = FlightLogWriter(path, **kwargs)
+    meta: dict[str, Any] | None = None
+    while True:
+        try:
+            item = items.get(timeout=PARENT_POLL_S)
+        except queue.Empty:
+            if os.getppid() != parent:           # the daemon died without closing us
+                break
+            continue
+        if item is None:
+            break
+        name, args, fields = item
+        try:
+            if name == "meta":
+                meta = args[0]
+            if name == "rotate":                 # close the file, open the next: same anchor
+                writer = _rotate(writer, kwargs, meta, *args)
+            else:
+                getattr(writer, name)(*args, **fields)
+        except Exception:  # one record's failure must not stop the others
+            log.exception("flight log: %s failed", name)
+    writer.close()
+
+
+def _rotate(old: FlightLogWriter, kwargs: dict[str, Any], meta: dict[str, Any] | None,
+            path: str, t_s: float) -> FlightLogWriter:
+    old.close()
+    rest = {k: v for k, v in kwargs.items() if k not in ("start_unix_ns", "anchor_unix_ns")}
+    new = FlightLogWriter(path, anchor_unix_ns=old.anchor_unix_ns,
+                          start_unix_ns=old.unix_ns(t_s), **rest)
+    if meta is not None:
+        new.meta(meta)
+    return new
 
 
 class BackgroundFlightLog:
-    """FlightLogWriter's interface (meta, tick, event, statustext, close) on a writer thread.
+    """FlightLogWriter's interface (meta, tick, event, statustext, close) on a writer process.
 
     ``rotate_every_s``: from the first tick, a new file every this many seconds of loop time,
     ``NAME.1.mcap``, ``NAME.2.mcap``, ... beside ``NAME.mcap``; each starts with the meta
@@ -38,51 +93,37 @@ class BackgroundFlightLog:
 
     def __init__(self, path: str | Path, *, rotate_every_s: float | None = None,
                  **kwargs: Any) -> None:
-        self._writer = FlightLogWriter(path, **kwargs)
-        self.path = self.first_path = self._writer.path
-        self._kwargs, self._meta = kwargs, None
+        self.path = self.first_path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        start_ns, anchor_ns = kwargs.get("start_unix_ns"), kwargs.get("anchor_unix_ns")
+        self._anchor_ns: int | None = anchor_ns if anchor_ns is not None else start_ns
+        """Unix ns of loop time 0, as FlightLogWriter takes it: given, or at the first record
+        with a loop time (taken here, on the loop's thread, not when the writer gets to it)."""
+        kwargs["start_unix_ns"] = time.time_ns() if start_ns is None else start_ns
+        kwargs["anchor_unix_ns"] = self._anchor_ns or kwargs["start_unix_ns"]   # until told
         self.rotate_every_s, self.files = rotate_every_s, 1
         self._next_rotation_s: float | None = None
         self.dropped_ticks = 0
-        self._queue: queue.Queue[tuple[str, tuple[Any, ...], dict[str, Any]] | None] = \
-            queue.Queue()
-        self._anchored = False
-        self._old_interval = sys.getswitchinterval()
-        sys.setswitchinterval(min(self._old_interval, SWITCH_INTERVAL_S))
-        self._thread = threading.Thread(target=self._run, name="flight-log", daemon=True)
-        self._thread.start()
+        ctx = mp.get_context("spawn")
+        self._queue: mp.Queue[_Item] = ctx.Queue()
+        self._process = ctx.Process(target=_serve, name="flight-log", daemon=True,
+                                    args=(self._queue, str(self.path), kwargs, os.getpid()))
+        self._process.start()
+        self._closed = False
 
-    def _run(self) -> None:
-        while (item := self._queue.get()) is not None:
-            name, args, kwargs = item
-            try:     # the writer is looked up here: a rotation replaces it on this thread
-                method = self._rotate if name == "rotate" else getattr(self._writer, name)
-                method(*args, **kwargs)
-            except Exception:  # a log failure must never reach the loop
-                log.exception("flight log: %s failed", name)
+    def _submit(self, name: str, *args: Any, **fields: Any) -> None:
+        self._queue.put((name, args, fields))
 
-    def _submit(self, name: str, *args: Any, **kwargs: Any) -> None:
-        self._queue.put((name, args, kwargs))
+    def _anchor(self, t_s: float) -> None:
+        if self._anchor_ns is None:
+            self._anchor_ns = time.time_ns() - round(t_s * 1e9)
+            self._submit("anchor_at", self._anchor_ns)
 
     def meta(self, record: dict[str, Any]) -> None:
-        self._meta = record
         self._submit("meta", record)
 
-    def _rotate(self, path: Path, t_s: float) -> None:
-        """On the writer thread: close the file, open ``path`` (started at loop time ``t_s``)
-        with the same anchor and meta."""
-        old = self._writer
-        old.close()
-        kwargs = {k: v for k, v in self._kwargs.items() if k != "start_unix_ns"}
-        self._writer = FlightLogWriter(path, anchor_unix_ns=old.anchor_unix_ns,
-                                       start_unix_ns=old.unix_ns(t_s), **kwargs)
-        if self._meta is not None:
-            self._writer.meta(self._meta)
-
     def tick(self, t_s: float, record: dict[str, Any]) -> None:
-        if not self._anchored:           # Unix time of loop time 0, taken on the loop's thread
-            self._writer.unix_ns(t_s)
-            self._anchored = True
+        self._anchor(t_s)
         if self.rotate_every_s is not None:
             if self._next_rotation_s is None:
                 self._next_rotation_s = t_s + self.rotate_every_s
@@ -90,25 +131,36 @@ class BackgroundFlightLog:
                 self._next_rotation_s += self.rotate_every_s
                 self.path = self.first_path.with_suffix(f".{self.files}.mcap")
                 self.files += 1
-                self._submit("rotate", self.path, t_s)
+                self._submit("rotate", str(self.path), t_s)
         if self._queue.qsize() > QUEUE_TICKS:
             self.dropped_ticks += 1
             return
         self._submit("tick", t_s, record)
 
     def event(self, t_s: float, kind: str, **fields: Any) -> None:
+        self._anchor(t_s)
         self._submit("event", t_s, kind, **fields)
 
     def statustext(self, t_s: float, vehicle: int, severity: int | None, text: str) -> None:
+        self._anchor(t_s)
         self._submit("statustext", t_s, vehicle, severity, text)
 
     def close(self) -> None:
-        if not self._thread.is_alive():
+        if self._closed:
             return
-        self._queue.put(None)
-        self._thread.join()
-        self._writer.close()
-        sys.setswitchinterval(self._old_interval)
+        self._closed = True
+        with contextlib.suppress(ValueError, OSError):     # the queue is already broken
+            self._queue.put(None)
+        self._queue.close()
+        self._queue.join_thread()                 # everything handed over is in the pipe
+        self._process.join(CLOSE_TIMEOUT_S)
+        if self._process.is_alive():
+            log.error("flight log: the writer did not finish within %.0f s; stopped",
+                      CLOSE_TIMEOUT_S)
+            self._process.terminate()
+            self._process.join()
+        elif self._process.exitcode:
+            log.error("flight log: the writer exited with code %s", self._process.exitcode)
         if self.dropped_ticks:
             log.warning("flight log: %d tick records dropped (the writer fell behind)",
                         self.dropped_ticks)

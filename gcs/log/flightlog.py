@@ -134,6 +134,10 @@ class FlightLogWriter:
         """Unix ns of loop time 0 (None before the first tick when not given)."""
         return self._anchor_ns
 
+    def anchor_at(self, unix_ns: int) -> None:
+        """Loop time 0 is Unix ``unix_ns`` (taken by the caller at its first tick)."""
+        self._anchor_ns = int(unix_ns)
+
     def unix_ns(self, t_s: float) -> int:
         """log_time of loop time ``t_s`` [Unix ns]."""
         if self._anchor_ns is None:
