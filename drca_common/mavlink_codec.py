@@ -18,7 +18,10 @@ import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
+import numpy as np
 from pymavlink.dialects.v20 import common as mav
+
+from drca_common import setpoint_frames
 
 SIGNING_EPOCH_UNIX_S = 1420070400
 """MAVLink signing timestamps count 10 µs units since 2015-01-01 00:00 UTC."""
@@ -217,6 +220,26 @@ class Codec:
         data: bytes = msg.pack(m)
         m.seq = (m.seq + 1) % 256
         return data
+
+    @property
+    def signs(self) -> bool:
+        """Outgoing frames are signed (each packs through :meth:`encode_one`)."""
+        return bool(self.mav.signing.sign_outgoing)
+
+    def take_seqs(self, k: int) -> np.ndarray:
+        """The next ``k`` sequence numbers, as :meth:`encode_one` would use them (for frames
+        encoded elsewhere: drca_common.setpoint_frames)."""
+        m = self.mav
+        seqs: np.ndarray = (m.seq + np.arange(k)) % 256
+        m.seq = (m.seq + k) % 256
+        return seqs
+
+    def velocity_message(self, target_system: int, vel_ned_m_s: np.ndarray
+                         ) -> mav.MAVLink_message:
+        """The setpoint drca_common.setpoint_frames encodes, as a pymavlink message."""
+        return mav.MAVLink_set_position_target_local_ned_message(
+            0, int(target_system), 1, mav.MAV_FRAME_LOCAL_NED, setpoint_frames.MASK_VELOCITY,
+            0, 0, 0, *(float(x) for x in vel_ned_m_s), 0, 0, 0, 0, 0)
 
     def encode(self, messages: Iterable[mav.MAVLink_message]) -> bytes:
         """Packed (and, with a key, signed) frames, concatenated for one datagram."""

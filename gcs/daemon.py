@@ -34,7 +34,7 @@ from gcs.core.params import DrcaParams
 from gcs.errors import GcsError
 from gcs.io.geo import to_fleet
 from gcs.io.mavlink.autopilots import IN_AIR, ON_GROUND
-from gcs.io.mavlink.link import VehicleLink
+from gcs.io.mavlink.link import VehicleLink, send_velocities
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
 from gcs.io.shard import ShardLink
@@ -386,19 +386,25 @@ class ControlLoop:
             vel, acc = vel.copy(), acc.copy()
             vel[:, :2] = np.einsum("nij,nj->ni", back, vel[:, :2])
             acc[:, :2] = np.einsum("nij,nj->ni", back, acc[:, :2])
-        for i in np.flatnonzero(usable):
-            link = self.links[i]
-            try:
-                if not sane[i]:
-                    link.send_velocity(np.zeros(3))
-                elif out.path == "velocity":
-                    link.send_velocity(vel[i])
-                else:
-                    link.send_accel(acc[i, :2], vel[i, 2])
-            except Exception as exc:   # one vehicle's link must never stop the others' setpoints
-                self.rejected["send_errors"] += 1
-                self._event_limited(self.state.t_s, "send_failed", vehicle=self.ids[i],
-                                    error=f"{type(exc).__name__}: {exc}")
+        rows = np.flatnonzero(usable)
+        errors: list[tuple[int, Exception]] = []
+        if out.path == "velocity":          # an insane row holds: a zero velocity
+            batch = np.where(sane[rows, None], vel[rows], 0.0)
+            errors = [(int(rows[k]), exc) for k, exc in
+                      send_velocities([self.links[i] for i in rows], batch)]
+        else:
+            for i in rows:
+                try:
+                    if sane[i]:
+                        self.links[i].send_accel(acc[i, :2], vel[i, 2])
+                    else:
+                        self.links[i].send_velocity(np.zeros(3))
+                except Exception as exc:   # one vehicle's link never stops the others' setpoints
+                    errors.append((int(i), exc))
+        for i, exc in errors:
+            self.rejected["send_errors"] += 1
+            self._event_limited(self.state.t_s, "send_failed", vehicle=self.ids[i],
+                                error=f"{type(exc).__name__}: {exc}")
 
     def _hold_everyone(self) -> None:
         """Zero-velocity setpoints to every vehicle with a link (after a failed tick)."""

@@ -21,14 +21,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
+from drca_common.setpoint_frames import velocity_frames
 from gcs.errors import CommandRejected, LinkTimeout
 from gcs.io.mavlink.autopilots import Autopilot, adapter_for, unhealthy_bits
 from gcs.io.mavlink.transport import LinkStats, Route, Transport
 from gcs.settings import VehicleSettings, parse_peer
 
-#: SET_POSITION_TARGET_LOCAL_NED masks (bits set = ignore): velocity + yaw rate ignored too.
-MASK_VELOCITY = 0x0DC7
-#: acceleration in x, y and velocity in z: ignore x, y, z, vx, vy, afz, yaw, yaw_rate.
+#: SET_POSITION_TARGET_LOCAL_NED mask (bits set = ignore; velocity setpoints: see
+#: drca_common.setpoint_frames): acceleration in x, y and velocity in z: ignore x, y, z, vx,
+#: vy, afz, yaw, yaw_rate.
 MASK_ACCEL_XY_VEL_Z = 0x0D1F
 LANDED_ON_GROUND = mav.MAV_LANDED_STATE_ON_GROUND
 #: Arming refused by a vehicle with healthy sensors: retried this often, this long [s].
@@ -106,9 +107,6 @@ class VehicleLink:
         self.stats = LinkStats()
         self._acks: dict[int, asyncio.Future[int]] = {}
         self._heartbeat_event = asyncio.Event()
-        self._velocity_msg = mav.MAVLink_set_position_target_local_ned_message(
-            0, self.sys_id, 1, mav.MAV_FRAME_LOCAL_NED, MASK_VELOCITY,
-            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
 
     async def __aenter__(self) -> VehicleLink:
         peer = self.vehicle.peer
@@ -248,10 +246,8 @@ class VehicleLink:
 
     def send_velocity(self, vel_ned_m_s: np.ndarray) -> None:
         """Velocity setpoint [m/s; NED] (SET_POSITION_TARGET_LOCAL_NED, LOCAL_NED frame)."""
-        msg = self._velocity_msg   # one message object per link, refilled: the 50 Hz hot path
-        msg.vx, msg.vy, msg.vz = (float(x) for x in vel_ned_m_s)
-        self._send(msg)
-        self.stats.setpoints += 1
+        for _, exc in send_velocities([self], np.asarray(vel_ned_m_s, float)[None, :]):
+            raise exc
 
     def send_accel(self, acc_ne_m_s2: np.ndarray, vd_m_s: float) -> None:
         """Horizontal acceleration [m/s^2; NE] with a vertical velocity [m/s; down]."""
@@ -374,3 +370,49 @@ DECODED_MSG_IDS: frozenset[int] = frozenset(
     getattr(mav, f"MAVLINK_MSG_ID_{name}") for name in _HANDLERS)
 """The messages a vehicle link reads: the transports decode these and pass the rest on raw."""
 
+
+
+def send_velocities(links: list[VehicleLink], vel_ned_m_s: np.ndarray
+                    ) -> list[tuple[int, Exception]]:
+    """Velocity setpoints to several vehicles, (K, 3) [m/s; NED] one row per link (the 50 Hz
+    hot path). Every unsigned frame, across transports, is encoded in one numpy batch
+    (drca_common.setpoint_frames: each transport's codec gives its sequence numbers); a signed
+    link's frame packs through pymavlink. Returns (row, error) for every vehicle whose setpoint
+    failed: one vehicle's failure never stops the others'."""
+    errors: list[tuple[int, Exception]] = []
+    batch: list[tuple[int, Transport, Route]] = []
+    for k, link in enumerate(links):
+        link.stats.setpoints += 1
+        route, transport = link._route, link.transport
+        try:
+            if route is None or not transport.can_send(route):
+                continue
+            if transport.codec.signs:
+                msg = transport.codec.velocity_message(link.sys_id, vel_ned_m_s[k])
+                if transport.send_frame(route, transport.codec.encode_one(msg)):
+                    link.stats.sent += 1
+                continue
+        except Exception as exc:
+            errors.append((k, exc))
+            continue
+        batch.append((k, transport, route))
+    if not batch:
+        return errors
+    rows = [k for k, _, _ in batch]
+    seqs = np.empty(len(batch), np.int64)
+    by_transport: dict[int, list[int]] = {}
+    for b, (_, transport, _) in enumerate(batch):
+        by_transport.setdefault(id(transport), []).append(b)
+    for slots in by_transport.values():
+        seqs[slots] = batch[slots[0]][1].codec.take_seqs(len(slots))
+    mavs = [transport.codec.mav for _, transport, _ in batch]
+    frames = velocity_frames(np.array([m.srcSystem for m in mavs]),
+                             np.array([m.srcComponent for m in mavs]), seqs,
+                             np.array([links[k].sys_id for k in rows]), vel_ned_m_s[rows])
+    for (k, transport, route), data in zip(batch, frames, strict=True):
+        try:
+            if transport.send_frame(route, data):
+                links[k].stats.sent += 1
+        except Exception as exc:
+            errors.append((k, exc))
+    return errors

@@ -217,10 +217,18 @@ class Transport:
     # ---- send ------------------------------------------------------------------------------
     def send(self, route: Route, msg: mav.MAVLink_message) -> bool:
         """Encode and send one message to the route's peer; False (counted) if it could not."""
-        if not self._can_send(route):
+        return self.can_send(route) and self.send_frame(route, self.codec.encode_one(msg))
+
+    def can_send(self, route: Route) -> bool:
+        """Whether a frame to the route's peer can leave now (else :meth:`send` drops it)."""
+        ok = self._can_send(route)
+        if not ok:
             route.stats.send_dropped += 1
-            return False
-        data = self.codec.encode_one(msg)
+        return ok
+
+    def send_frame(self, route: Route, data: bytes) -> bool:
+        """One encoded frame to a route that :meth:`can_send`; False (counted) if it could
+        not leave."""
         if not self._write(route, data):
             route.stats.send_dropped += 1
             return False
