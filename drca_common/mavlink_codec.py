@@ -226,13 +226,13 @@ class Codec:
         """Outgoing frames are signed (each packs through :meth:`encode_one`)."""
         return bool(self.mav.signing.sign_outgoing)
 
-    def take_seqs(self, k: int) -> np.ndarray:
-        """The next ``k`` sequence numbers, as :meth:`encode_one` would use them (for frames
-        encoded elsewhere: drca_common.setpoint_frames)."""
+    def take_seq(self) -> int:
+        """The next sequence number, as :meth:`encode_one` would use it (for a frame encoded
+        elsewhere: drca_common.setpoint_frames)."""
         m = self.mav
-        seqs: np.ndarray = (m.seq + np.arange(k)) % 256
-        m.seq = (m.seq + k) % 256
-        return seqs
+        seq: int = m.seq
+        m.seq = (seq + 1) % 256
+        return seq
 
     def velocity_message(self, target_system: int, vel_ned_m_s: np.ndarray
                          ) -> mav.MAVLink_message:

@@ -37,7 +37,7 @@ def test_batched_frames_are_pymavlinks_and_decode(src, comp, seq, rows):
 def test_frames_of_several_senders_in_one_batch_take_each_codecs_sequence():
     a, b = Codec(250, component=190), Codec(251, component=190)
     a.mav.seq, b.mav.seq = 254, 7
-    seqs = np.concatenate((a.take_seqs(3), b.take_seqs(1)))
+    seqs = np.array([a.take_seq(), a.take_seq(), a.take_seq(), b.take_seq()])
     assert seqs.tolist() == [254, 255, 0, 7] and (a.mav.seq, b.mav.seq) == (1, 8)
     vel = np.arange(12.0).reshape(4, 3)
     frames = velocity_frames(np.array([250, 250, 250, 251]), 190, seqs,

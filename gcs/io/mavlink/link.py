@@ -381,33 +381,30 @@ def send_velocities(links: list[VehicleLink], vel_ned_m_s: np.ndarray
     failed: one vehicle's failure never stops the others'."""
     errors: list[tuple[int, Exception]] = []
     batch: list[tuple[int, Transport, Route]] = []
+    seqs: list[int] = []
     for k, link in enumerate(links):
         link.stats.setpoints += 1
         route, transport = link._route, link.transport
         try:
             if route is None or not transport.can_send(route):
                 continue
-            if transport.codec.signs:
-                msg = transport.codec.velocity_message(link.sys_id, vel_ned_m_s[k])
-                if transport.send_frame(route, transport.codec.encode_one(msg)):
+            codec = transport.codec
+            if codec.signs:
+                msg = codec.velocity_message(link.sys_id, vel_ned_m_s[k])
+                if transport.send_frame(route, codec.encode_one(msg)):
                     link.stats.sent += 1
                 continue
         except Exception as exc:
             errors.append((k, exc))
             continue
         batch.append((k, transport, route))
+        seqs.append(codec.take_seq())
     if not batch:
         return errors
     rows = [k for k, _, _ in batch]
-    seqs = np.empty(len(batch), np.int64)
-    by_transport: dict[int, list[int]] = {}
-    for b, (_, transport, _) in enumerate(batch):
-        by_transport.setdefault(id(transport), []).append(b)
-    for slots in by_transport.values():
-        seqs[slots] = batch[slots[0]][1].codec.take_seqs(len(slots))
     mavs = [transport.codec.mav for _, transport, _ in batch]
     frames = velocity_frames(np.array([m.srcSystem for m in mavs]),
-                             np.array([m.srcComponent for m in mavs]), seqs,
+                             np.array([m.srcComponent for m in mavs]), np.array(seqs),
                              np.array([links[k].sys_id for k in rows]), vel_ned_m_s[rows])
     for (k, transport, route), data in zip(batch, frames, strict=True):
         try:
