@@ -4,30 +4,35 @@ Encoding one tick for Foxglove costs about one MCAP message per vehicle (≈ 3.3
 vehicles on this machine with orjson, most of it mcap's own per-message work). On a thread of
 the daemon's process that work held the interpreter's lock the loop needed: a mocap frame that
 arrived while the writer ran waited for it (py-spy, 100 vehicles: the writer took 17 % of the
-samples, as much as the tick itself). So the writer runs in a child process (spawned: the
-daemon has Zenoh's and asyncio's threads, which a fork would copy half-way); the tick only
-hands its arrays over (a multiprocessing queue: pickled by the queue's feeder thread, about
-0.05 ms a tick at 100 vehicles).
+samples, as much as the tick itself). So the writer is a child process, ``python -m
+gcs.log.background`` (a fresh interpreter: not a fork of a process with Zenoh's and asyncio's
+threads, and not multiprocessing's spawn, which re-runs the parent's main module and fails
+when it has none, e.g. a script on stdin). The tick only queues its arrays; a feeder thread
+pickles each call and writes it, length-prefixed, to the child's stdin (the pipe write releases
+the interpreter lock).
 
-Records keep their order (one queue, one writer). ``close`` drains the queue, so a clean stop
-loses nothing; a kill -9 of the daemon loses what is queued plus the open chunk (≤ 0.5 s): the
-writer sees its parent gone, writes what it has and closes the file. The writer ignores SIGINT
-and SIGTERM (a terminal's Ctrl-C and a service manager's stop reach the whole process group):
-the daemon stops it once the loop has logged its last record. The arrays handed over must not be
-modified afterwards: each tick's are new.
+Records keep their order (one queue, one pipe, one writer). ``close`` drains the queue and
+closes the pipe, so a clean stop loses nothing; a kill -9 of the daemon loses what is queued
+plus the open chunk (≤ 0.5 s): the writer reads the end of the pipe, writes what it has and
+closes the file. The writer ignores SIGINT and SIGTERM (a terminal's Ctrl-C and a service
+manager's stop reach the whole process group): the daemon stops it once the loop has logged
+its last record. The arrays handed over must not be modified afterwards: each tick's are new.
 """
 
 from __future__ import annotations
 
-import contextlib
+import json
 import logging
-import multiprocessing as mp
-import os
+import pickle
 import queue
 import signal
+import subprocess
+import sys
+import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 from gcs.log.flightlog import FlightLogWriter
 
@@ -37,28 +42,26 @@ log = logging.getLogger(__name__)
 QUEUE_TICKS = 500
 #: How long ``close`` waits for the writer to drain [s] before it is terminated.
 CLOSE_TIMEOUT_S = 60.0
-#: The writer checks this often that its parent is alive [s].
-PARENT_POLL_S = 1.0
-
 _Item = tuple[str, tuple[Any, ...], dict[str, Any]] | None
+_LENGTH = 8       # bytes of each pickled call's length prefix (big-endian)
 
 
-def _serve(items: mp.Queue[_Item], path: str, kwargs: dict[str, Any], parent: int) -> None:
-    """The writer process: apply every queued call to the writer, in order, until None."""
+def _calls(stream: IO[bytes]) -> Iterator[tuple[str, tuple[Any, ...], dict[str, Any]]]:
+    """The pickled calls on ``stream`` until its end (or a cut-off last one)."""
+    while len(head := stream.read(_LENGTH)) == _LENGTH:
+        body = stream.read(int.from_bytes(head, "big"))
+        if len(body) < int.from_bytes(head, "big"):
+            return
+        yield pickle.loads(body)
+
+
+def _serve(stream: IO[bytes], path: str, kwargs: dict[str, Any]) -> None:
+    """The writer process: apply every call from the pipe to the writer, in order."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     writer = FlightLogWriter(path, **kwargs)
     meta: dict[str, Any] | None = None
-    while True:
-        try:
-            item = items.get(timeout=PARENT_POLL_S)
-        except queue.Empty:
-            if os.getppid() != parent:           # the daemon died without closing us
-                break
-            continue
-        if item is None:
-            break
-        name, args, fields = item
+    for name, args, fields in _calls(stream):
         try:
             if name == "meta":
                 meta = args[0]
@@ -104,12 +107,30 @@ class BackgroundFlightLog:
         self.rotate_every_s, self.files = rotate_every_s, 1
         self._next_rotation_s: float | None = None
         self.dropped_ticks = 0
-        ctx = mp.get_context("spawn")
-        self._queue: mp.Queue[_Item] = ctx.Queue()
-        self._process = ctx.Process(target=_serve, name="flight-log", daemon=True,
-                                    args=(self._queue, str(self.path), kwargs, os.getpid()))
-        self._process.start()
+        self._queue: queue.Queue[_Item] = queue.Queue()
+        self._process = subprocess.Popen(
+            [sys.executable, "-m", "gcs.log.background", str(self.path), json.dumps(kwargs)],
+            stdin=subprocess.PIPE)
+        self._feeder = threading.Thread(target=self._feed, name="flight-log-feeder",
+                                        daemon=True)
+        self._feeder.start()
         self._closed = False
+
+    def _feed(self) -> None:
+        """On the feeder thread: pickle each queued call onto the writer's stdin, in order."""
+        pipe = self._process.stdin
+        assert pipe is not None
+        try:
+            while (item := self._queue.get()) is not None:
+                data = pickle.dumps(item, protocol=pickle.HIGHEST_PROTOCOL)
+                pipe.write(len(data).to_bytes(_LENGTH, "big") + data)
+        except (OSError, ValueError):    # the writer died: what follows is lost (logged)
+            log.exception("flight log: the writer process is gone")
+        finally:
+            try:
+                pipe.close()
+            except OSError:
+                pass
 
     def _submit(self, name: str, *args: Any, **fields: Any) -> None:
         self._queue.put((name, args, fields))
@@ -149,18 +170,17 @@ class BackgroundFlightLog:
         if self._closed:
             return
         self._closed = True
-        with contextlib.suppress(ValueError, OSError):     # the queue is already broken
-            self._queue.put(None)
-        self._queue.close()
-        self._queue.join_thread()                 # everything handed over is in the pipe
-        self._process.join(CLOSE_TIMEOUT_S)
-        if self._process.is_alive():
+        self._queue.put(None)
+        self._feeder.join()                       # everything handed over is in the pipe
+        try:
+            code = self._process.wait(CLOSE_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
             log.error("flight log: the writer did not finish within %.0f s; stopped",
                       CLOSE_TIMEOUT_S)
-            self._process.terminate()
-            self._process.join()
-        elif self._process.exitcode:
-            log.error("flight log: the writer exited with code %s", self._process.exitcode)
+            self._process.kill()
+            code = self._process.wait()
+        if code:
+            log.error("flight log: the writer exited with code %s", code)
         if self.dropped_ticks:
             log.warning("flight log: %d tick records dropped (the writer fell behind)",
                         self.dropped_ticks)
@@ -170,3 +190,7 @@ class BackgroundFlightLog:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+if __name__ == "__main__":      # the writer process: python -m gcs.log.background PATH KWARGS
+    _serve(sys.stdin.buffer, sys.argv[1], json.loads(sys.argv[2]))

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +16,8 @@ from mcap.reader import make_reader
 from gcs.errors import LogFormatError
 from gcs.log.background import BackgroundFlightLog
 from gcs.log.flightlog import TICK_FIELDS, FlightLogWriter, read_log
+
+ROOT = Path(__file__).resolve().parents[2]
 
 N = 3
 START_NS = 1_700_000_000_123_456_789
@@ -181,3 +187,38 @@ def test_background_log_rotates_into_files_that_each_read_on_their_own(tmp_path)
     with open(tmp_path / "serve.1.mcap", "rb") as f:
         stats = make_reader(f).get_summary().statistics
     assert stats.message_start_time == START_NS + 13_000_000_000       # the same anchor
+
+
+_SCRIPT = """
+import os, signal, sys
+from gcs.log.background import BackgroundFlightLog
+log = BackgroundFlightLog(sys.argv[1])
+log.meta({"vehicles": {"sys_id": [1]}, "params": {"d_sep_m": 1.0}, "kind": "run"})
+for k in range(100):
+    log.tick(k * 0.02, {"pos_ned_m": [[0.0, 0.0, -1.0]]})
+if sys.argv[2] == "kill":
+    log._queue.put(None)
+    log._feeder.join()                        # all of it is in the pipe, then the daemon dies
+    os.kill(os.getpid(), signal.SIGKILL)
+log.close()
+"""
+
+
+@pytest.mark.parametrize("end", ["close", "kill"])
+def test_the_writer_process_serves_a_script_on_stdin_and_outlives_a_killed_daemon(tmp_path,
+                                                                                   end):
+    """The writer is its own interpreter (not multiprocessing's spawn, which needs the parent's
+    main module to be a file); a daemon killed with -9 leaves the log of what it had handed
+    over, complete."""
+    path = tmp_path / "d.mcap"
+    proc = subprocess.run([sys.executable, "-", str(path), end], input=_SCRIPT.encode(),
+                          cwd=ROOT, capture_output=True, timeout=60)
+    assert proc.returncode == (0 if end == "close" else -9), proc.stderr.decode()
+    deadline = time.monotonic() + 20
+    while end == "kill" and time.monotonic() < deadline:       # the orphaned writer finishes
+        with contextlib.suppress(Exception):
+            if not read_log(path).truncated:
+                break
+        time.sleep(0.1)
+    log = read_log(path)
+    assert not log.truncated and len(log.t_s) == 100
