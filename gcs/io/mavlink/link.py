@@ -371,7 +371,6 @@ DECODED_MSG_IDS: frozenset[int] = frozenset(
 """The messages a vehicle link reads: the transports decode these and pass the rest on raw."""
 
 
-
 def send_velocities(links: list[VehicleLink], vel_ned_m_s: np.ndarray
                     ) -> list[tuple[int, Exception]]:
     """Velocity setpoints to several vehicles, (K, 3) [m/s; NED] one row per link (the 50 Hz
