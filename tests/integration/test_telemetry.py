@@ -7,6 +7,7 @@ at run time, so concurrent test runs on one machine stay apart.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import signal
 import sys
@@ -148,8 +149,16 @@ async def test_sigkill_mid_flight_drops_the_token_and_keeps_the_log(tmp_path):
                 proc.kill()
             await proc.wait()
     assert proc.returncode == -signal.SIGKILL
-    log = read_log(log_path)
-    assert log.truncated
+    # the log's writer process (gcs.log.background) outlives the daemon: it reads the end of
+    # its pipe and closes the file, complete up to what the daemon had handed over
+    deadline = time.monotonic() + 20
+    while True:
+        with contextlib.suppress(Exception):
+            log = read_log(log_path)
+            if not log.truncated:
+                break
+        assert time.monotonic() < deadline, "the orphaned log writer did not close the file"
+        await asyncio.sleep(0.2)
     t_kill_s = last["t_s"] + (killed_unix_s - last["wall_time_unix_s"])   # daemon clock
     print(f"kill at t={t_kill_s:.3f} s, last logged tick t={log.t_s[-1]:.3f} s")
     assert t_kill_s - log.t_s[-1] <= 1.0, (t_kill_s, log.t_s[-1])
