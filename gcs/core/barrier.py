@@ -174,29 +174,28 @@ def brake_accel(vel_ne_m_s: np.ndarray, brake_m_s2: float, tick_s: float) -> np.
 def filter_accel(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
                  intent_ne_m_s: np.ndarray, i_idx: np.ndarray, j_idx: np.ndarray,
                  active: np.ndarray, turning: np.ndarray, params: DrcaParams,
-                 gain_s: float, d_sep_m: np.ndarray | None = None,
+                 gain_s: float, d_sep_m: np.ndarray,
                  priority: np.ndarray | None = None) -> BarrierResult:
     """Filtered acceleration of every vehicle (inactive ones get u_d).
 
     i_idx, j_idx: directed in-bound pairs (every unordered pair in both directions, as
     neighbors.pairs_within returns them). intent_ne_m_s: (N, 2) desired velocity v_d, used only
     by the liveness bias and deadlock breaking. d_sep_m: (N,) per-vehicle separation (a stale
-    vehicle's is grown); a pair keeps D = the mean of its two + margin (default params.d_sep_m).
+    vehicle's is grown); a pair keeps D = the mean of its two + margin.
     priority: (N,) deadlock breaking's order, higher goes first (default: the row index; shards
-    pass one that every shard computes alike: gcs.core.remote_fleet.border_priority).
+    pass one that every shard computes alike: gcs.core.remote_fleet.Obstacles.priority).
     """
     n = pos_ne_m.shape[0]
     u_a, tick = params.u_max_m_s2, params.tick_s
     t_look = horizon_s(params)
     d_keep = separation_m(params)
-    d_veh = None if d_sep_m is None else np.asarray(d_sep_m, float)
+    d_veh = np.asarray(d_sep_m, float)
     rank = np.arange(n) if priority is None else np.asarray(priority)
     # Constraints of every directed pair whose i runs the filter.
     nrm, beta, own, other, gap = _pair_constraints(
         pos_ne_m, vel_ne_m_s, i_idx, j_idx, active, tick, t_look, d_keep,
         prune_margin_m(vel_ne_m_s, params), params.barrier_margin_m, d_veh)
-    d_dir = d_keep if d_veh is None else (
-        0.5 * (d_veh[own] + d_veh[other]) + params.barrier_margin_m)
+    d_dir = 0.5 * (d_veh[own] + d_veh[other]) + params.barrier_margin_m
     blocked = _blocked(pos_ne_m, vel_ne_m_s, intent_ne_m_s, own, other, gap, active, params,
                        d_dir)
     # A blocked vehicle turns too (dead ahead of a non-cooperative obstacle, nothing else would
@@ -341,7 +340,7 @@ def _nominal(u_d: np.ndarray, intent: np.ndarray, turning: np.ndarray, active: n
 
 def _blocked(pos: np.ndarray, vel: np.ndarray, intent: np.ndarray, own: np.ndarray,
              other: np.ndarray, gap: np.ndarray, active: np.ndarray, params: DrcaParams,
-             d_keep: float | np.ndarray) -> np.ndarray:
+             d_keep: np.ndarray) -> np.ndarray:
     """(N,) bool: wants to move, slower than BLOCKED_SPEED_SHARE |v_d|, a close one ahead."""
     want = np.linalg.norm(intent, axis=1)
     slow = active & (want >= params.hover_speed_m_s) & (
@@ -355,7 +354,7 @@ def _blocked(pos: np.ndarray, vel: np.ndarray, intent: np.ndarray, own: np.ndarr
 
 def _yield(u_nom: np.ndarray, pos: np.ndarray, intent: np.ndarray, nrm: np.ndarray,
            own: np.ndarray, other: np.ndarray, gap: np.ndarray, active: np.ndarray,
-           blocked: np.ndarray, params: DrcaParams, d_keep: float | np.ndarray,
+           blocked: np.ndarray, params: DrcaParams, d_keep: np.ndarray,
            priority: np.ndarray) -> np.ndarray:
     """Deadlock breaking by a fixed priority (``priority``: higher goes first).
 
