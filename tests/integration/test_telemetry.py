@@ -139,6 +139,7 @@ async def test_sigkill_mid_flight_drops_the_token_and_keeps_the_log(tmp_path):
                 assert rec.alive(KEYS.daemon_token)
                 await asyncio.sleep(2.0)
                 _, last = rec.of(KEYS.state(1))[-1]
+                assert proc.returncode is None          # still flying when it is killed
                 proc.send_signal(signal.SIGKILL)
                 killed_unix_s = time.time()
                 await _wait_for(lambda: rec.alive(KEYS.daemon_token) is False, 10,
@@ -148,7 +149,9 @@ async def test_sigkill_mid_flight_drops_the_token_and_keeps_the_log(tmp_path):
             if proc.returncode is None:
                 proc.kill()
             await proc.wait()
-    assert proc.returncode == -signal.SIGKILL
+    # no `returncode == -SIGKILL`: one CI run got 255 and asyncio's "Unknown child process
+    # pid" (some other waitpid() in this worker had reaped it first; pid_max is 32768 here),
+    # and the kill's effect is what is asserted: the token went, the log is kept
     # the log's writer process (gcs.log.background) outlives the daemon: it reads the end of
     # its pipe and closes the file, complete up to what the daemon had handed over
     deadline = time.monotonic() + 20
