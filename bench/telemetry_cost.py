@@ -23,17 +23,20 @@ import platform
 import statistics
 import sys
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mav
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench.report import write_section
 from gcs.clock import MonotonicClock
+from gcs.core.fleet_state import FleetSnapshot
 from gcs.core.params import DrcaParams
 from gcs.daemon import ControlLoop
+from gcs.io.mavlink.autopilots import PX4
+from gcs.io.mavlink.link import VehicleLink
 from gcs.io.telemetry import CHUNK_VEHICLES, daemon_telemetry
 from gcs.io.zenoh_session import Keys, free_tcp_port
 from gcs.mission import parse_mission
@@ -43,30 +46,25 @@ FLEET = "bench"
 SPACING_M = 3.0
 
 
-@dataclass
-class FakeTelemetry:
-    pos_ned_m: np.ndarray
-    vel_ned_m_s: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    position_t_s: float = 0.0
-    armed: bool = True
+def fake_link(sys_id: int, pos_ned_m: np.ndarray, clock: MonotonicClock) -> VehicleLink:
+    """A real VehicleLink without a transport (its setpoints go nowhere), armed in OFFBOARD
+    at ``pos_ned_m``."""
+    link = VehicleLink(VehicleSettings(sys_id, "udpout:127.0.0.1:9"), None,  # type: ignore[arg-type]
+                       now_s=clock.now_s)
+    t = link.telemetry
+    t.autopilot, t.base_mode = mav.MAV_AUTOPILOT_PX4, mav.MAV_MODE_FLAG_SAFETY_ARMED
+    t.custom_mode = PX4.OFFBOARD
+    t.pos_ned_m, t.vel_ned_m_s = pos_ned_m, np.zeros(3)
+    return link
 
 
-class FakeLink:
-    """Just what ControlLoop reads and calls: a fresh position, link up, setpoints dropped."""
+class FreshLoop(ControlLoop):
+    """Every fake link heard and every position fresh at each snapshot."""
 
-    def __init__(self, sys_id: int, pos_ned_m: np.ndarray, clock: MonotonicClock) -> None:
-        self.sys_id, self.clock = sys_id, clock
-        self.telemetry = FakeTelemetry(pos_ned_m)
-
-    def link_up(self) -> bool:
-        self.telemetry.position_t_s = self.clock.now_s()
-        return True
-
-    def send_velocity(self, _v: np.ndarray) -> None:
-        pass
-
-    def send_accel(self, _a: np.ndarray, _vd: float) -> None:
-        pass
+    def take_snapshot(self) -> FleetSnapshot:
+        now = self.clock.now_s()
+        self.telemetry.heartbeat_t_s[:] = self.telemetry.position_t_s[:] = now
+        return super().take_snapshot()
 
 
 def build_loop(n: int, zenoh: ZenohSettings) -> ControlLoop:
@@ -76,11 +74,11 @@ def build_loop(n: int, zenoh: ZenohSettings) -> ControlLoop:
     text += "".join(f"takeoff {i + 1}, alt => 1;\n" for i in range(n))
     mission = parse_mission(text, "<bench>")
     clock = MonotonicClock()
-    links = [FakeLink(i + 1, np.array([a, b, -1.0]), clock) for i, (a, b) in enumerate(starts)]
+    links = [fake_link(i + 1, np.array([a, b, -1.0]), clock) for i, (a, b) in enumerate(starts)]
     settings = Settings(vehicles=tuple(VehicleSettings(i + 1, "udpout:127.0.0.1:9")
                                        for i in range(n)),
                         mocap=MocapSettings(source="none"), zenoh=zenoh)
-    return ControlLoop(settings, DrcaParams(), mission, links, None, clock, None)
+    return FreshLoop(settings, DrcaParams(), mission, links, None, clock, None)
 
 
 async def window(loop: ControlLoop, seconds: float, publisher=None) -> dict[str, float]:

@@ -35,6 +35,7 @@ from gcs.errors import GcsError
 from gcs.io.geo import to_fleet
 from gcs.io.mavlink.autopilots import IN_AIR, ON_GROUND
 from gcs.io.mavlink.link import VehicleLink, send_velocities
+from gcs.io.mavlink.telemetry_table import NO_LANDED_STATE, TelemetryTable
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
 from gcs.io.shard import ShardLink
@@ -175,6 +176,10 @@ class ControlLoop:
         self.tlog = tlog
         n = len(links)
         self.ids = [link.sys_id for link in links]
+        self.telemetry = TelemetryTable.bind([link.telemetry for link in links])
+        """Every link's position, velocity, heartbeat and landed state, one row each (the
+        links' receive handlers write it; the snapshot reads it as arrays)."""
+        self._link_timeout_s = np.array([link.link_timeout_s for link in links], float)
         if controller is None:
             assert mission is not None
             controller = Controller(mission, params, command_path=settings.command_path,
@@ -211,7 +216,7 @@ class ControlLoop:
         self._seen_mode = [(False, -1) for _ in range(n)]
         self._seen_texts = [0] * n
         self._last_tick_t_s = 0.0
-        self._landed = np.full(n, -1)
+        self._landed = np.full(n, NO_LANDED_STATE)
         """(N,) fresh landed_state per vehicle, -1 when none (as of the last snapshot)."""
         self.on_ground = np.ones(n, bool)
         """(N,) as of the last tick: landed_state ON_GROUND, or the height rule without one."""
@@ -270,19 +275,16 @@ class ControlLoop:
             m_age = self.tracker.age_s()
         else:
             m_pos, m_vel, m_age = np.zeros((n, 3)), np.zeros((n, 3)), np.full(n, np.inf)
-        tel = [link.telemetry for link in self.links]
-        self.link_up = np.array([link.link_up() for link in self.links])
-        tel_pos = np.array([t.pos_ned_m for t in tel])
-        self.tel_vel_ned_m_s = np.array([t.vel_ned_m_s for t in tel])
+        tel = self.telemetry
+        self.link_up = now - tel.heartbeat_t_s <= self._link_timeout_s   # VehicleLink.link_up
+        tel_pos, self.tel_vel_ned_m_s = tel.pos_ned_m.copy(), tel.vel_ned_m_s.copy()
         if not self.frames_identity:
             tel_pos, self.tel_vel_ned_m_s = to_fleet(self.frame_off_ne_m, self.frame_rot_ne,
                                                      self.frame_ground_d_m, tel_pos,
                                                      self.tel_vel_ned_m_s)
-        self.tel_age_s = np.where(self.frame_known,
-                                  np.array([now - t.position_t_s for t in tel]), np.inf)
-        self._landed = np.array([t.landed_state if t.landed_state is not None
-                                 and now - t.landed_state_t_s <= LANDED_STATE_FRESH_S else -1
-                                 for t in tel])
+        self.tel_age_s = np.where(self.frame_known, now - tel.position_t_s, np.inf)
+        self._landed = np.where(now - tel.landed_state_t_s <= LANDED_STATE_FRESH_S,
+                                tel.landed_state, NO_LANDED_STATE)
         snap = self.fusion.fuse(
             now, mocap_pos=m_pos.copy(), mocap_vel=m_vel.copy(), mocap_age_s=m_age,
             mocap_timeout_s=self.settings.mocap.timeout_s,

@@ -191,6 +191,8 @@ def test_readiness_names_what_is_missing_and_times_out():
 
 # ---- the autopilot watch --------------------------------------------------------------------
 class WatchedLink:
+    link_timeout_s = 3.0
+
     def __init__(self, sys_id: int) -> None:
         self.sys_id = sys_id
         self.telemetry = Telemetry(autopilot=mav.MAV_AUTOPILOT_ARDUPILOTMEGA, heartbeat_t_s=0.0,

@@ -24,6 +24,7 @@ from pymavlink.dialects.v20 import common as mav
 from drca_common.setpoint_frames import velocity_frames
 from gcs.errors import CommandRejected, LinkTimeout
 from gcs.io.mavlink.autopilots import Autopilot, adapter_for, unhealthy_bits
+from gcs.io.mavlink.telemetry_table import Column
 from gcs.io.mavlink.transport import LinkStats, Route, Transport
 from gcs.settings import VehicleSettings, parse_peer
 
@@ -54,16 +55,18 @@ def _command_name(command: int) -> str:
 class Telemetry:
     """Latest values from one vehicle; times are the link clock's [s]."""
 
-    heartbeat_t_s: float = -math.inf
+    heartbeat_t_s: Column = Column("time")
     autopilot: int | None = None
     base_mode: int = 0
     custom_mode: int = 0
     system_status: int = 0
-    position_t_s: float = -math.inf
-    pos_ned_m: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
-    vel_ned_m_s: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
-    landed_state: int | None = None
-    landed_state_t_s: float = -math.inf
+    position_t_s: Column = Column("time")
+    pos_ned_m: Column = Column("vec3")
+    vel_ned_m_s: Column = Column("vec3")
+    landed_state: Column = Column("landed")
+    landed_state_t_s: Column = Column("time")
+    """The fields above of type Column live in a TelemetryTable row (``table_row``): the
+    control loop reads them for every vehicle at once (gcs/io/mavlink/telemetry_table.py)."""
     statustext: list[tuple[int, str]] = field(default_factory=list)
     """The last 20 (severity, text)."""
     statustext_count: int = 0
@@ -158,8 +161,8 @@ class VehicleLink:
     def _on_local_position(self, msg: mav.MAVLink_local_position_ned_message) -> None:
         t = self.telemetry
         t.position_t_s = self._now_s()
-        t.pos_ned_m = np.array([msg.x, msg.y, msg.z], dtype=float)
-        t.vel_ned_m_s = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
+        t.pos_ned_m = (msg.x, msg.y, msg.z)
+        t.vel_ned_m_s = (msg.vx, msg.vy, msg.vz)
 
     def _on_extended_sys_state(self, msg: mav.MAVLink_extended_sys_state_message) -> None:
         self.telemetry.landed_state = msg.landed_state
