@@ -48,7 +48,8 @@ class Guidance:
     phase: tuple[str, ...]
     """Per vehicle: "ground", "takeoff", "goto" (and arrive), "hover" (and wait), "land", "idle"."""
     actions: tuple[tuple[int, str], ...]
-    """One-shot events this tick, in order: (index, "arm" | "takeoff" | "land" | "disarm")."""
+    """One-shot events this tick, each vehicle's in order: (index, "arm" | "takeoff" | "land" |
+    "disarm")."""
     completed: bool
     """The plan is exhausted and every queue is empty."""
     failed: str | None
@@ -57,17 +58,20 @@ class Guidance:
 
 @dataclass
 class _Track:
-    """Mutable per-vehicle state (internal)."""
+    """A vehicle's command queue (internal); its numbers are the executor's array rows."""
 
-    airborne: bool
     queue: deque[m.Command] = field(default_factory=deque)
     cmd: m.Command | None = None
-    t_start_s: float = 0.0
-    carrot_ned_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    start_ned_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    dir_ned: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    length_m: float = 0.0
     abandoned: bool = False
+
+
+# What a vehicle is executing, one code per row (the guidance law is vectorized over them).
+_NONE, _TAKEOFF, _GOTO, _ARRIVE, _HOLD, _LAND = range(6)
+_LAW = {m.Takeoff: _TAKEOFF, m.Goto: _GOTO, m.Arrive: _ARRIVE, m.Hover: _HOLD, m.Wait: _HOLD,
+        m.Land: _LAND}
+# Phases, by code: a law's phase when airborne, then "ground", "idle" and "hover".
+_PHASES = ("idle", "takeoff", "goto", "goto", "hover", "land", "ground", "hover")
+_P_GROUND, _P_HOVER = 6, 7
 
 
 class _ArriveTimeout(Exception):
@@ -98,7 +102,30 @@ class MissionExecutor:
         self.s_max_m_s, self.arrive_radius_m = float(s_max_m_s), float(arrive_radius_m)
         self.k_p_1_s, self.climb_speed_m_s = float(k_p_1_s), float(climb_speed_m_s)
         self._index = {sys_id: i for i, sys_id in enumerate(self.sys_ids)}
-        self._tracks = [_Track(airborne=v.start_alt_m > 0.0) for v in mission.vehicles]
+        n = len(mission.vehicles)
+        self._tracks = [_Track() for _ in range(n)]
+        # per vehicle (rows), set when a command starts: see _start
+        self._airborne = np.array([v.start_alt_m > 0.0 for v in mission.vehicles], dtype=bool)
+        self._law = np.full(n, _NONE)
+        self._t_start_s = np.zeros(n)
+        self._carrot_ned_m = np.zeros((n, 3))
+        self._start_ned_m = np.zeros((n, 3))
+        self._dir_ned = np.zeros((n, 3))
+        self._length_m = np.zeros(n)
+        self._speed_m_s = np.zeros(n)
+        """goto: along its line; takeoff: climb; land: descent [m/s]."""
+        self._duration_s = np.full(n, np.inf)
+        """hover / wait: how long [s]."""
+        self._radius_m = np.zeros(n)
+        self._timeout_s = np.full(n, np.inf)
+        """arrive: radius [m] and timeout [s]."""
+        self._target_d_m = np.zeros(n)
+        """takeoff: the altitude climbed to [m; down]."""
+        self._rows = np.arange(n)
+        self._queued = np.zeros(n, np.int64)
+        """(N,) commands waiting in each vehicle's queue."""
+        self._phase_codes = np.full(n, -1)
+        self._phases: tuple[str, ...] = ()
         self._pc = 0
         self._wake_s: float | None = None
         self._t0_s: float | None = None
@@ -124,8 +151,7 @@ class MissionExecutor:
         ground = np.asarray(on_ground, dtype=bool)
         if self._t0_s is None:
             self._t0_s = float(t_s)
-            for tr, p in zip(self._tracks, pos, strict=True):
-                tr.carrot_ned_m = p.copy()
+            self._carrot_ned_m[:] = pos
         self._t_last_s = float(t_s)
         actions: list[tuple[int, str]] = []
         try:
@@ -140,10 +166,12 @@ class MissionExecutor:
         Barriers stop waiting for it and the rest of the mission goes on; the caller keeps it as
         an obstacle and decides what ``completed`` means for the run.
         """
-        track = self._tracks[self._index[sys_id]]
+        i = self._index[sys_id]
+        track = self._tracks[i]
         track.abandoned = True
         track.queue.clear()
-        track.cmd = None
+        self._queued[i] = 0
+        self._set_cmd(i, None)
 
     # -- inputs ---------------------------------------------------------------------------------
     def _check_inputs(self, t_s: float, pos: np.ndarray, vel: np.ndarray,
@@ -166,11 +194,26 @@ class MissionExecutor:
     # -- sequencing -----------------------------------------------------------------------------
     def _advance(self, t_s: float, pos: np.ndarray, ground: np.ndarray,
                  actions: list[tuple[int, str]]) -> None:
+        """Finish and start commands, and issue plan steps, until nothing moves. A pass takes
+        each vehicle one step (finish its command if done, start its next if idle): a command
+        that is done at once finishes in the next pass of the same tick."""
         progressed = True
         while progressed:
             progressed = False
-            for i in range(len(self._tracks)):
-                progressed |= self._step_vehicle(i, t_s, pos, ground, actions)
+            done, late = self._finishing(t_s, pos, ground)
+            idle = self._law == _NONE
+            for i in np.flatnonzero(done | late | (idle & (self._queued > 0))).tolist():
+                if late[i]:
+                    raise self._arrive_timeout(i, pos[i])
+                if done[i]:
+                    self._finish(i, pos[i], actions)
+                tr = self._tracks[i]
+                if tr.cmd is None and tr.queue:
+                    self._queued[i] -= 1
+                    self._start(i, tr.queue.popleft(), t_s, pos[i], actions)
+                progressed = True
+            follow = ~self._airborne & (self._law == _NONE)   # on the ground the setpoint
+            self._carrot_ned_m[follow] = pos[follow]            # follows the vehicle
             if self.error is None:
                 progressed |= self._step_plan(t_s)
 
@@ -180,9 +223,11 @@ class MissionExecutor:
         while self._pc < len(self.mission.plan):
             step = self.mission.plan[self._pc]
             if isinstance(step, m.Issue):
-                track = self._tracks[self._index[step.sys_id]]
+                i = self._index[step.sys_id]
+                track = self._tracks[i]
                 if not track.abandoned:
                     track.queue.append(step.command)
+                    self._queued[i] += 1
             elif isinstance(step, m.Sleep):
                 if self._wake_s is None:
                     self._wake_s = t_s + step.duration_s
@@ -197,108 +242,115 @@ class MissionExecutor:
             self._pc += 1
         return self._pc != start
 
-    def _step_vehicle(self, i: int, t_s: float, pos: np.ndarray, ground: np.ndarray,
-                      actions: list[tuple[int, str]]) -> bool:
-        """Start/finish commands of vehicle i until one is running; True if any finished."""
-        tr = self._tracks[i]
-        finished = False
-        while True:
-            if tr.cmd is None:
-                if not tr.queue:
-                    break
-                self._start(i, tr.queue.popleft(), t_s, pos[i], actions)
-            if not self._done(i, t_s, pos[i], bool(ground[i])):
-                break
-            self._finish(i, pos[i], actions)
-            finished = True
-        if not tr.airborne and tr.cmd is None:
-            tr.carrot_ned_m = pos[i].copy()  # on the ground the setpoint follows the vehicle
-        return finished
+    def _set_cmd(self, i: int, cmd: m.Command | None) -> None:
+        self._tracks[i].cmd = cmd
+        self._law[i] = _NONE if cmd is None else _LAW[type(cmd)]
 
     def _start(self, i: int, cmd: m.Command, t_s: float, p: np.ndarray,
                actions: list[tuple[int, str]]) -> None:
-        tr = self._tracks[i]
-        tr.cmd, tr.t_start_s = cmd, t_s
+        self._set_cmd(i, cmd)
+        self._t_start_s[i] = t_s
+        carrot = self._carrot_ned_m[i]
         if isinstance(cmd, m.Takeoff):
-            if not tr.airborne:
+            if not self._airborne[i]:
                 actions += [(i, "arm"), (i, "takeoff")]
-                tr.airborne = True
-            tr.carrot_ned_m = np.array([p[0], p[1], -cmd.alt_m])
+                self._airborne[i] = True
+            self._target_d_m[i] = -cmd.alt_m
+            self._speed_m_s[i] = self.climb_speed_m_s if cmd.speed_m_s is None \
+                else cmd.speed_m_s
+            carrot[:] = (p[0], p[1], -cmd.alt_m)
         elif isinstance(cmd, m.Goto):
-            tr.start_ned_m = np.array([p[0], p[1], tr.carrot_ned_m[2]])
-            down = tr.carrot_ned_m[2] if cmd.alt_m is None else -cmd.alt_m
-            delta = np.array([cmd.north_m, cmd.east_m, down]) - tr.start_ned_m
-            tr.length_m = float(np.linalg.norm(delta))
-            tr.dir_ned = delta / tr.length_m if tr.length_m > 0.0 else np.zeros(3)
-            tr.carrot_ned_m = tr.start_ned_m.copy()
+            start = self._start_ned_m[i]
+            start[:] = (p[0], p[1], carrot[2])
+            down = carrot[2] if cmd.alt_m is None else -cmd.alt_m
+            delta = np.array([cmd.north_m, cmd.east_m, down]) - start
+            length_m = self._length_m[i] = float(np.linalg.norm(delta))
+            self._dir_ned[i] = delta / length_m if length_m > 0.0 else 0.0
+            self._speed_m_s[i] = cmd.speed_m_s
+            carrot[:] = start
         elif isinstance(cmd, m.Hover | m.Wait):
-            down = tr.carrot_ned_m[2] if tr.airborne else p[2]
-            tr.carrot_ned_m = np.array([p[0], p[1], down])
+            self._duration_s[i] = cmd.duration_s
+            carrot[:] = (p[0], p[1], carrot[2] if self._airborne[i] else p[2])
         elif isinstance(cmd, m.Land):
             actions.append((i, "land"))
-            tr.start_ned_m = tr.carrot_ned_m.copy()
-        # Arrive keeps the carrot where the previous command left it.
+            self._speed_m_s[i] = self._land_speed(cmd)
+            self._start_ned_m[i] = carrot
+        else:                        # Arrive keeps the carrot where the previous command left it
+            assert isinstance(cmd, m.Arrive)
+            self._radius_m[i] = self.arrive_radius_m if cmd.radius_m is None else cmd.radius_m
+            self._timeout_s[i] = cmd.timeout_s
 
-    def _done(self, i: int, t_s: float, p: np.ndarray, on_ground: bool) -> bool:
-        tr, cmd = self._tracks[i], self._tracks[i].cmd
-        elapsed_s = t_s - tr.t_start_s
-        if isinstance(cmd, m.Takeoff):
-            return not on_ground and abs(-p[2] - cmd.alt_m) <= TAKEOFF_ALT_TOL_M
-        if isinstance(cmd, m.Goto):
-            return cmd.speed_m_s * elapsed_s >= tr.length_m - cmd.speed_m_s * _TIME_EPS_S
-        if isinstance(cmd, m.Hover | m.Wait):
-            return elapsed_s >= cmd.duration_s - _TIME_EPS_S
-        if isinstance(cmd, m.Land):
-            return on_ground
+    def _finishing(self, t_s: float, pos: np.ndarray, ground: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """(done, late), (N,) bool: each vehicle's command is done at ``t_s``; its arrive timed
+        out (the mission fails)."""
+        elapsed_s, speed = t_s - self._t_start_s, self._speed_m_s
+        arrived = np.linalg.norm(pos - self._carrot_ned_m, axis=1) <= self._radius_m
+        by_law = np.stack([                       # rows in the order of the law codes
+            np.zeros(len(ground), bool),                                          # none
+            ~ground & (np.abs(pos[:, 2] - self._target_d_m) <= TAKEOFF_ALT_TOL_M),  # takeoff
+            speed * elapsed_s >= self._length_m - speed * _TIME_EPS_S,            # goto
+            arrived,                                                              # arrive
+            elapsed_s >= self._duration_s - _TIME_EPS_S,                          # hover, wait
+            ground])                                                              # land
+        late = (self._law == _ARRIVE) & ~arrived & (elapsed_s > self._timeout_s + _TIME_EPS_S)
+        return by_law[self._law, self._rows], late
+
+    def _arrive_timeout(self, i: int, p: np.ndarray) -> _ArriveTimeout:
+        cmd = self._tracks[i].cmd
         assert isinstance(cmd, m.Arrive)
-        radius_m = self.arrive_radius_m if cmd.radius_m is None else cmd.radius_m
-        dist_m = float(np.linalg.norm(p - tr.carrot_ned_m))
-        if dist_m <= radius_m:
-            return True
-        if elapsed_s > cmd.timeout_s + _TIME_EPS_S:
-            n, e, d = tr.carrot_ned_m
-            raise _ArriveTimeout(i, f"arrive timeout: vehicle {self.sys_ids[i]} not within "
-                                    f"{radius_m:g} m of (north {n:.2f}, east {e:.2f}, "
-                                    f"alt {-d:.2f}) after {cmd.timeout_s:g} s "
-                                    f"(distance {dist_m:.2f} m)")
-        return False
+        n, e, d = self._carrot_ned_m[i]
+        dist_m = float(np.linalg.norm(p - self._carrot_ned_m[i]))
+        return _ArriveTimeout(i, f"arrive timeout: vehicle {self.sys_ids[i]} not within "
+                                 f"{self._radius_m[i]:g} m of (north {n:.2f}, east {e:.2f}, "
+                                 f"alt {-d:.2f}) after {cmd.timeout_s:g} s "
+                                 f"(distance {dist_m:.2f} m)")
 
     def _finish(self, i: int, p: np.ndarray, actions: list[tuple[int, str]]) -> None:
-        tr = self._tracks[i]
-        if isinstance(tr.cmd, m.Goto):
-            tr.carrot_ned_m = tr.start_ned_m + tr.dir_ned * tr.length_m
-        elif isinstance(tr.cmd, m.Land):
+        law = self._law[i]
+        if law == _GOTO:
+            self._carrot_ned_m[i] = self._start_ned_m[i] + self._dir_ned[i] * self._length_m[i]
+        elif law == _LAND:
             actions.append((i, "disarm"))
-            tr.airborne = False
-            tr.carrot_ned_m = p.copy()
-        tr.cmd = None
+            self._airborne[i] = False
+            self._carrot_ned_m[i] = p
+        self._set_cmd(i, None)
 
     def _fail(self, index: int, message: str, pos: np.ndarray) -> None:
         cmd = self._tracks[index].cmd
         assert cmd is not None
         self.error = MissionRuntimeError(self.mission.path, cmd.line, cmd.col, message)
-        for tr, p in zip(self._tracks, pos, strict=True):
+        self._queued[:] = 0
+        for i, tr in enumerate(self._tracks):
             tr.queue.clear()
-            if isinstance(tr.cmd, m.Land):
+            if self._law[i] == _LAND:
                 continue
-            if tr.airborne:
-                down = p[2] if isinstance(tr.cmd, m.Takeoff) else tr.carrot_ned_m[2]
-                tr.carrot_ned_m = np.array([p[0], p[1], down])
-            tr.cmd = None
+            if self._airborne[i]:
+                p, carrot = pos[i], self._carrot_ned_m[i]
+                carrot[:] = (p[0], p[1], p[2] if self._law[i] == _TAKEOFF else carrot[2])
+            self._set_cmd(i, None)
 
     # -- guidance law ---------------------------------------------------------------------------
     def _guidance(self, t_s: float, pos: np.ndarray, actions: list[tuple[int, str]]) -> Guidance:
-        n = len(self._tracks)
-        carrot, v_carrot = np.empty((n, 3)), np.zeros((n, 3))
-        mode, rate_d = np.full(n, _TRACK), np.zeros(n)
-        phases: list[str] = []
-        for i, tr in enumerate(self._tracks):
-            phases.append(self._setpoint(tr, t_s, carrot[i], v_carrot[i]))
-            if phases[-1] in ("takeoff", "land"):
-                mode[i] = _RATE
-                rate_d[i] = self._rate_d(tr, pos[i])
-            elif phases[-1] == "ground":
-                mode[i] = _GROUND
+        law, air = self._law, self._airborne
+        elapsed_s = t_s - self._t_start_s
+        carrot, v_carrot = self._carrot_ned_m.copy(), np.zeros_like(self._carrot_ned_m)
+        goto = air & (law == _GOTO)
+        travelled_m = np.minimum(self._speed_m_s[goto] * elapsed_s[goto], self._length_m[goto])
+        carrot[goto] = self._start_ned_m[goto] + self._dir_ned[goto] * travelled_m[:, None]
+        moving = np.flatnonzero(goto)[travelled_m < self._length_m[goto]]
+        v_carrot[moving] = self._dir_ned[moving] * self._speed_m_s[moving, None]
+        land = air & (law == _LAND)
+        carrot[land, 2] = np.minimum(
+            self._start_ned_m[land, 2] + self._speed_m_s[land] * elapsed_s[land], 0.0)
+        codes = np.where(air, law, _P_GROUND)
+        codes[air & (law == _NONE) & (self.error is not None)] = _P_HOVER
+        if not np.array_equal(codes, self._phase_codes):
+            self._phase_codes = codes
+            self._phases = tuple(_PHASES[k] for k in codes)
+        mode = np.where(~air, _GROUND, np.where((law == _TAKEOFF) | (law == _LAND), _RATE, _TRACK))
+        rate_d = np.where(law == _LAND, self._speed_m_s,
+                          np.sign(self._target_d_m - pos[:, 2]) * self._speed_m_s)
         err = carrot - pos
         vel = v_carrot.copy()
         vel[:, :2] += self.k_p_1_s * err[:, :2]
@@ -312,38 +364,9 @@ class MissionExecutor:
         vel.setflags(write=False)
         carrot.setflags(write=False)
         done = (self.error is None and self._pc == len(self.mission.plan)
-                and all(tr.cmd is None and not tr.queue for tr in self._tracks))
-        return Guidance(vel, carrot, tuple(phases), tuple(actions), done,
+                and not (self._law != _NONE).any() and not self._queued.any())
+        return Guidance(vel, carrot, self._phases, tuple(actions), done,
                         None if self.error is None else str(self.error))
-
-    def _setpoint(self, tr: _Track, t_s: float, carrot: np.ndarray, v_carrot: np.ndarray) -> str:
-        """Fill this vehicle's carrot and carrot velocity at t_s; return its phase."""
-        carrot[:] = tr.carrot_ned_m
-        cmd = tr.cmd
-        if not tr.airborne:
-            return "ground"
-        if isinstance(cmd, m.Goto):
-            travelled_m = min(cmd.speed_m_s * (t_s - tr.t_start_s), tr.length_m)
-            carrot[:] = tr.start_ned_m + tr.dir_ned * travelled_m
-            if travelled_m < tr.length_m:
-                v_carrot[:] = tr.dir_ned * cmd.speed_m_s
-            return "goto"
-        if isinstance(cmd, m.Land):
-            descent_m = self._land_speed(cmd) * (t_s - tr.t_start_s)
-            carrot[2] = min(tr.start_ned_m[2] + descent_m, 0.0)
-            return "land"
-        if cmd is None:
-            return "hover" if self.error is not None else "idle"
-        return {m.Takeoff: "takeoff", m.Arrive: "goto", m.Hover: "hover", m.Wait: "hover"}[
-            type(cmd)]
-
-    def _rate_d(self, tr: _Track, p: np.ndarray) -> float:
-        """Vertical speed [m/s; down] of a takeoff (toward its altitude) or a land (down)."""
-        if isinstance(tr.cmd, m.Land):
-            return self._land_speed(tr.cmd)
-        assert isinstance(tr.cmd, m.Takeoff)
-        speed = self.climb_speed_m_s if tr.cmd.speed_m_s is None else tr.cmd.speed_m_s
-        return float(np.sign(-tr.cmd.alt_m - p[2])) * speed
 
     def _land_speed(self, cmd: m.Land) -> float:
         return self.climb_speed_m_s if cmd.speed_m_s is None else cmd.speed_m_s
