@@ -215,7 +215,7 @@ class FleetController:
         pos, vel, known = self.sanitize(snap.pos_ned_m, snap.vel_ned_m_s)
         ground = np.asarray(snap.on_ground, bool)
         v_d = np.zeros_like(pos)
-        phase = ["ground" if ground[r] else "idle" for r in range(n)]
+        phase = ["ground" if g else "idle" for g in ground.tolist()]
         actions: list[tuple[int, str]] = []
         events: list[Event] = []
         guided = np.zeros(n, bool)
@@ -252,10 +252,14 @@ class FleetController:
             run.outcome.started, run.t0_s = True, t_s
         g = run.executor.tick(t_s, pos[rows], vel[rows], ground[rows])
         run.t_s = t_s
-        guided = np.zeros(len(self.ids), bool)
-        for k, r in enumerate(rows):
-            if self.run_of.get(self.ids[r]) == run.run_id:    # not abandoned: it flies the run
-                v_d[r], phase[r], guided[r] = g.vel_des_ned_m_s[k], g.phase[k], True
+        ids, run_of = self.ids, self.run_of
+        flies = [run_of.get(ids[r]) == run.run_id for r in rows]  # not abandoned: in the run
+        mine = np.asarray(rows)[flies]
+        v_d[mine] = g.vel_des_ned_m_s[flies]
+        for r, k in zip(mine.tolist(), np.flatnonzero(flies).tolist(), strict=True):
+            phase[r] = g.phase[k]
+        guided = np.zeros(len(ids), bool)
+        guided[mine] = True
         run.phase = g.phase
         for k, action in g.actions:
             actions.append((int(rows[k]), action))
