@@ -31,6 +31,11 @@ from sitl_mock.vehicle import Msg, Vehicle
 log = logging.getLogger(__name__)
 MAX_PEERS = 8
 """Peers remembered per vehicle (least recently heard forgotten first)."""
+TELEMETRY_CHUNK = 16
+"""Vehicles whose telemetry a tick sends before it yields to the event loop: at 100 vehicles
+the whole tick took about 11 ms of Python, and a mocap frame due in it (every 10 ms) left only
+after it, so under load the emulator published at 40 Hz instead of 100 (bench/loop_latency.py).
+A real mocap system runs beside the vehicles, not after them."""
 
 
 def resolve(host: str, port: int) -> Addr:
@@ -196,7 +201,11 @@ class SitlServer:
         last_t = self.now_s()
         while True:
             t_s = self.now_s()
-            self.tick(t_s, t_s - last_t)
+            dt_s = t_s - last_t
+            self.step(t_s, dt_s)
+            for first in range(0, len(self.vehicles), TELEMETRY_CHUNK):
+                self.telemetry(t_s, dt_s, first, first + TELEMETRY_CHUNK)
+                await asyncio.sleep(0)    # the mocap frame that falls due goes out on time
             last_t = t_s
             deadline += period
             now = loop.time()
@@ -205,8 +214,8 @@ class SitlServer:
                 deadline = now + period
             await asyncio.sleep(deadline - now)
 
-    def tick(self, t_s: float, dt_s: float) -> None:
-        """Step the fleet by dt_s and let every vehicle send what is due."""
+    def step(self, t_s: float, dt_s: float) -> None:
+        """Step the fleet's physics by dt_s (to simulation time t_s)."""
         self.ticks += 1
         vehicles = self.vehicles
         fleet = self.fleet
@@ -214,13 +223,19 @@ class SitlServer:
         armed = np.array([v.flight.armed for v in vehicles], dtype=bool)
         fleet.step(guidance, armed, dt_s)
         self._state_loop_t = self._t0 + t_s / self.cfg.speedup    # the loop time of t_s
-        s = fleet.state
         if self._truth is not None:
-            truth_log.write_record(self._truth, t_s, s.pos_ned_m)
-        rows = zip(vehicles, self.endpoints, s.pos_ned_m.tolist(), s.vel_ned_m_s.tolist(),
-                   fleet.roll_rad.tolist(), fleet.pitch_rad.tolist(), fleet.yaw_rad.tolist(),
-                   fleet.yaw_rate_rad_s.tolist(), s.on_ground.tolist(),
-                   fleet.thrust_ratio.tolist(), strict=True)
+            truth_log.write_record(self._truth, t_s, fleet.state.pos_ned_m)
+
+    def telemetry(self, t_s: float, dt_s: float, first: int, end: int) -> None:
+        """Let vehicles [first, end) take the new state and send the telemetry that is due
+        (the tick loop does the fleet in chunks, TELEMETRY_CHUNK)."""
+        fleet, s, rows_of = self.fleet, self.fleet.state, slice(first, end)
+        rows = zip(self.vehicles[rows_of], self.endpoints[rows_of],
+                   s.pos_ned_m[rows_of].tolist(), s.vel_ned_m_s[rows_of].tolist(),
+                   fleet.roll_rad[rows_of].tolist(), fleet.pitch_rad[rows_of].tolist(),
+                   fleet.yaw_rad[rows_of].tolist(), fleet.yaw_rate_rad_s[rows_of].tolist(),
+                   s.on_ground[rows_of].tolist(), fleet.thrust_ratio[rows_of].tolist(),
+                   strict=True)
         for v, ep, pos, vel, roll, pitch, yaw, yaw_rate, ground, thrust in rows:
             messages = v.tick(t_s, dt_s, pos, vel, roll, pitch, yaw, yaw_rate, ground, thrust)
             if messages:
