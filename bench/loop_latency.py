@@ -49,12 +49,15 @@ async def measure(n: int, hover_s: float, tmp: Path, realtime_priority: int = 0,
     path = tmp / f"grid{n}.mission"
     path.write_text(grid_mission(n, 3.0, hover_s))
     mission = load_mission(path)
+    loops: list = []
     wall0, cpu0 = time.perf_counter(), time.process_time()
     summary = await run_networked(mission, log_path=tmp / f"grid{n}.mcap",
                                   overrides={"kernel": kernel},
                                   realtime_priority=realtime_priority, tick_source=tick_source,
-                                  zenoh=ZenohSettings(enabled=False))   # the loop alone
+                                  zenoh=ZenohSettings(enabled=False),   # the loop alone
+                                  on_loop=loops.append)
     summary["daemon_cpu_share"] = (time.process_time() - cpu0) / (time.perf_counter() - wall0)
+    summary["mocap_hz"] = loops[0].tracker.stats.frames / max(summary["duration_s"], 1e-9)
     return summary
 
 
@@ -96,18 +99,21 @@ def main() -> None:
         "ticks started by the mocap frame and by the clock (`gcs.tick_source`).",
         "",
         "| N | scheduler | tick source | ticks | overruns | jitter p50 / p99 [ms] "
-        "| tick p50 / p99 [ms] | mocap -> setpoint p50 / p99 [ms] | daemon CPU [% of a core] |",
-        "|---:|---|---|---:|---:|---:|---:|---:|---:|",
+        "| tick p50 / p99 [ms] | mocap -> setpoint p50 / p99 [ms] | daemon CPU [% of a core] "
+        "| mocap frames received [Hz] |",
+        "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for n, label, source, s in rows:
         lines.append(
             f"| {n} | {label} | {source} | {s['ticks']} | {s['overruns']} | {s['jitter_p50_ms']} / "
             f"{s['jitter_p99_ms']} | {s['tick_p50_ms']} / {s['tick_p99_ms']} | "
             f"{s['mocap_to_setpoint_p50_ms']} / {s['mocap_to_setpoint_p99_ms']} | "
-            f"{100 * s['daemon_cpu_share']:.0f} |")
+            f"{100 * s['daemon_cpu_share']:.0f} | {s['mocap_hz']:.0f} |")
     lines += ["", "tick = tick start to the last setpoint datagram sent; on clock ticks mocap "
               "-> setpoint includes the wait for the next 50 Hz deadline (mocap runs at 100 Hz); "
-              "on mocap ticks jitter (start - slot) is negative by up to half a period."]
+              "on mocap ticks jitter (start - slot) is negative by up to half a period; mocap frames "
+              "received: what reached the daemon from sitl-mock's 100 Hz emulator, over the "
+              "run (the daemon counts them from its start, a little before the first tick)."]
     report = "\n".join(lines)
     print(report)
     if args.write:
