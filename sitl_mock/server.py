@@ -203,16 +203,18 @@ class SitlServer:
             t_s = self.now_s()
             dt_s = t_s - last_t
             self.step(t_s, dt_s)
-            for first in range(0, len(self.vehicles), TELEMETRY_CHUNK):
-                self.telemetry(t_s, dt_s, first, first + TELEMETRY_CHUNK)
-                await asyncio.sleep(0)    # the mocap frame that falls due goes out on time
             last_t = t_s
             deadline += period
             now = loop.time()
             if deadline < now:  # overrun: skip the missed ticks rather than pile them up
                 self.overruns += 1
                 deadline = now + period
-            await asyncio.sleep(deadline - now)
+            # the next deadline is set before the telemetry yields: whatever runs meanwhile
+            # (a mocap frame, setpoints, another process's stall) delays no tick but its own
+            for first in range(0, len(self.vehicles), TELEMETRY_CHUNK):
+                self.telemetry(t_s, dt_s, first, first + TELEMETRY_CHUNK)
+                await asyncio.sleep(0)    # the mocap frame that falls due goes out on time
+            await asyncio.sleep(max(deadline - loop.time(), 0.0))
 
     def step(self, t_s: float, dt_s: float) -> None:
         """Step the fleet's physics by dt_s (to simulation time t_s)."""
