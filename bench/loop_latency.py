@@ -111,7 +111,8 @@ def main() -> None:
             f"{100 * s['daemon_cpu_share']:.0f} | {s['mocap_hz']:.0f} |")
     lines += ["", "tick = tick start to the last setpoint datagram sent; on clock ticks mocap "
               "-> setpoint includes the wait for the next 50 Hz deadline (mocap runs at 100 Hz); "
-              "on mocap ticks jitter (start - slot) is negative by up to half a period; mocap frames "
+              "on mocap ticks jitter (start - slot) is negative by up to half a period; mocap "
+              "frames "
               "received: what reached the daemon from sitl-mock's 100 Hz emulator, over the "
               "run (the daemon counts them from its start, a little before the first tick)."]
     report = "\n".join(lines)

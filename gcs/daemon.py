@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mav
 
 from gcs.clock import Clock
 from gcs.control.controller import Controller
@@ -213,8 +214,10 @@ class ControlLoop:
         self.flying: set[int] = set()
         """Vehicles the mission has armed and flies in offboard: a disarm or another mode is
         unexpected until the mission lands them or the daemon commands a hold/land."""
-        self._seen_mode = [(False, -1) for _ in range(n)]
-        self._seen_texts = [0] * n
+        self._seen_armed = np.zeros(n, bool)
+        self._seen_custom_mode = np.full(n, -1, np.int64)
+        """(N,) armed and custom_mode as last watched (-1: no heartbeat yet)."""
+        self._seen_texts = np.zeros(n, np.int64)
         self._last_tick_t_s = 0.0
         self._landed = np.full(n, NO_LANDED_STATE)
         """(N,) fresh landed_state per vehicle, -1 when none (as of the last snapshot)."""
@@ -445,9 +448,15 @@ class ControlLoop:
     def _watch_autopilots(self, t_s: float) -> None:
         """Status texts become events; a disarm or a mode change the mission did not command,
         while it flies the vehicle, fails that vehicle (the run stops, the others hold)."""
-        for i, link in enumerate(self.links):
-            tel, sys_id = link.telemetry, self.ids[i]
-            new = tel.statustext_count - self._seen_texts[i]
+        tab = self.telemetry
+        heard = tab.heartbeat_t_s > -np.inf
+        armed = (tab.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED) != 0
+        texts = tab.statustext_count != self._seen_texts
+        moved = heard & ((armed != self._seen_armed) | (tab.custom_mode != self._seen_custom_mode))
+        for i in np.flatnonzero(texts | moved).tolist():      # the others have nothing new
+            link, sys_id = self.links[i], self.ids[i]
+            tel = link.telemetry
+            new = tel.statustext_count - int(self._seen_texts[i])
             if new:
                 self._seen_texts[i] = tel.statustext_count
                 for severity, text in tel.statustext[-min(new, len(tel.statustext)):]:
@@ -456,12 +465,11 @@ class ControlLoop:
                         log.warning("vehicle %d says: %s", sys_id, text)
                     if "failsafe" in text.lower() and sys_id in self.flying:
                         self._autopilot_failed(t_s, i, "failsafe", f"failsafe: {text!r}")
-            if tel.heartbeat_t_s == -np.inf:
+            if not moved[i]:
                 continue
-            seen = (tel.armed, tel.custom_mode)
-            if seen == self._seen_mode[i]:
-                continue
-            (was_armed, was_mode), self._seen_mode[i] = self._seen_mode[i], seen
+            was_armed, was_mode = bool(self._seen_armed[i]), int(self._seen_custom_mode[i])
+            seen = (bool(armed[i]), int(tab.custom_mode[i]))
+            self._seen_armed[i], self._seen_custom_mode[i] = seen
             ap = link.autopilot
             if was_mode != -1 and seen[1] != was_mode:
                 self._event(t_s, "mode_changed", vehicle=sys_id, mode=ap.mode_name(seen[1]),

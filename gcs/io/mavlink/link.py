@@ -53,23 +53,23 @@ def _command_name(command: int) -> str:
 
 @dataclass
 class Telemetry:
-    """Latest values from one vehicle; times are the link clock's [s]."""
+    """Latest values from one vehicle; times are the link clock's [s]. The fields of type
+    Column live in a TelemetryTable row (``table_row``): the control loop reads them for every
+    vehicle at once (gcs/io/mavlink/telemetry_table.py)."""
 
     heartbeat_t_s: Column = Column("time")
     autopilot: int | None = None
-    base_mode: int = 0
-    custom_mode: int = 0
+    base_mode: Column = Column("int")
+    custom_mode: Column = Column("int")
     system_status: int = 0
     position_t_s: Column = Column("time")
     pos_ned_m: Column = Column("vec3")
     vel_ned_m_s: Column = Column("vec3")
     landed_state: Column = Column("landed")
     landed_state_t_s: Column = Column("time")
-    """The fields above of type Column live in a TelemetryTable row (``table_row``): the
-    control loop reads them for every vehicle at once (gcs/io/mavlink/telemetry_table.py)."""
     statustext: list[tuple[int, str]] = field(default_factory=list)
     """The last 20 (severity, text)."""
-    statustext_count: int = 0
+    statustext_count: Column = Column("int")
     """STATUSTEXTs received so far (the list keeps the last 20)."""
     origin_geo: tuple[float, float, float] | None = None
     """GPS_GLOBAL_ORIGIN (lat_deg, lon_deg, alt_m AMSL): the origin of LOCAL_POSITION_NED."""

@@ -1,11 +1,11 @@
 """The hot telemetry of a fleet's links as one struct of arrays, written by the receive handlers.
 
-The control loop reads every vehicle's position, velocity, heartbeat and landed state at every
-tick. Gathered from N link objects in Python that was 0.7 ms of a 100-vehicle tick; here each
-:class:`~gcs.io.mavlink.link.Telemetry` keeps those fields in a row of a shared
-:class:`TelemetryTable` (its descriptors read and write the row), so the loop takes them as
-arrays. A link on its own keeps a table of one row; :meth:`TelemetryTable.bind` moves the links
-of a loop into one table, their current values with them.
+The control loop reads every vehicle's position, velocity, heartbeat, landed state, mode and
+status-text count at every tick. Gathered from N link objects in Python that was about 1 ms of
+a 100-vehicle tick; here each :class:`~gcs.io.mavlink.link.Telemetry` keeps those fields in a
+row of a shared :class:`TelemetryTable` (its descriptors read and write the row), so the loop
+takes them as arrays. A link on its own keeps a table of one row; :meth:`TelemetryTable.bind`
+moves the links of a loop into one table, their current values with them.
 """
 
 from __future__ import annotations
@@ -31,9 +31,12 @@ class TelemetryTable:
         self.landed_state = np.full(n, NO_LANDED_STATE, np.int64)
         """MAV_LANDED_STATE, NO_LANDED_STATE when none was reported."""
         self.landed_state_t_s = np.full(n, -np.inf)
+        self.base_mode = np.zeros(n, np.int64)
+        self.custom_mode = np.zeros(n, np.int64)
+        self.statustext_count = np.zeros(n, np.int64)
 
     COLUMNS = ("heartbeat_t_s", "position_t_s", "pos_ned_m", "vel_ned_m_s", "landed_state",
-               "landed_state_t_s")
+               "landed_state_t_s", "base_mode", "custom_mode", "statustext_count")
 
     @classmethod
     def bind(cls, telemetries: Sequence[_Bindable]) -> TelemetryTable:
@@ -54,8 +57,8 @@ class _Bindable(Protocol):
 class Column:
     """A dataclass field kept in the owner's TelemetryTable row (``owner.table_row``).
 
-    ``kind``: "time" (float), "vec3" (read as a copy: a holder never sees it change) or
-    "landed" (int, or None for NO_LANDED_STATE).
+    ``kind``: "time" (float), "vec3" (read as a copy: a holder never sees it change), "int"
+    or "landed" (int, or None for NO_LANDED_STATE).
     """
 
     def __init__(self, kind: str) -> None:
@@ -67,14 +70,15 @@ class Column:
 
     def __get__(self, obj: Any, owner: type | None = None) -> Any:
         if obj is None:                       # the dataclass default
-            return {"time": -math.inf, "vec3": (math.nan,) * 3, "landed": None}[self.kind]
+            return {"time": -math.inf, "vec3": (math.nan,) * 3, "int": 0,
+                    "landed": None}[self.kind]
         table, row = obj.table_row
         value = getattr(table, self.name)[row]
         if self.kind == "vec3":
             return value.copy()
         if self.kind == "landed":
             return None if value == NO_LANDED_STATE else int(value)
-        return float(value)
+        return int(value) if self.kind == "int" else float(value)
 
     def __set__(self, obj: Any, value: Any) -> None:
         if "table_row" not in obj.__dict__:   # the dataclass __init__: a table of one
