@@ -49,15 +49,27 @@ async def measure(n: int, hover_s: float, tmp: Path, realtime_priority: int = 0,
     path = tmp / f"grid{n}.mission"
     path.write_text(grid_mission(n, 3.0, hover_s))
     mission = load_mission(path)
-    loops: list = []
+    loops, first_tick_frames = [], []
+
+    def on_loop(loop) -> None:          # counts the mocap frames from the first tick on
+        loops.append(loop)
+        tick = loop.tick
+
+        def counted(t_s: float) -> None:
+            if not first_tick_frames:
+                first_tick_frames.append(loop.tracker.stats.frames)
+            tick(t_s)
+        loop.tick = counted
+
     wall0, cpu0 = time.perf_counter(), time.process_time()
     summary = await run_networked(mission, log_path=tmp / f"grid{n}.mcap",
                                   overrides={"kernel": kernel},
                                   realtime_priority=realtime_priority, tick_source=tick_source,
                                   zenoh=ZenohSettings(enabled=False),   # the loop alone
-                                  on_loop=loops.append)
+                                  on_loop=on_loop)
     summary["daemon_cpu_share"] = (time.process_time() - cpu0) / (time.perf_counter() - wall0)
-    summary["mocap_hz"] = loops[0].tracker.stats.frames / max(summary["duration_s"], 1e-9)
+    frames = loops[0].tracker.stats.frames - first_tick_frames[0]
+    summary["mocap_hz"] = frames / max(summary["duration_s"], 1e-9)
     return summary
 
 
@@ -113,8 +125,8 @@ def main() -> None:
               "-> setpoint includes the wait for the next 50 Hz deadline (mocap runs at 100 Hz); "
               "on mocap ticks jitter (start - slot) is negative by up to half a period; mocap "
               "frames "
-              "received: what reached the daemon from sitl-mock's 100 Hz emulator, over the "
-              "run (the daemon counts them from its start, a little before the first tick)."]
+              "received: what reached the daemon from sitl-mock's 100 Hz emulator, from the "
+              "first tick to the last."]
     report = "\n".join(lines)
     print(report)
     if args.write:
