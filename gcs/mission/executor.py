@@ -34,7 +34,6 @@ __all__ = ["TAKEOFF_ALT_TOL_M", "Guidance", "MissionExecutor"]
 TAKEOFF_ALT_TOL_M = 0.05
 """A takeoff completes once the vehicle is airborne and within this of its target altitude [m]."""
 _TIME_EPS_S = 1e-9  # durations that are sums of tick steps must not miss by one rounding error
-_GROUND, _TRACK, _RATE = 0, 1, 2  # vertical modes
 
 
 @dataclass(frozen=True, eq=False)
@@ -332,25 +331,25 @@ class MissionExecutor:
 
     # -- guidance law ---------------------------------------------------------------------------
     def _guidance(self, t_s: float, pos: np.ndarray, actions: list[tuple[int, str]]) -> Guidance:
-        law, air = self._law, self._airborne
+        law, air, speed = self._law, self._airborne, self._speed_m_s
         elapsed_s = t_s - self._t_start_s
-        carrot, v_carrot = self._carrot_ned_m.copy(), np.zeros_like(self._carrot_ned_m)
-        goto = air & (law == _GOTO)
-        travelled_m = np.minimum(self._speed_m_s[goto] * elapsed_s[goto], self._length_m[goto])
-        carrot[goto] = self._start_ned_m[goto] + self._dir_ned[goto] * travelled_m[:, None]
-        moving = np.flatnonzero(goto)[travelled_m < self._length_m[goto]]
-        v_carrot[moving] = self._dir_ned[moving] * self._speed_m_s[moving, None]
-        land = air & (law == _LAND)
-        carrot[land, 2] = np.minimum(
-            self._start_ned_m[land, 2] + self._speed_m_s[land] * elapsed_s[land], 0.0)
+        start, direction, length_m = self._start_ned_m, self._dir_ned, self._length_m
+        goto = air & (law == _GOTO)               # full-row operations: a lab's few vehicles
+        travelled_m = np.minimum(speed * elapsed_s, length_m)   # cost no more than one
+        carrot = np.where(goto[:, None], start + direction * travelled_m[:, None],
+                          self._carrot_ned_m)
+        v_carrot = np.where((goto & (travelled_m < length_m))[:, None],
+                            direction * speed[:, None], 0.0)
+        carrot[:, 2] = np.where(air & (law == _LAND),
+                                np.minimum(start[:, 2] + speed * elapsed_s, 0.0), carrot[:, 2])
         codes = np.where(air, law, _P_GROUND)
-        codes[air & (law == _NONE) & (self.error is not None)] = _P_HOVER
+        if self.error is not None:
+            codes[air & (law == _NONE)] = _P_HOVER
         if not np.array_equal(codes, self._phase_codes):
             self._phase_codes = codes
             self._phases = tuple(_PHASES[k] for k in codes)
-        mode = np.where(~air, _GROUND, np.where((law == _TAKEOFF) | (law == _LAND), _RATE, _TRACK))
-        rate_d = np.where(law == _LAND, self._speed_m_s,
-                          np.sign(self._target_d_m - pos[:, 2]) * self._speed_m_s)
+        rate = (law == _TAKEOFF) | (law == _LAND)
+        rate_d = np.where(law == _LAND, speed, np.sign(self._target_d_m - pos[:, 2]) * speed)
         err = carrot - pos
         vel = v_carrot.copy()
         vel[:, :2] += self.k_p_1_s * err[:, :2]
@@ -359,8 +358,8 @@ class MissionExecutor:
             scale = np.where(speed_h > self.s_max_m_s, self.s_max_m_s / speed_h, 1.0)
         vel[:, :2] *= scale[:, None]
         hold_d = np.clip(self.k_p_1_s * err[:, 2], -self.climb_speed_m_s, self.climb_speed_m_s)
-        vel[:, 2] = np.where(mode == _RATE, rate_d, v_carrot[:, 2] + hold_d)
-        vel[mode == _GROUND] = 0.0
+        vel[:, 2] = np.where(rate, rate_d, v_carrot[:, 2] + hold_d)
+        vel[~air] = 0.0
         vel.setflags(write=False)
         carrot.setflags(write=False)
         done = (self.error is None and self._pc == len(self.mission.plan)
