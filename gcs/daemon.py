@@ -326,17 +326,19 @@ class ControlLoop:
         tick = self.controller.step(Snapshot(
             t_s, snap.pos_ned_m, snap.vel_ned_m_s, on_ground, fresh=snap.fresh & self.link_up,
             d_sep_m=snap.d_sep_m, excluded=self._excluded(), obstacles=obstacles))
+        out = self.last_output = tick.command
+        self._send_setpoints(tick)
+        self.sent_s = self.clock.now_s()
+        # what does not change this tick's setpoints comes after them: an alarm or a refusal
+        # acts from the next tick on (the excluded set is taken before the step)
         for index, action in tick.actions:
             self._enqueue(index, action)
         self._check_done()
-        out = self.last_output = tick.command
         self._check_velocity(snap, out.setpoint_vel_ned_m_s[:, :2])
         for i in np.flatnonzero(self.fusion.telemetry_refused):
             self._event_limited(t_s, "telemetry_refused", vehicle=self.ids[i],
                                 reason="non-finite, outside the volume, too fast, or too far "
                                        "from the fused position (another frame?)")
-        self._send_setpoints(tick)
-        self.sent_s = self.clock.now_s()
         self._cooperating = tick.send & tick.sane & self.controller.active
         self._vel_des_ned_m_s = out.vel_des_ned_m_s
         if self.shard is not None and obstacles is not None:
