@@ -178,8 +178,9 @@ class ControlLoop:
         n = len(links)
         self.ids = [link.sys_id for link in links]
         self.telemetry = TelemetryTable.bind([link.telemetry for link in links])
-        """Every link's position, velocity, heartbeat and landed state, one row each (the
-        links' receive handlers write it; the snapshot reads it as arrays)."""
+        """Every link's heartbeat, position, velocity, landed state, mode and status-text
+        count, one row each (the links' receive handlers write it; the snapshot and the
+        autopilot watch read it as arrays)."""
         self._link_timeout_s = np.array([link.link_timeout_s for link in links], float)
         if controller is None:
             assert mission is not None
