@@ -49,8 +49,10 @@ browser-deps:
 
 # pytest-xdist: most networked tests sleep in real time, so 4 workers pay off on 2 cores;
 # --dist loadgroup keeps a module's shared fixture on one worker (tests/conftest.py).
-# Tests marked `alone` run four real-time processes each (two sharded daemons, two simulators):
-# beside three other workers on 2 cores their mocap arrives 0.25 s late, so they run afterwards.
+# Tests marked `alone` run afterwards, one at a time: the two-shard test (four real-time
+# processes; beside three other workers on 2 cores its mocap arrives 0.25 s late) and the
+# barrier's hover-in-path margin on the realistic PX4 (below d_sep in 2 of 9 runs when three ran
+# side by side: the starved simulator answers late; tests/integration/test_daemon.py).
 PYTEST_WORKERS ?= 4
 test: $(STAMP) browser-deps
 	$(BIN)/ruff check .

@@ -80,6 +80,9 @@ async def test_networked_scenario_matches_lockstep(name, mock, tmp_path):
     assert lock.completed, lock
 
 
+# alone: with three copies side by side on the 2 cores the true minimum was 0.93-1.41 m (2 of 9
+# below d_sep, no overruns: the starved simulator, not the loop); one at a time 1.05-1.23 m
+@pytest.mark.alone
 @pytest.mark.parametrize("name", ["scenario2_hover_in_path"])   # the one that collided
 async def test_the_daemons_default_barrier_keeps_d_sep_through_the_real_pipeline(name, tmp_path):
     """The DRCA a config without a maneuver flies (gcs.settings.DAEMON_DRCA), on the realistic
