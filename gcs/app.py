@@ -410,6 +410,7 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
                      failure=loop.state.failure)
         log.info("run finished at t %.1f s: completed %s, failure %s", loop.state.t_s,
                  loop.state.completed, loop.state.failure)
+        tlog.close()        # the .tlog holds exactly the frames the summary's link_stats count
         return _summary(loop, mission, log_path)
 
 

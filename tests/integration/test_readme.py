@@ -236,7 +236,10 @@ def test_daemon_and_lockstep_logs_have_the_same_foxglove_channels(readme_run):
         assert abs(min(times) - time.time_ns()) < day_ns, path      # Unix ns, not from 0
         assert max(times) - min(times) < 120 * 10**9
     d_log, l_log = read_log(daemon), read_log(lockstep)
-    assert set(d_log.labels["source"][-1]) == {"mocap"} and d_log.fields["age_s"][-1].max() < 1
+    # flown on mocap: at (nearly) every tick, not necessarily the last one (a CI run had it on
+    # telemetry: a 0.1 s gap in the frames of a simulator sharing 2 cores with 3 other workers)
+    on_mocap = (d_log.labels["source"] == "mocap").all(axis=1)
+    assert on_mocap.mean() > 0.95 and d_log.fields["age_s"][-1].max() < 1, on_mocap.mean()
     kinds = {e["kind"] for e in l_log.events}
     assert {"mission_started", "arm", "takeoff", "land", "run_finished"} <= kinds
     assert kinds <= {e["kind"] for e in d_log.events}            # the daemon logs the same events
