@@ -4,9 +4,11 @@ Shared by the ground station (system 255, component 190) and sitl_mock's vehicle
 
 One datagram is parsed on its own (``decode``): the parser is reset first, so a truncated frame
 never eats the start of the next datagram. A node that reads only some messages names their ids
-(``decode_ids``): a datagram's frames of other ids are cut out by their headers and passed on as
-:class:`RawFrame` (routed, logged, counted, never unpacked; their CRC is not checked), which saves
-the full decode of the streams nobody reads (most of a PX4's 23 default streams). With signing
+(``decode_ids``): a datagram that is whole frames is cut into them by their headers; frames of
+other ids are passed on as :class:`RawFrame` (routed, logged, counted, never unpacked; their CRC
+is not checked), which saves the full decode of the streams nobody reads (most of a PX4's 23
+default streams), and the others go straight to pymavlink's frame decoder (CRC and length
+checked), not through its byte-at-a-time parser. With signing
 on, every frame is decoded and checked. A byte stream (TCP, serial) is parsed with
 ``decode_stream`` by one Codec per connection: a frame split across reads is kept until its end
 arrives. Nothing raises: bad bytes are counted in :class:`CodecStats`.
@@ -143,15 +145,31 @@ class Codec:
         self.stats.datagrams += 1
         ids = self.decode_ids
         frames = None if ids is None else split_frames(data)
-        if ids is None or frames is None or all(f[2] in ids for f in frames):
+        if ids is None or frames is None:
             return self._decode_datagram(data)
+        stats, decode = self.stats, self.mav.decode
         out: list[mav.MAVLink_message | RawFrame] = []
+        bad = 0
         for start, end, msg_id, src_system, src_component in frames:
-            if msg_id in ids:
-                out += self._decode_datagram(data[start:end])
-            else:
+            if msg_id not in ids:
                 out.append(RawFrame(data[start:end], src_system, src_component))
-                self.stats.raw_frames += 1
+                stats.raw_frames += 1
+                continue
+            # framed by its header already: pymavlink's decode checks length and CRC (what
+            # its byte-at-a-time parser would do next, at half the cost), and the incompat
+            # bits are checked as that parser does
+            if data[start] == V2_MAGIC and data[start + 2] & ~INCOMPAT_SIGNED:
+                bad += 1
+                continue
+            try:
+                out.append(decode(bytearray(data[start:end])))
+            except Exception:       # MAVError, or anything pymavlink did not foresee
+                bad += 1
+                continue
+            stats.messages += 1
+        if bad:
+            stats.bad_datagrams += 1
+            stats.bad_frames += bad
         return out
 
     def _decode_datagram(self, data: bytes) -> list[mav.MAVLink_message]:

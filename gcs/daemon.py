@@ -633,50 +633,78 @@ class ControlLoop:
 
         Tick k is due at t0_s + k period. On the clock it starts at its deadline; on mocap
         (``gcs.tick_source``) at the first frame that updates a body within half a period
-        either side of it (so the setpoints leave within a tick's compute of the measurement),
-        or at the window's end if none comes. Either way the tick's time is k period and a
-        late start skips the deadlines it missed (counted as overruns).
+        either side of it, or at the window's end if none comes. A frame's tick runs inside
+        the frame's own datagram callback, so the setpoints leave a tick's compute after the
+        measurement arrived, not after the rest of the event loop's ready callbacks (at 100
+        vehicles, up to a hundred telemetry datagrams). Either way the tick's time is k period
+        and a late start skips the deadlines it missed (counted as overruns).
         """
         period = self.params.tick_s
         on_mocap = self.tracker is not None and self.settings.ticks_on_mocap
         k = 0
         while True:
             if on_mocap:
-                await self._wait_frame(t0_s + (k - 0.5) * period, t0_s + (k + 0.5) * period)
+                ticked = await self._wait_frame(t0_s, k, t0_s + (k - 0.5) * period,
+                                                t0_s + (k + 0.5) * period)
+                if ticked is not None:
+                    k = ticked
+                    continue
             else:
                 await self.clock.sleep_until(t0_s + k * period)
-            start = self.clock.now_s()
-            behind = int((start - t0_s) / period) - k
-            if behind >= 1:        # woke late (a long tick, a stalled process): the missed
-                self.stats.overruns += behind        # deadlines are skipped, and this tick
-                k += behind                          # runs at the time it really is
-            deadline = t0_s + k * period
-            mocap_rx = self.tracker.last_rx_s if self.tracker is not None else np.nan
-            try:
-                self.tick(k * period)
-            except Exception as exc:   # the loop outlives any bug or input it did not foresee
-                self.rejected["tick_errors"] += 1
-                log.exception("tick at %.2f s failed; every vehicle is sent a hold", k * period)
-                self._event_limited(k * period, "tick_failed",
-                                    error=f"{type(exc).__name__}: {exc}")
-                self._hold_everyone()
-            self.stats.ticks += 1
-            self.stats.timing.append((deadline, start, self.sent_s, mocap_rx))
-            elapsed = self.clock.now_s() - start
-            self.stats.max_tick_s = max(self.stats.max_tick_s, elapsed)
-            k += 1
+            k = self._run_tick(t0_s, k)
 
-    async def _wait_frame(self, from_s: float, until_s: float) -> None:
-        """Return at the first mocap frame used at or after ``from_s``, or at ``until_s``."""
-        assert self.tracker is not None
+    def _run_tick(self, t0_s: float, k: int) -> int:
+        """Tick k now (or, started late, the tick of the time it really is); the next k."""
+        period = self.params.tick_s
+        start = self.clock.now_s()
+        behind = int((start - t0_s) / period) - k
+        if behind >= 1:        # woke late (a long tick, a stalled process): the missed
+            self.stats.overruns += behind        # deadlines are skipped, and this tick
+            k += behind                          # runs at the time it really is
+        deadline = t0_s + k * period
+        mocap_rx = self.tracker.last_rx_s if self.tracker is not None else np.nan
+        try:
+            self.tick(k * period)
+        except Exception as exc:   # the loop outlives any bug or input it did not foresee
+            self.rejected["tick_errors"] += 1
+            log.exception("tick at %.2f s failed; every vehicle is sent a hold", k * period)
+            self._event_limited(k * period, "tick_failed",
+                                error=f"{type(exc).__name__}: {exc}")
+            self._hold_everyone()
+        self.stats.ticks += 1
+        self.stats.timing.append((deadline, start, self.sent_s, mocap_rx))
+        elapsed = self.clock.now_s() - start
+        self.stats.max_tick_s = max(self.stats.max_tick_s, elapsed)
+        return k + 1
+
+    async def _wait_frame(self, t0_s: float, k: int, from_s: float, until_s: float
+                          ) -> int | None:
+        """Open tick k's window at ``from_s``: the first mocap frame used before ``until_s``
+        runs the tick from its callback (the next k is returned); None if none came."""
+        tracker = self.tracker
+        assert tracker is not None
         await self.clock.sleep_until(from_s)
-        used = self.tracker.frame_used
-        used.clear()
         wait_s = until_s - self.clock.now_s()
-        if wait_s > 0:
+        if wait_s <= 0:
+            return None
+        ticked: asyncio.Future[int] = asyncio.get_running_loop().create_future()
+
+        def on_frame() -> None:
+            tracker.on_frame_used = None
+            next_k = k + 1
+            try:
+                next_k = self._run_tick(t0_s, k)
+            finally:
+                ticked.set_result(next_k)
+
+        tracker.on_frame_used = on_frame
+        try:
             with contextlib.suppress(TimeoutError):
                 async with asyncio.timeout(wait_s):
-                    await used.wait()
+                    await asyncio.shield(ticked)   # a timeout must not cancel a result
+        finally:
+            tracker.on_frame_used = None
+        return ticked.result() if ticked.done() else None
 
     async def run_commands(self) -> None:
         """Hand mission actions to one worker per vehicle (in order per vehicle)."""

@@ -77,9 +77,9 @@ class MocapTracker:
         self._last_frame: int | None = None
         self.last_rx_s = -np.inf
         """Arrival time of the newest frame used [s; clock of now_s]."""
-        self.frame_used = asyncio.Event()
-        """Set when a frame updated at least one body (the loop clears it before waiting for the
-        next: ``[gcs] tick_source = "mocap"``)."""
+        self.on_frame_used: Callable[[], None] | None = None
+        """Called (inside ``feed``, so inside the datagram's callback) when a frame updated at
+        least one body: ``[gcs] tick_source = "mocap"`` runs the tick from it."""
         self.plausibility = plausibility or MOCAP_PLAUSIBILITY
         self._offset_s: float | None = None
         """Arrival time minus frame time, smallest seen: the sender's clock as learnt [s]."""
@@ -151,7 +151,8 @@ class MocapTracker:
         self.rx_t_s[idx] = rx_s
         assert self._offset_s is not None                    # learnt by _clock_ok
         self.late_s[idx] = max(rx_s - frame_t_s - self._offset_s, 0.0)
-        self.frame_used.set()
+        if self.on_frame_used is not None:
+            self.on_frame_used()
 
     def age_s(self) -> np.ndarray:
         """(N,) seconds since each body's last frame arrived (inf: never)."""

@@ -106,16 +106,27 @@ HB_AND_POS_IDS = frozenset({mav.MAVLINK_MSG_ID_HEARTBEAT, mav.MAVLINK_MSG_ID_LOC
 
 
 @settings(max_examples=80, deadline=None)
-@given(kinds=st.lists(st.sampled_from(["hb", "pos", "att", "garbage"]), min_size=1,
-                      max_size=6), cut=st.integers(0, 8))
+@given(kinds=st.lists(st.sampled_from(["hb", "pos", "att", "garbage", "bad_crc", "bad_flags"]),
+                      min_size=1, max_size=6), cut=st.integers(0, 8))
 def test_decoding_only_some_ids_gives_those_messages_as_a_full_decode_does(kinds, cut):
-    """Whatever a datagram holds (whole frames, garbage, a cut tail), it yields the frames a
-    full decode does, in order; of a datagram of whole frames, those of ids not decoded come
+    """Whatever a datagram holds (whole frames, garbage, a cut tail, a frame with a wrong
+    checksum or unknown incompat flags), it yields the frames a full decode does, in order, and
+    counts the same bad frames; of a datagram of whole frames, those of ids not decoded come
     raw (their bytes and source), counted; any other datagram is decoded in full."""
     tx = Codec(4)
     made = {"hb": HB, "pos": _pos(1.5), "att": ATT}
-    data = b"".join(b"\x55\xaa\x00garbage" if k == "garbage" else tx.encode_one(made[k])
-                    for k in kinds)
+
+    def frame(kind: str) -> bytes:
+        if kind == "garbage":
+            return b"\x55\xaa\x00garbage"
+        data = bytearray(tx.encode_one(made.get(kind, HB)))
+        if kind == "bad_crc":
+            data[-1] ^= 0x5A
+        elif kind == "bad_flags":
+            data[2] |= 0x04
+        return bytes(data)
+
+    data = b"".join(frame(k) for k in kinds)
     data = data[:len(data) - cut] if cut else data
     full, some = Codec(255), Codec(255, decode_ids=HB_AND_POS_IDS)
     everything, got = full.decode(data), some.decode(data)
@@ -128,7 +139,9 @@ def test_decoding_only_some_ids_gives_those_messages_as_a_full_decode_does(kinds
     assert all(m.get_srcSystem() == 4 and m.get_srcComponent() == 1 for m in raw)
     assert some.stats.raw_frames == len(raw) and some.stats.datagrams == 1
     if "garbage" not in kinds and not cut:          # whole frames: every other id comes raw
-        assert len(raw) == kinds.count("att") and full.stats.bad_frames == 0
+        assert len(raw) == kinds.count("att")
+        assert some.stats.bad_frames == full.stats.bad_frames \
+            == kinds.count("bad_crc") + kinds.count("bad_flags")
     else:                                           # not whole frames: decoded in full
         assert (some.stats.bad_frames, raw) == (full.stats.bad_frames, [])
 
