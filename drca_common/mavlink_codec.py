@@ -24,6 +24,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
 from drca_common import setpoint_frames
+from drca_common.frame_pack import pack_unsigned
 
 SIGNING_EPOCH_UNIX_S = 1420070400
 """MAVLink signing timestamps count 10 µs units since 2015-01-01 00:00 UTC."""
@@ -233,9 +234,13 @@ class Codec:
             yield msg
 
     def encode_one(self, msg: mav.MAVLink_message) -> bytes:
-        """One packed (and, with a key, signed) frame."""
+        """One packed (and, with a key, signed) frame; an unsigned one is packed by
+        drca_common.frame_pack (the same bytes as pymavlink's, several times faster)."""
         m = self.mav
-        data: bytes = msg.pack(m)
+        if m.signing.sign_outgoing:
+            data: bytes = msg.pack(m)
+        else:
+            data = pack_unsigned(msg, m.seq, m.srcSystem, m.srcComponent)
         m.seq = (m.seq + 1) % 256
         return data
 
