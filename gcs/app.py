@@ -15,6 +15,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import dataclasses
+import gc
 import logging
 import math
 import os
@@ -304,6 +305,23 @@ def realtime(priority: int) -> Iterator[None]:
         os.sched_setscheduler(0, old_policy, old_param)
 
 
+@contextlib.contextmanager
+def frozen_heap() -> Iterator[None]:
+    """What start-up made (modules, numba's compiled code, Zenoh, the mission, the links) is
+    moved out of the cyclic garbage collector's reach while inside (``gc.freeze``), then given
+    back.
+
+    A full collection otherwise walks every one of those objects: 61 ms at 100 vehicles, three
+    ticks lost each time (bench/loop_latency.py). Frozen, it walks only what the run made.
+    """
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+
+
 async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
                      stop: asyncio.Event | None = None, clock: Clock | None = None,
                      overrides: dict[str, object] | None = None,
@@ -371,6 +389,7 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
                  if loop.snapshot is not None else "?")
         start_error: MissionStartError | None = None
         stack.enter_context(realtime(settings.realtime_priority))
+        stack.enter_context(frozen_heap())
         async with asyncio.TaskGroup() as group:
             tasks = [group.create_task(heartbeats(links, tlog)),
                      group.create_task(keep_streams(links, clock)),

@@ -23,6 +23,7 @@ from gcs.app import (
     _frames,
     _need_origin,
     _request_streams,
+    frozen_heap,
     heartbeats,
     keep_streams,
     open_adapters,
@@ -147,6 +148,7 @@ async def run_service(settings: Settings, *, log_path: Path, stop: asyncio.Event
         if on_service is not None:
             on_service(service, commands)
         stack.enter_context(realtime(settings.realtime_priority))
+        stack.enter_context(frozen_heap())
         log.info("serving %d vehicles on drca/%s/ (log %s)", len(links), keys.fleet, log_path)
         async with asyncio.TaskGroup() as group:
             tasks = [group.create_task(heartbeats(links, tlog)),

@@ -241,6 +241,30 @@ def test_realtime_priority_is_scoped_and_restored():
     assert inside == (os.SCHED_FIFO if os.geteuid() == 0 else before)
 
 
+def test_the_start_up_heap_is_out_of_the_collectors_reach_while_the_loop_runs():
+    """gc.freeze inside (a full collection then walks only what the run made), given back
+    after; an object made inside stays collectable."""
+    import gc
+    import weakref
+
+    from gcs.app import frozen_heap
+
+    class Node:
+        other: object = None
+
+    start_up = [Node() for _ in range(1000)]
+    assert gc.get_freeze_count() == 0
+    with frozen_heap():
+        assert gc.get_freeze_count() >= len(start_up)
+        a, b = Node(), Node()
+        a.other, b.other = b, a                             # a cycle made during the run
+        gone = weakref.ref(a)
+        del a, b
+        gc.collect()
+        assert gone() is None
+    assert gc.get_freeze_count() == 0
+
+
 def test_realtime_priority_range_is_checked(tmp_path):
     path = tmp_path / "c.toml"
     path.write_text("[gcs]\nrealtime_priority = 120\n[[vehicle]]\nsystem_id = 1\n"
