@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from pymavlink.dialects.v20 import common as mav
 
 from gcs.clock import Clock
 from gcs.control.controller import Controller
@@ -356,7 +355,7 @@ class ControlLoop:
             rec = tick_record(out, tick.pos_ned_m, tick.vel_ned_m_s, tick.present, tick.phase)
             rec["source"], rec["age_s"] = list(snap.source), snap.age_s
             self.writer.tick(t_s, rec)
-        for kind, fields in tick.events:
+        for kind, fields in tick.events + self.controller.account(tick):
             self._event(t_s, kind, **fields)
         if self.tlog is not None:
             self.tlog.flush_if_due()     # after the setpoints are out, in the tick's slack
@@ -453,7 +452,7 @@ class ControlLoop:
         while it flies the vehicle, fails that vehicle (the run stops, the others hold)."""
         tab = self.telemetry
         heard = tab.heartbeat_t_s > -np.inf
-        armed = (tab.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED) != 0
+        armed = tab.armed
         texts = tab.statustext_count != self._seen_texts
         moved = heard & ((armed != self._seen_armed) | (tab.custom_mode != self._seen_custom_mode))
         for i in np.flatnonzero(texts | moved).tolist():      # the others have nothing new

@@ -225,21 +225,27 @@ class FleetController:
         actions += self._step_idle(~guided & known, pos, ground, v_d, phase)
         present = airborne(pos) & known
         out = self._avoid_with(snap.obstacles, pos, vel, v_d, present, snap.d_sep_m)
-        res = out.drca
-        for run in self.runs.values():
-            if run.metrics is not self.metrics:
-                run.metrics.update(pos[:, :2], present, res.in_bound, res.conflict)
-        pairs = self.metrics.update(pos[:, :2], present, res.in_bound, res.conflict)
-        events += separation_events(self.ids, pairs, res.conflict, self._conflict)
-        self._conflict = np.asarray(res.conflict, bool).copy()
-        speed = float(np.linalg.norm(vel[:, :2], axis=1).max(initial=0.0))
-        self.max_speed_m_s = max(self.max_speed_m_s, speed)
         excluded = np.zeros(n, bool) if snap.excluded is None else np.asarray(snap.excluded)
         send = np.asarray(snap.fresh, bool) & ~excluded
         self.last = TickOutput(snap.t_s, out, pos, vel, present, tuple(phase), tuple(actions),
                                send, setpoints_sane(out, self.params), tuple(events),
                                self.outcome.done)
         return self.last
+
+    def account(self, tick: TickOutput) -> tuple[Event, ...]:
+        """The metrics of the tick just stepped (separation, conflict re-entries, speed) and its
+        separation events. Once after every :meth:`step`; the daemon calls it after the
+        setpoints are out, since nothing here changes them."""
+        res, pos_ne_m, present = tick.command.drca, tick.pos_ned_m[:, :2], tick.present
+        for run in self.runs.values():
+            if run.metrics is not self.metrics:
+                run.metrics.update(pos_ne_m, present, res.in_bound, res.conflict)
+        pairs = self.metrics.update(pos_ne_m, present, res.in_bound, res.conflict)
+        events = separation_events(self.ids, pairs, res.conflict, self._conflict)
+        self._conflict = np.asarray(res.conflict, bool).copy()
+        speed = float(np.linalg.norm(tick.vel_ned_m_s[:, :2], axis=1).max(initial=0.0))
+        self.max_speed_m_s = max(self.max_speed_m_s, speed)
+        return tuple(events)
 
     def _step_run(self, run: FleetRun, t_s: float, pos: np.ndarray, vel: np.ndarray,
                   ground: np.ndarray, v_d: np.ndarray, phase: list[str],

@@ -181,10 +181,11 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
         t_s = k * tick_s
         tick = controller.step(Snapshot(t_s, state.pos_ned_m, state.vel_ned_m_s,
                                         state.on_ground, fresh=everyone))
+        events = tick.events + controller.account(tick)
         state = _apply_actions(state, tick.actions)
         out = tick.command
         if writer is not None:
-            for kind, fields in tick.events:
+            for kind, fields in events:
                 writer.event(t_s, kind, **fields)
             writer.tick(t_s, tick_record(out, tick.pos_ned_m, tick.vel_ned_m_s, tick.present,
                                          tick.phase))

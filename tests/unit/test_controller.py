@@ -66,7 +66,9 @@ def test_a_never_seen_vehicle_sits_on_its_pad_and_gets_no_setpoint(tmp_path):
 def test_a_close_pair_is_an_event_once_and_counted_in_the_metrics(tmp_path):
     c = _controller(tmp_path)
     close = [[0, 0, -1.0], [0.3, 0.0, -1.0]]
-    kinds = [[k for k, _ in c.step(_snap(t, close)).events] for t in (0.0, 0.02)]
+    ticks = [c.step(_snap(t, close)) for t in (0.0, 0.02)]
+    assert c.metrics.collisions == 0                  # the setpoints leave before the metrics
+    kinds = [[k for k, _ in tick.events + c.account(tick)] for tick in ticks]
     assert kinds[0].count("separation_below_d_sep") == 1
     assert "separation_below_d_sep" not in kinds[1]
     assert c.metrics.collisions == 1 and c.metrics.min_separation_m < 0.31

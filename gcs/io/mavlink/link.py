@@ -24,7 +24,7 @@ from pymavlink.dialects.v20 import common as mav
 from drca_common.setpoint_frames import velocity_frames
 from gcs.errors import CommandRejected, LinkTimeout
 from gcs.io.mavlink.autopilots import Autopilot, adapter_for, unhealthy_bits
-from gcs.io.mavlink.telemetry_table import Column
+from gcs.io.mavlink.telemetry_table import SAFETY_ARMED, Column
 from gcs.io.mavlink.transport import LinkStats, Route, Transport
 from gcs.settings import VehicleSettings, parse_peer
 
@@ -92,7 +92,7 @@ class Telemetry:
 
     @property
     def armed(self) -> bool:
-        return bool(self.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+        return bool(self.base_mode & SAFETY_ARMED)
 
 
 class VehicleLink:

@@ -15,9 +15,12 @@ from collections.abc import Sequence
 from typing import Any, Protocol
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mav
 
 #: landed_state of a row whose autopilot never sent EXTENDED_SYS_STATE.
 NO_LANDED_STATE = -1
+#: HEARTBEAT.base_mode's armed flag.
+SAFETY_ARMED: int = mav.MAV_MODE_FLAG_SAFETY_ARMED
 
 
 class TelemetryTable:
@@ -34,6 +37,11 @@ class TelemetryTable:
         self.base_mode = np.zeros(n, np.int64)
         self.custom_mode = np.zeros(n, np.int64)
         self.statustext_count = np.zeros(n, np.int64)
+
+    @property
+    def armed(self) -> np.ndarray:
+        """(N,) the SAFETY_ARMED flag of each row's last heartbeat."""
+        return (self.base_mode & SAFETY_ARMED) != 0
 
     COLUMNS = ("heartbeat_t_s", "position_t_s", "pos_ned_m", "vel_ned_m_s", "landed_state",
                "landed_state_t_s", "base_mode", "custom_mode", "statustext_count")
