@@ -13,7 +13,7 @@ and the daemon's CPU (this process's CPU time over wall time; sitl-mock is not c
 
     .venv/bin/python bench/loop_latency.py [--sizes 4,25,100] [--hover-s 8]
         [--realtime-priority 10] [--tick-sources mocap,clock] [--kernel numba]
-        [--write BENCHMARKS.md]
+        [--write BENCHMARKS.md] [--section loop_latency_10min]
 """
 
 from __future__ import annotations
@@ -84,6 +84,8 @@ def main() -> None:
     ap.add_argument("--kernel", default="numba", choices=("numba", "numpy"),
                     help="the DRCA kernel (config/lab.toml's: numba)")
     ap.add_argument("--write", type=Path)
+    ap.add_argument("--section", default="loop_latency",
+                    help="the BENCHMARKS.md section to write (a long run keeps its own)")
     args = ap.parse_args()
     rows = []
     schedulers = [("default", 0)] + ([(f"SCHED_FIFO {args.realtime_priority}",
@@ -98,12 +100,14 @@ def main() -> None:
                     print(n, label, source, {k: s.get(k) for k in (
                         "completed", "ticks", "overruns", "tick_p99_ms",
                         "mocap_to_setpoint_p99_ms", "daemon_cpu_share")})
+    section = "" if args.section == "loop_latency" else f" --section {args.section}"
     lines = [
-        "## Daemon loop latency (`bench/loop_latency.py`)",
+        f"## Daemon loop latency (`bench/loop_latency.py`{section})",
         "",
         f"Command: `.venv/bin/python bench/loop_latency.py --sizes {args.sizes} "
         f"--hover-s {args.hover_s:g} --realtime-priority {args.realtime_priority} "
-        f"--tick-sources {args.tick_sources} --kernel {args.kernel} --write BENCHMARKS.md`. "
+        f"--tick-sources {args.tick_sources} --kernel {args.kernel} --write BENCHMARKS.md"
+        f"{section}`. "
         "The daemon and sitl-mock "
         "share the 2 cores. Target at 100 vehicles (issue 14): mocap -> setpoint p99 <= 3 ms, "
         "tick p50 <= 1 ms, no overruns at 50 Hz. Each size runs on the default scheduler, "
@@ -130,7 +134,7 @@ def main() -> None:
     report = "\n".join(lines)
     print(report)
     if args.write:
-        write_section(args.write, "loop_latency", report)
+        write_section(args.write, args.section, report)
 
 
 if __name__ == "__main__":

@@ -636,10 +636,13 @@ class ControlLoop:
         the frame's own datagram callback, so the setpoints leave a tick's compute after the
         measurement arrived, not after the rest of the event loop's ready callbacks (at 100
         vehicles, up to a hundred telemetry datagrams). Either way the tick's time is k period
-        and a late start skips the deadlines it missed (counted as overruns).
+        and a late start skips the deadlines it missed (counted as overruns). Tick 0 is due when
+        the loop starts, if that is after ``t0_s`` (the tasks started beside it ran first: no
+        setpoint was due before the loop, so none was missed).
         """
         period = self.params.tick_s
         on_mocap = self.tracker is not None and self.settings.ticks_on_mocap
+        t0_s = max(t0_s, self.clock.now_s())
         k = 0
         while True:
             if on_mocap:
