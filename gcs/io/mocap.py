@@ -57,7 +57,8 @@ RESYNC_FRAMES = 50
 
 
 class MocapTracker:
-    """NED state of the configured bodies, fed with decoded frames. Pure apart from ``now_s``."""
+    """NED state of the configured bodies, fed with decoded frames. Pure apart from ``now_s``
+    and the ``on_frame_used`` hook."""
 
     def __init__(self, body_ids: list[int], settings: MocapSettings,
                  now_s: Callable[[], float], plausibility: Plausibility | None = None) -> None:
