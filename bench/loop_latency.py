@@ -102,7 +102,7 @@ def main() -> None:
                         "mocap_to_setpoint_p99_ms", "daemon_cpu_share")})
     section = "" if args.section == "loop_latency" else f" --section {args.section}"
     lines = [
-        f"## Daemon loop latency (`bench/loop_latency.py`{section})",
+        f"## Daemon loop latency (`bench/loop_latency.py{section}`)",
         "",
         f"Command: `.venv/bin/python bench/loop_latency.py --sizes {args.sizes} "
         f"--hover-s {args.hover_s:g} --realtime-priority {args.realtime_priority} "
