@@ -162,10 +162,12 @@ class MocapPublisher:
         # when the loop's is virtual (tests/virtual). The pose is the physics state carried to
         # the frame's time at its velocity: a simulator starved for tens of ms would otherwise
         # send one pose under new timestamps, a frozen body to the daemon's velocity monitor,
-        # which a real mocap system (a measurement per frame) never shows
+        # which a real mocap system (a measurement per frame) never shows. The stamp is in
+        # simulated time (the mocap system is part of the simulated world): stamped in loop
+        # time, at --speedup 0.5 the frames gave every body half its velocity
         now_s = loop.time()
         pos = pos + vel * (max(now_s - t_s, 0.0) * self.speedup)
-        data = self.emulator.frame(round(now_s * 1e6), pos, roll, pitch, yaw)
+        data = self.emulator.frame(round(now_s * self.speedup * 1e6), pos, roll, pitch, yaw)
         if data is None:
             return
         if self.cfg.latency_s <= 0:

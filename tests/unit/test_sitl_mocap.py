@@ -123,7 +123,9 @@ def test_frames_of_a_starved_simulator_carry_its_state_to_their_own_time(speedup
     """The physics stalled (its newest state is 40 ms old at each frame): frames still move with
     the body, stamped at their own time; one pose under advancing timestamps would look like a
     frozen body to the daemon's velocity monitor (an alarm on every vehicle at once). At
-    --speedup 0.5 a loop second is half a simulated one: the body moves half as far."""
+    --speedup 0.5 a loop second is half a simulated one: the body moves half as far, and the
+    frames are stamped in simulated time, so the velocity they give is the body's (stamped in
+    loop time it was half of it: every vehicle's velocity monitor alarmed)."""
     from sitl_mock.mocap import MocapPublisher
 
     class Loop:
@@ -142,6 +144,8 @@ def test_frames_of_a_starved_simulator_carry_its_state_to_their_own_time(speedup
     for loop.t in (0.01, 0.02, 0.03, 0.04):
         pub._publish(loop)                        # type: ignore[arg-type]
     frames = [decode_frame(f) for f in sent]
-    assert [f.timestamp_us for f in frames] == [10_000, 20_000, 30_000, 40_000]
+    stamps_s = np.array([f.timestamp_us for f in frames]) * 1e-6
+    np.testing.assert_allclose(stamps_s, np.array([0.01, 0.02, 0.03, 0.04]) * speedup)
     north = np.array([f.pos_m[0] @ np.asarray(ENU_TO_NED)[0] for f in frames])
     np.testing.assert_allclose(np.diff(north), 0.01 * speedup, atol=1e-6)   # 1 m/s, 10 ms
+    np.testing.assert_allclose(np.diff(north) / np.diff(stamps_s), 1.0, rtol=1e-3)
