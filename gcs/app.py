@@ -311,7 +311,7 @@ def frozen_heap() -> Iterator[None]:
     moved out of the cyclic garbage collector's reach while inside (``gc.freeze``), then given
     back.
 
-    A full collection otherwise walks every one of those objects: 61 ms at 100 vehicles, three
+    A full collection otherwise walks every one of those objects: 52-88 ms at 100 vehicles, three
     ticks lost each time (bench/loop_latency.py). Frozen, it walks only what the run made.
     """
     gc.collect()

@@ -646,8 +646,7 @@ class ControlLoop:
         k = 0
         while True:
             if on_mocap:
-                ticked = await self._wait_frame(t0_s, k, t0_s + (k - 0.5) * period,
-                                                t0_s + (k + 0.5) * period)
+                ticked = await self._wait_frame(t0_s, k)
                 if ticked is not None:
                     k = ticked
                     continue
@@ -679,14 +678,15 @@ class ControlLoop:
         self.stats.max_tick_s = max(self.stats.max_tick_s, elapsed)
         return k + 1
 
-    async def _wait_frame(self, t0_s: float, k: int, from_s: float, until_s: float
-                          ) -> int | None:
-        """Open tick k's window at ``from_s``: the first mocap frame used before ``until_s``
-        runs the tick from its callback (the next k is returned); None if none came."""
+    async def _wait_frame(self, t0_s: float, k: int) -> int | None:
+        """Open tick k's window, half a period either side of its slot: the first mocap frame
+        used in it runs the tick from its callback (the next k is returned); None if none
+        came."""
         tracker = self.tracker
         assert tracker is not None
-        await self.clock.sleep_until(from_s)
-        wait_s = until_s - self.clock.now_s()
+        period = self.params.tick_s
+        await self.clock.sleep_until(t0_s + (k - 0.5) * period)
+        wait_s = t0_s + (k + 0.5) * period - self.clock.now_s()
         if wait_s <= 0:
             return None
         ticked: asyncio.Future[int] = asyncio.get_running_loop().create_future()
