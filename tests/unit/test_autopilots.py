@@ -66,9 +66,13 @@ def test_fleet_settings_are_checked(tmp_path):
 class FakeLink:
     """What an adapter uses of VehicleLink: telemetry, commands with scripted results."""
 
-    def __init__(self, autopilot: int, results: dict[int, list[int]] | None = None) -> None:
+    def __init__(self, autopilot: int, results: dict[int, list[int]] | None = None,
+                 heartbeat_follows: bool = True) -> None:
         self.sys_id, self.telemetry = 7, Telemetry(autopilot=autopilot)
         self.results = results or {}
+        self.heartbeat_follows = heartbeat_follows
+        """An accepted arming command shows in the telemetry at once (False: only when the
+        test sets base_mode, as a real autopilot's next heartbeat does)."""
         self.sent: list[tuple[int, tuple[float, ...]]] = []
         self.t = 0.0
 
@@ -83,7 +87,7 @@ class FakeLink:
         result = script.pop(0) if script else mav.MAV_RESULT_ACCEPTED
         if result != mav.MAV_RESULT_ACCEPTED:
             raise CommandRejected(self.sys_id, str(command), str(result))
-        if command == mav.MAV_CMD_COMPONENT_ARM_DISARM:
+        if command == mav.MAV_CMD_COMPONENT_ARM_DISARM and self.heartbeat_follows:
             armed = params[0] > 0.5
             self.telemetry.base_mode = mav.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0
 
@@ -154,6 +158,26 @@ def test_px4_disarming_itself_counts_and_a_refusal_is_bounded():
     link.telemetry.base_mode = mav.MAV_MODE_FLAG_SAFETY_ARMED
     with pytest.raises(CommandRejected):
         asyncio.run(PX4().disarm_landed(link, timeout_s=0.0))
+
+
+def test_disarm_returns_when_the_heartbeat_says_disarmed_so_the_next_takeoff_arms():
+    """PX4 ACKs the disarm and reports it in its next heartbeat (up to 1 s later). Touch and
+    go on sitl-mock failed this way: the takeoff right after the disarm saw the stale armed
+    flag, skipped arming, and the heartbeat then said disarmed mid-mission."""
+    link = FakeLink(mav.MAV_AUTOPILOT_PX4, heartbeat_follows=False)
+    link.telemetry.base_mode = mav.MAV_MODE_FLAG_SAFETY_ARMED
+    link.telemetry.landed_state = mav.MAV_LANDED_STATE_ON_GROUND
+
+    async def land_then_take_off() -> None:
+        task = asyncio.create_task(PX4().disarm_landed(link, timeout_s=5.0))
+        await asyncio.sleep(0.3)
+        assert not task.done() and len(link.sent) == 1   # accepted, not yet reported
+        link.telemetry.base_mode = 0                     # the heartbeat
+        await task
+        await PX4().takeoff(link, 1.0)
+
+    asyncio.run(land_then_take_off())
+    assert [p[0] for c, p in link.sent if c == mav.MAV_CMD_COMPONENT_ARM_DISARM] == [0.0, 1.0]
 
 
 def test_readiness_names_what_is_missing_and_times_out():

@@ -240,7 +240,9 @@ class Autopilot:
 
     async def disarm_landed(self, link: VehicleLink, timeout_s: float = DISARM_TIMEOUT_S) -> None:
         """After touchdown: wait for landed_state ON_GROUND (if reported), then disarm, retried
-        until accepted (or the autopilot disarmed itself: PX4 does after COM_DISARM_LAND).
+        until accepted (or the autopilot disarmed itself: PX4 does after COM_DISARM_LAND), and
+        return once the heartbeat says disarmed. The ACK comes first (PX4's heartbeat up to 1 s
+        later): a takeoff right after would see the stale armed flag and not arm.
 
         Raises CommandRejected / LinkTimeout after ``timeout_s``.
         """
@@ -256,10 +258,12 @@ class Autopilot:
                                           "after landing")
             try:
                 await link.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, retries=1)
-                return
             except (CommandRejected, LinkTimeout) as exc:
                 last = exc
                 await asyncio.sleep(DISARM_RETRY_S)
+                continue
+            while t.armed and now() - t0 <= timeout_s:
+                await asyncio.sleep(0.05)
 
 
 class ArduPilot(Autopilot):
