@@ -425,12 +425,14 @@ _DRCA_FROM_GCS = "rate_hz"
 #: A config's DRCA where its ``[drca]`` names no ``maneuver``: the barrier maneuver (docs/drca.md)
 #: with its hypotheses set from PX4's measured velocity response, the slowest measured
 #: (t63 0.97-1.37 s, peak 1.33-1.45 m/s^2): braking 0.8 m/s^2 after a 1 s lag, the velocity
-#: loop's time constant 1 s in the additive command, and the sensing radius those ask for
+#: loop's time constant 1 s in the additive command and as the barrier's approach time constant
+#: (a closing pair slows before the boundary, not at it), and the sensing radius those ask for
 #: (gamma > d_sep + margin + 2 s_max (s_max/brake + lag + tick): 8.16 m at d_sep 1.5). Keys
 #: ``[drca]`` gives override these; ``maneuver = "all_turn_left"`` flies the thesis's DRCA on
 #: DrcaParams' own (thesis Table 6.1) defaults. ``drca-gcs sim`` keeps the thesis's.
 DAEMON_DRCA: dict[str, Any] = {"maneuver": "barrier", "barrier_brake_m_s2": 0.8,
-                               "barrier_lag_s": 1.0, "vel_tau_s": 1.0, "gamma_m": 9.0}
+                               "barrier_lag_s": 1.0, "vel_tau_s": 1.0, "barrier_approach_s": 1.0,
+                               "gamma_m": 9.0}
 
 
 def _sub_tables() -> dict[str, type]:

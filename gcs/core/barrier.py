@@ -70,6 +70,14 @@ def separation_m(params: DrcaParams) -> float:
     return params.d_sep_m + params.barrier_margin_m
 
 
+def approach_share(params: DrcaParams) -> float:
+    """Share of a pair's gap excess over D that one tick may use up: tick/barrier_approach_s,
+    at most 1 (1: all of it, the certificate's one-tick barrier)."""
+    if params.barrier_approach_s <= params.tick_s:
+        return 1.0
+    return params.tick_s / params.barrier_approach_s
+
+
 def segment_closest(p1: np.ndarray, d1: np.ndarray, p2: np.ndarray,
                     d2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Closest points of segments p1 + s d1 and p2 + t d2 (s, t in [0, 1]), each (M, 2).
@@ -194,7 +202,8 @@ def filter_accel(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.n
     # Constraints of every directed pair whose i runs the filter.
     nrm, beta, own, other, gap = _pair_constraints(
         pos_ne_m, vel_ne_m_s, i_idx, j_idx, active, tick, t_look, d_keep,
-        prune_margin_m(vel_ne_m_s, params), params.barrier_margin_m, d_veh)
+        prune_margin_m(vel_ne_m_s, params), params.barrier_margin_m, d_veh,
+        approach_share(params))
     d_dir = 0.5 * (d_veh[own] + d_veh[other]) + params.barrier_margin_m
     blocked = _blocked(pos_ne_m, vel_ne_m_s, intent_ne_m_s, own, other, gap, active, params,
                        d_dir)
@@ -224,27 +233,31 @@ def filter_accel(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.n
 def prune_margin_m(vel: np.ndarray, params: DrcaParams) -> float:
     """Segments farther apart than D + this never constrain anyone [m].
 
-    A cooperative pair with segment gap g leaves each side (g - D)/2 of slack; the next tick
-    uses at most |v| dt of it by drifting and u_max (dt^2/2 + T dt) by accelerating, so for
-    g >= D + 2 (|v|_max dt + u_max (dt^2/2 + T dt)) the half-plane holds for every |u| <= u_max.
-    Deadlock breaking looks at gaps within YIELD_RANGE_M of D: the margin covers that too.
+    A cooperative pair with segment gap g leaves each side s (g - D)/2 of slack (s: the
+    :func:`approach_share`); the next tick uses at most |v| dt of it by drifting and
+    u_max (dt^2/2 + T dt) by accelerating, so for g >= D + 2 (|v|_max dt + u_max (dt^2/2 +
+    T dt))/s the half-plane holds for every |u| <= u_max. Deadlock breaking looks at gaps
+    within YIELD_RANGE_M of D: the margin covers that too.
     """
     tick = params.tick_s
     speed = float(np.sqrt((vel * vel).sum(1)).max(initial=0.0))
     k_q = 0.5 * tick * tick + horizon_s(params) * tick
-    return max(YIELD_RANGE_M, 2.0 * (speed * tick + params.u_max_m_s2 * k_q)) + 0.05
+    reach = 2.0 * (speed * tick + params.u_max_m_s2 * k_q) / approach_share(params)
+    return max(YIELD_RANGE_M, reach) + 0.05
 
 
 def _pair_constraints(pos: np.ndarray, vel: np.ndarray, i_idx: np.ndarray, j_idx: np.ndarray,
                       active: np.ndarray, tick: float, t_look: float, d_keep: float,
                       prune_m: float | None = None, margin_m: float = 0.0,
-                      d_sep_m: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+                      d_sep_m: np.ndarray | None = None,
+                      share: float = 1.0) -> tuple[np.ndarray, ...]:
     """Half-planes n.u >= beta, one per directed pair (i, j) with i active.
 
     d_keep: D of every pair; with d_sep_m ((N,) per-vehicle separation) a pair's D is instead
-    the mean of its two plus margin_m. Pairs whose segments are certainly farther than
-    D + prune_margin_m apart are left out (their half-planes cannot bind within |u| <= u_max:
-    see :func:`prune_margin_m`).
+    the mean of its two plus margin_m. share: of a gap g above D the next tick keeps
+    D + (1 - share) (g - D) (:func:`approach_share`). Pairs whose segments are certainly
+    farther than D + prune_margin_m apart are left out (their half-planes cannot bind within
+    |u| <= u_max: see :func:`prune_margin_m`).
     Returns (nrm (K, 2), beta (K,), own (K,) = i, other (K,) = j, gap (K,) segment distance).
     """
     upper = i_idx < j_idx
@@ -276,6 +289,8 @@ def _pair_constraints(pos: np.ndarray, vel: np.ndarray, i_idx: np.ndarray, j_idx
     # tick (the ideal double integrator never gets there: the certificate keeps gap >= D).
     danger = gap < d_pair - margin_m + RESTORE_BELOW_M
     keep_d = np.minimum(np.where(danger, gap + RESTORE_M, gap), d_pair)
+    if share < 1.0:   # the exponential barrier: keep all but share of the excess over D
+        keep_d = keep_d + (1.0 - share) * np.maximum(gap - d_pair, 0.0)
     coop = active[a_idx] & active[b_idx]
     # Side a (normal +dirn) and side b (normal -dirn); a non-cooperative partner's side is all
     # the other's: its bound is then measured from the partner's closest point.

@@ -149,6 +149,13 @@ class DrcaParams:
     (inf: any in-bound conflict, the first version; 2x T slower in random traffic, BENCHMARKS.md);
     smaller: straighter paths, later turns. Safety does not depend on it. Must be > 0."""
 
+    barrier_approach_s: float = 0.0
+    """Barrier only: time constant of a pair's approach to D [s]. Per tick a pair's segment gap
+    may lose at most tick/this of its excess over D (a discrete exponential barrier), so the
+    filter starts slowing a closing pair before the boundary rather than at it. 0: the whole
+    excess in one tick (the ideal double integrator needs no more). A vehicle whose velocity
+    loop lags its command sets about that loop's response time. Must be >= 0."""
+
     kernel: str = "numpy"
     """Implementation of the DRCA step: "numpy" (gcs/core/drca.py, the reference) or "numba"
     (gcs/kernels/drca_numba.py, compiled, the same results to 1e-9; docs/drca.md). Where numba
@@ -187,7 +194,8 @@ class DrcaParams:
     def _check_barrier(self) -> None:
         if self.maneuver not in MANEUVERS:
             raise ParamError("maneuver", f"must be one of {MANEUVERS}, got {self.maneuver!r}")
-        for name in ("barrier_margin_m", "barrier_lag_s", "barrier_turn_deg"):
+        for name in ("barrier_margin_m", "barrier_lag_s", "barrier_turn_deg",
+                     "barrier_approach_s"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise ParamError(name, f"must be a finite number >= 0, got {value!r}")

@@ -80,15 +80,16 @@ async def test_networked_scenario_matches_lockstep(name, mock, tmp_path):
     assert lock.completed, lock
 
 
-# alone: with three copies side by side on the 2 cores the true minimum was 0.93-1.41 m (2 of 9
-# below d_sep, no overruns: the starved simulator, not the loop); one at a time 1.05-1.23 m
+# alone: the starved simulator answers late (three copies side by side took 2 of 9 below d_sep
+# before the approach rate). One at a time with DAEMON_DRCA's barrier_approach_s: 1.37-1.51 m
+# in 7 runs; without it 0.96-1.35 m, 2 of 9 below d_sep (docs/drca.md, "The approach rate")
 @pytest.mark.alone
 @pytest.mark.parametrize("name", ["scenario2_hover_in_path"])   # the one that collided
 async def test_the_daemons_default_barrier_keeps_d_sep_through_the_real_pipeline(name, tmp_path):
     """The DRCA a config without a maneuver flies (gcs.settings.DAEMON_DRCA), on the realistic
     PX4. Scenario 2 (a vehicle hovering in the path) collided this way with the barrier's
-    lockstep defaults (true minimum 0.02 m); with its brake, lag and velocity-loop time
-    constant set from PX4's measured response it must not."""
+    lockstep defaults (true minimum 0.02 m); with its brake, lag, velocity-loop time
+    constant and approach rate set from PX4's measured response it must not."""
     mission = load_mission(MISSIONS / f"{name}.mission")
     summary = await run_networked(mission, log_path=tmp_path / "net.mcap", overrides=DAEMON_DRCA,
                                   zenoh=NO_ZENOH, realtime_priority=REALTIME_PRIORITY)

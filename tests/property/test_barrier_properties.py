@@ -3,12 +3,15 @@
 On the ideal double integrator at the 50 Hz tick: if every pair's look-ahead segments are at
 least D = d_sep + margin apart, then after every filtered tick they still are (cooperative pairs
 and static non-cooperative vehicles alike), speeds stay <= s_max, |u| <= u_max, and no tick is
-infeasible. The lemma behind it: braking satisfies every constraint the filter builds.
+infeasible. The lemma behind it: braking satisfies every constraint the filter builds. With
+barrier_approach_s (the exponential barrier, gcs.settings.DAEMON_DRCA) all of that holds too,
+and an in-bound pair's gap excess over D shrinks by at most the approach share per tick.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -19,9 +22,13 @@ from gcs.core.neighbors import pairs_within
 from gcs.core.params import DrcaParams
 
 PARAMS = DrcaParams(maneuver="barrier")
+#: The same with the exponential barrier at a velocity loop's time constant (1 s: share 0.02).
+APPROACH = DrcaParams(maneuver="barrier", barrier_approach_s=1.0)
+BOTH = pytest.mark.parametrize("params", [PARAMS, APPROACH], ids=["one_tick", "approach_1s"])
 T_S = barrier.horizon_s(PARAMS)
 D_M = barrier.separation_m(PARAMS)
 TOL_M = 1e-7
+assert barrier.horizon_s(APPROACH) == T_S and barrier.separation_m(APPROACH) == D_M
 
 
 def _all_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -71,44 +78,57 @@ def _u_desired(pos: np.ndarray, vel: np.ndarray, goal: np.ndarray) -> tuple[np.n
     return v_d, (v_d - vel) / PARAMS.accel_tau_s
 
 
+def _constraints(params: DrcaParams, pos: np.ndarray, vel: np.ndarray, active: np.ndarray,
+                 prune: bool = True) -> tuple[np.ndarray, ...]:
+    i_idx, j_idx = pairs_within(pos, params.gamma_m)
+    return barrier._pair_constraints(
+        pos, vel, i_idx, j_idx, active, params.tick_s, T_S, D_M,
+        barrier.prune_margin_m(vel, params) if prune else None, params.barrier_margin_m,
+        share=barrier.approach_share(params))
+
+
+@BOTH
 @settings(max_examples=100, deadline=None)
-@given(safe_fleets())
-def test_braking_satisfies_every_constraint(fleet):
+@given(fleet=safe_fleets())
+def test_braking_satisfies_every_constraint(params, fleet):
     """The lemma: from any state meeting the invariant, braking is feasible for the filter."""
     pos, vel, _, _ = fleet
-    n = len(pos)
-    i_idx, j_idx = pairs_within(pos, PARAMS.gamma_m)
-    active = np.ones(n, bool)
-    nrm, beta, own, _, _ = barrier._pair_constraints(
-        pos, vel, i_idx, j_idx, active, PARAMS.tick_s, T_S, D_M,
-        barrier.prune_margin_m(vel, PARAMS), PARAMS.barrier_margin_m)
-    brake = barrier.brake_accel(vel, PARAMS.brake_m_s2, PARAMS.tick_s)
+    nrm, beta, own, _, _ = _constraints(params, pos, vel, np.ones(len(pos), bool))
+    brake = barrier.brake_accel(vel, params.brake_m_s2, params.tick_s)
     assert np.all((nrm * brake[own]).sum(1) >= beta - 1e-6)
-    s_nrm, s_beta = barrier._speed_constraint(vel, PARAMS)
+    s_nrm, s_beta = barrier._speed_constraint(vel, params)
     assert np.all((s_nrm * brake).sum(1) >= s_beta - 1e-6)
 
 
+@BOTH
 @settings(max_examples=25, deadline=None)
-@given(safe_fleets())
-def test_invariant_holds_after_every_filtered_tick(fleet):
-    """Segments >= D apart, |v| <= s_max, |u| <= u_max, never infeasible, for 100 ticks."""
+@given(fleet=safe_fleets())
+def test_invariant_holds_after_every_filtered_tick(params, fleet):
+    """Segments >= D apart, |v| <= s_max, |u| <= u_max, never infeasible, for 100 ticks; an
+    in-bound pair's gap excess over D keeps at least (1 - share) of itself each tick."""
     pos, vel, goal, n_obst = fleet
     n = len(pos)
     active = np.ones(n, bool)
     active[:n_obst] = False                      # non-cooperative, hovering: static
     state = PointState(pos.copy(), vel.copy())
+    keep = 1.0 - barrier.approach_share(params)
+    i_all, j_all = _all_pairs(n)
     for _ in range(100):
         v_d, u_d = _u_desired(state.pos_m, state.vel_m_s, goal)
         v_d[~active] = 0.0
         u_d[~active] = 0.0
-        res = drca.step(state.pos_m, state.vel_m_s, u_d, PARAMS, active=active,
-                        vel_des_ne_m_s=v_d, gain_s=PARAMS.accel_tau_s)
+        res = drca.step(state.pos_m, state.vel_m_s, u_d, params, active=active,
+                        vel_des_ne_m_s=v_d, gain_s=params.accel_tau_s)
         assert res.infeasible is not None and not res.infeasible.any()
         u = res.u_ne_m_s2
-        assert np.all(np.linalg.norm(u, axis=1) <= PARAMS.u_max_m_s2 + 1e-9)
-        state = step_double_integrator(state, u, PARAMS.tick_s)
-        assert _min_gap(state.pos_m, state.vel_m_s) >= D_M - TOL_M
-        assert np.all(np.linalg.norm(state.vel_m_s, axis=1) <= PARAMS.s_max_m_s + 1e-9)
+        assert np.all(np.linalg.norm(u, axis=1) <= params.u_max_m_s2 + 1e-9)
+        gap_m = barrier.segment_gaps_m(state.pos_m, state.vel_m_s, i_all, j_all, T_S)
+        near = np.linalg.norm(state.pos_m[i_all] - state.pos_m[j_all], axis=1) < params.gamma_m
+        state = step_double_integrator(state, u, params.tick_s)
+        gap_next_m = barrier.segment_gaps_m(state.pos_m, state.vel_m_s, i_all, j_all, T_S)
+        assert gap_next_m.min() >= D_M - TOL_M
+        assert np.all(gap_next_m[near] - D_M >= keep * (gap_m[near] - D_M) - TOL_M)
+        assert np.all(np.linalg.norm(state.vel_m_s, axis=1) <= params.s_max_m_s + 1e-9)
         assert np.all(state.vel_m_s[~active] == 0.0)
 
 
@@ -130,22 +150,19 @@ def test_segment_closest_points_match_a_dense_search(ends_a, ends_b):
                   - 1e-9)
 
 
+@BOTH
 @settings(max_examples=100, deadline=None)
-@given(safe_fleets())
-def test_pruned_pairs_could_never_bind(fleet):
+@given(fleet=safe_fleets())
+def test_pruned_pairs_could_never_bind(params, fleet):
     """Every half-plane the pruning leaves out has beta <= -u_max: no |u| <= u_max breaks it."""
     pos, vel, _, _ = fleet
-    i_idx, j_idx = pairs_within(pos, PARAMS.gamma_m)
     active = np.ones(len(pos), bool)
-    full = barrier._pair_constraints(pos, vel, i_idx, j_idx, active, PARAMS.tick_s, T_S, D_M,
-                                     None, PARAMS.barrier_margin_m)
-    kept = barrier._pair_constraints(pos, vel, i_idx, j_idx, active, PARAMS.tick_s, T_S, D_M,
-                                     barrier.prune_margin_m(vel, PARAMS),
-                                     PARAMS.barrier_margin_m)
+    full = _constraints(params, pos, vel, active, prune=False)
+    kept = _constraints(params, pos, vel, active)
     kept_pairs = set(zip(kept[2].tolist(), kept[3].tolist(), strict=True))
     dropped = np.array([(o, t) not in kept_pairs for o, t in
                         zip(full[2].tolist(), full[3].tolist(), strict=True)], bool)
-    assert np.all(full[1][dropped] <= -PARAMS.u_max_m_s2)
+    assert np.all(full[1][dropped] <= -params.u_max_m_s2)
 
 
 def test_a_pair_keeps_the_mean_of_its_per_vehicle_separations():

@@ -287,4 +287,6 @@ def test_barrier_parameter_rules_name_the_parameter():
         DrcaParams(barrier_bias_horizon_s=0.0)
     with pytest.raises(ParamError, match=r"barrier_brake_m_s2: must be in"):
         DrcaParams(barrier_brake_m_s2=6.0)
+    with pytest.raises(ParamError, match=r"barrier_approach_s: must be a finite number >= 0"):
+        DrcaParams(barrier_approach_s=float("nan"))
     assert DrcaParams(maneuver="barrier").brake_m_s2 == pytest.approx(0.5 * P.u_max_m_s2)
