@@ -82,6 +82,7 @@ BENCH_START := $(shell date +%s)
 bench: $(STAMP)
 	$(BIN)/python bench/drca_tick.py --write $(BENCH_MD)
 	$(BIN)/python bench/maneuver_tick.py --write $(BENCH_MD)
+	$(BIN)/python bench/barrier_approach.py --write $(BENCH_MD)
 	$(BIN)/python bench/fuzz.py --write $(BENCH_MD)
 	$(BIN)/drca-gcs compare --methods drca,drca_acc,orca,none --out $(STUDY_OUT) \
 		--write $(BENCH_MD) --quiet

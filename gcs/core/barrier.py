@@ -78,6 +78,13 @@ def approach_share(params: DrcaParams) -> float:
     return params.tick_s / params.barrier_approach_s
 
 
+def approach_band_m(params: DrcaParams) -> float:
+    """Excess over D within which the approach rate applies: 2 s_max barrier_approach_s [m], the
+    distance a head-on pair at s_max closes in one approach time constant; farther apart a pair
+    closes freely down to the band's edge (so that only neighbours within it constrain)."""
+    return 2.0 * params.s_max_m_s * params.barrier_approach_s
+
+
 def segment_closest(p1: np.ndarray, d1: np.ndarray, p2: np.ndarray,
                     d2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Closest points of segments p1 + s d1 and p2 + t d2 (s, t in [0, 1]), each (M, 2).
@@ -203,7 +210,7 @@ def filter_accel(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.n
     nrm, beta, own, other, gap = _pair_constraints(
         pos_ne_m, vel_ne_m_s, i_idx, j_idx, active, tick, t_look, d_keep,
         prune_margin_m(vel_ne_m_s, params), params.barrier_margin_m, d_veh,
-        approach_share(params))
+        approach_share(params), approach_band_m(params))
     d_dir = 0.5 * (d_veh[own] + d_veh[other]) + params.barrier_margin_m
     blocked = _blocked(pos_ne_m, vel_ne_m_s, intent_ne_m_s, own, other, gap, active, params,
                        d_dir)
@@ -233,29 +240,33 @@ def filter_accel(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.n
 def prune_margin_m(vel: np.ndarray, params: DrcaParams) -> float:
     """Segments farther apart than D + this never constrain anyone [m].
 
-    A cooperative pair with segment gap g leaves each side s (g - D)/2 of slack (s: the
-    :func:`approach_share`); the next tick uses at most |v| dt of it by drifting and
-    u_max (dt^2/2 + T dt) by accelerating, so for g >= D + 2 (|v|_max dt + u_max (dt^2/2 +
-    T dt))/s the half-plane holds for every |u| <= u_max. Deadlock breaking looks at gaps
-    within YIELD_RANGE_M of D: the margin covers that too.
+    A cooperative pair with segment gap g = D + h leaves each side (h - keep)/2 of slack, keep
+    = (1 - s) min(h, band) (:func:`approach_share`, :func:`approach_band_m`; 0 without an
+    approach rate); the next tick uses at most |v| dt of it by drifting and u_max (dt^2/2 +
+    T dt) by accelerating. With reach = 2 (|v|_max dt + u_max (dt^2/2 + T dt)) the half-plane
+    holds for every |u| <= u_max once h - keep >= reach: h >= min(reach/s, reach + (1 - s)
+    band). Deadlock breaking looks at gaps within YIELD_RANGE_M of D: the margin covers that.
     """
     tick = params.tick_s
     speed = float(np.sqrt((vel * vel).sum(1)).max(initial=0.0))
     k_q = 0.5 * tick * tick + horizon_s(params) * tick
-    reach = 2.0 * (speed * tick + params.u_max_m_s2 * k_q) / approach_share(params)
+    reach = 2.0 * (speed * tick + params.u_max_m_s2 * k_q)
+    share = approach_share(params)
+    if share < 1.0:
+        reach = min(reach / share, reach + (1.0 - share) * approach_band_m(params))
     return max(YIELD_RANGE_M, reach) + 0.05
 
 
 def _pair_constraints(pos: np.ndarray, vel: np.ndarray, i_idx: np.ndarray, j_idx: np.ndarray,
                       active: np.ndarray, tick: float, t_look: float, d_keep: float,
                       prune_m: float | None = None, margin_m: float = 0.0,
-                      d_sep_m: np.ndarray | None = None,
-                      share: float = 1.0) -> tuple[np.ndarray, ...]:
+                      d_sep_m: np.ndarray | None = None, share: float = 1.0,
+                      band_m: float = 0.0) -> tuple[np.ndarray, ...]:
     """Half-planes n.u >= beta, one per directed pair (i, j) with i active.
 
     d_keep: D of every pair; with d_sep_m ((N,) per-vehicle separation) a pair's D is instead
-    the mean of its two plus margin_m. share: of a gap g above D the next tick keeps
-    D + (1 - share) (g - D) (:func:`approach_share`). Pairs whose segments are certainly
+    the mean of its two plus margin_m. share, band_m: of a gap g = D + h the next tick keeps
+    D + (1 - share) min(h, band_m) (:func:`approach_share`). Pairs whose segments are certainly
     farther than D + prune_margin_m apart are left out (their half-planes cannot bind within
     |u| <= u_max: see :func:`prune_margin_m`).
     Returns (nrm (K, 2), beta (K,), own (K,) = i, other (K,) = j, gap (K,) segment distance).
@@ -289,8 +300,8 @@ def _pair_constraints(pos: np.ndarray, vel: np.ndarray, i_idx: np.ndarray, j_idx
     # tick (the ideal double integrator never gets there: the certificate keeps gap >= D).
     danger = gap < d_pair - margin_m + RESTORE_BELOW_M
     keep_d = np.minimum(np.where(danger, gap + RESTORE_M, gap), d_pair)
-    if share < 1.0:   # the exponential barrier: keep all but share of the excess over D
-        keep_d = keep_d + (1.0 - share) * np.maximum(gap - d_pair, 0.0)
+    if share < 1.0:   # the exponential barrier: keep all but share of the excess (in the band)
+        keep_d = keep_d + (1.0 - share) * np.clip(gap - d_pair, 0.0, band_m)
     coop = active[a_idx] & active[b_idx]
     # Side a (normal +dirn) and side b (normal -dirn); a non-cooperative partner's side is all
     # the other's: its bound is then measured from the partner's closest point.
@@ -437,23 +448,48 @@ def _solve(rows: np.ndarray, u_nom: np.ndarray, own: np.ndarray, nrm: np.ndarray
     cn[:, k_pair + 1:] = -_OCT
     cb[:, k_pair + 1:] = -u_a * np.cos(np.pi / 8)
     u0 = u_nom[rows]
-    # Candidates: u0, its projection on every line, every pairwise intersection.
+    # The optimum has one or two active lines, at least one of them broken by u0 (else u0 would
+    # solve the problem of the active lines alone). One: it is the projection of u0 on that
+    # line, and a feasible projection on a broken line is the optimum (the feasible set lies in
+    # that line's half-plane; on an unbroken line it is u0 itself). So first the projections;
+    # the corners only for the rows left, and only those of a broken line with any other.
     viol = np.maximum(cb - (cn * u0[:, None, :]).sum(2), 0.0)
-    proj = u0[:, None, :] + viol[:, :, None] * cn
-    ia, ib = np.triu_indices(k_tot, 1)
-    na, nb = cn[:, ia], cn[:, ib]
+    proj = u0[:, None, :] + viol[:, :, None] * cn                           # (V, K, 2)
+    proj_cost = np.where(_feasible(proj, cn, cb), (viol * viol), np.inf)
+    best = np.argmin(proj_cost, axis=1)
+    u = proj[np.arange(v), best]
+    ok = np.isfinite(proj_cost[np.arange(v), best])
+    left = np.flatnonzero(~ok)
+    if left.size:
+        u[left], ok[left] = _corner_solve(u0[left], cn[left], cb[left], viol[left] > 0.0)
+    return u, ok
+
+
+def _feasible(cand: np.ndarray, cn: np.ndarray, cb: np.ndarray) -> np.ndarray:
+    """(V, C) bool: candidate c of row v meets every half-plane of row v (cand (V, C, 2))."""
+    lhs = np.einsum("vck,vjk->vcj", cand, cn)
+    return np.all(lhs >= cb[:, None, :] - TOL_M_S2, axis=2)
+
+
+def _corner_solve(u0: np.ndarray, cn: np.ndarray, cb: np.ndarray,
+                  broken: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The nearest feasible intersection of a line u0 breaks with any other line, per row."""
+    v, k_tot = cb.shape
+    m = int(broken.sum(1).max())
+    # Each row's broken lines first (a stable argsort); a row with fewer has unbroken lines in
+    # the rest of its m columns, masked out below.
+    first = np.argsort(~broken, axis=1, kind="stable")[:, :m]                 # (V, m)
+    ia = np.repeat(first, k_tot, axis=1)                                      # (V, m K)
+    ib = np.tile(np.arange(k_tot), (v, m))
+    rows = np.arange(v)[:, None]
+    na, nb, ba, bb = cn[rows, ia], cn[rows, ib], cb[rows, ia], cb[rows, ib]
     det = na[..., 0] * nb[..., 1] - na[..., 1] * nb[..., 0]
-    ok_det = np.abs(det) > 1e-9
+    ok_det = (np.abs(det) > 1e-9) & broken[rows, ia]
     sdet = np.where(ok_det, det, 1.0)
-    ba, bb = cb[:, ia], cb[:, ib]
     cx = (ba * nb[..., 1] - bb * na[..., 1]) / sdet
     cy = (na[..., 0] * bb - nb[..., 0] * ba) / sdet
     corner = np.stack([cx, cy], axis=2)
-    cand = np.concatenate([u0[:, None, :], proj, corner], axis=1)          # (V, C, 2)
-    valid = np.concatenate([np.ones((v, 1 + k_tot), bool), ok_det], axis=1)
-    lhs = np.einsum("vck,vjk->vcj", cand, cn)
-    feasible = valid & np.all(lhs >= cb[:, None, :] - TOL_M_S2, axis=2)
-    cost = np.where(feasible, ((cand - u0[:, None, :]) ** 2).sum(2), np.inf)
+    feasible = ok_det & _feasible(corner, cn, cb)
+    cost = np.where(feasible, ((corner - u0[:, None, :]) ** 2).sum(2), np.inf)
     best = np.argmin(cost, axis=1)
-    ok = np.isfinite(cost[np.arange(v), best])
-    return cand[np.arange(v), best], ok
+    return corner[np.arange(v), best], np.isfinite(cost[np.arange(v), best])

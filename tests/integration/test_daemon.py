@@ -81,8 +81,8 @@ async def test_networked_scenario_matches_lockstep(name, mock, tmp_path):
 
 
 # alone: the starved simulator answers late (three copies side by side took 2 of 9 below d_sep
-# before the approach rate). One at a time with DAEMON_DRCA's barrier_approach_s: 1.37-1.51 m
-# in 7 runs; without it 0.96-1.35 m, 2 of 9 below d_sep (docs/drca.md, "The approach rate")
+# before the approach rate). One at a time with DAEMON_DRCA's barrier_approach_s: 1.32-1.53 m
+# in 6 runs; without it 0.96-1.35 m, 2 of 9 below d_sep (docs/drca.md, "The approach rate")
 @pytest.mark.alone
 @pytest.mark.parametrize("name", ["scenario2_hover_in_path"])   # the one that collided
 async def test_the_daemons_default_barrier_keeps_d_sep_through_the_real_pipeline(name, tmp_path):

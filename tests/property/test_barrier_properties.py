@@ -5,7 +5,8 @@ least D = d_sep + margin apart, then after every filtered tick they still are (c
 and static non-cooperative vehicles alike), speeds stay <= s_max, |u| <= u_max, and no tick is
 infeasible. The lemma behind it: braking satisfies every constraint the filter builds. With
 barrier_approach_s (the exponential barrier, gcs.settings.DAEMON_DRCA) all of that holds too,
-and an in-bound pair's gap excess over D shrinks by at most the approach share per tick.
+and an in-bound pair's gap excess over D (up to the approach band) shrinks by at most the
+approach share per tick.
 """
 
 from __future__ import annotations
@@ -84,7 +85,7 @@ def _constraints(params: DrcaParams, pos: np.ndarray, vel: np.ndarray, active: n
     return barrier._pair_constraints(
         pos, vel, i_idx, j_idx, active, params.tick_s, T_S, D_M,
         barrier.prune_margin_m(vel, params) if prune else None, params.barrier_margin_m,
-        share=barrier.approach_share(params))
+        share=barrier.approach_share(params), band_m=barrier.approach_band_m(params))
 
 
 @BOTH
@@ -105,13 +106,13 @@ def test_braking_satisfies_every_constraint(params, fleet):
 @given(fleet=safe_fleets())
 def test_invariant_holds_after_every_filtered_tick(params, fleet):
     """Segments >= D apart, |v| <= s_max, |u| <= u_max, never infeasible, for 100 ticks; an
-    in-bound pair's gap excess over D keeps at least (1 - share) of itself each tick."""
+    in-bound pair keeps at least (1 - share) of its gap excess over D (up to the band) a tick."""
     pos, vel, goal, n_obst = fleet
     n = len(pos)
     active = np.ones(n, bool)
     active[:n_obst] = False                      # non-cooperative, hovering: static
     state = PointState(pos.copy(), vel.copy())
-    keep = 1.0 - barrier.approach_share(params)
+    keep, band_m = 1.0 - barrier.approach_share(params), barrier.approach_band_m(params)
     i_all, j_all = _all_pairs(n)
     for _ in range(100):
         v_d, u_d = _u_desired(state.pos_m, state.vel_m_s, goal)
@@ -127,7 +128,8 @@ def test_invariant_holds_after_every_filtered_tick(params, fleet):
         state = step_double_integrator(state, u, params.tick_s)
         gap_next_m = barrier.segment_gaps_m(state.pos_m, state.vel_m_s, i_all, j_all, T_S)
         assert gap_next_m.min() >= D_M - TOL_M
-        assert np.all(gap_next_m[near] - D_M >= keep * (gap_m[near] - D_M) - TOL_M)
+        excess_m = np.minimum(gap_m[near] - D_M, band_m)
+        assert np.all(gap_next_m[near] - D_M >= keep * excess_m - TOL_M)
         assert np.all(np.linalg.norm(state.vel_m_s, axis=1) <= params.s_max_m_s + 1e-9)
         assert np.all(state.vel_m_s[~active] == 0.0)
 
@@ -178,3 +180,58 @@ def test_a_pair_keeps_the_mean_of_its_per_vehicle_separations():
         res = drca.step(pos, vel, u_d, PARAMS, d_sep_m=np.array(d_sep), vel_des_ne_m_s=v_d)
         north[d_sep[1]] = float(res.u_ne_m_s2[0, 0])
     assert north[1.0] > 0.5 and north[3.0] <= 0.0, north
+
+
+def _solve_exhaustive(u0: np.ndarray, cn: np.ndarray, cb: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The reference 2-D QP: every candidate (u0, each projection, each pairwise corner), the
+    nearest feasible one. (V, 2) u0, (V, K, 2) cn, (V, K) cb."""
+    v, k = cb.shape
+    viol = np.maximum(cb - (cn * u0[:, None, :]).sum(2), 0.0)
+    cand = [u0[:, None, :], u0[:, None, :] + viol[:, :, None] * cn]
+    ia, ib = np.triu_indices(k, 1)
+    na, nb = cn[:, ia], cn[:, ib]
+    det = na[..., 0] * nb[..., 1] - na[..., 1] * nb[..., 0]
+    sdet = np.where(np.abs(det) > 1e-9, det, np.nan)
+    cx = (cb[:, ia] * nb[..., 1] - cb[:, ib] * na[..., 1]) / sdet
+    cy = (na[..., 0] * cb[:, ib] - nb[..., 0] * cb[:, ia]) / sdet
+    cand.append(np.stack([cx, cy], axis=2))
+    c = np.concatenate(cand, axis=1)
+    lhs = np.einsum("vck,vjk->vcj", c, cn)
+    feasible = np.all(lhs >= cb[:, None, :] - barrier.TOL_M_S2, axis=2)
+    cost = np.where(feasible, ((c - u0[:, None, :]) ** 2).sum(2), np.inf)
+    return np.nanmin(np.where(np.isnan(cost), np.inf, cost), axis=1)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(1, 6), st.integers(0, 10), st.integers(0, 2**32 - 1))
+def test_the_filter_solve_finds_the_exhaustive_optimum(n_rows, k_pair, seed):
+    """_solve (projections first, then only the corners of a line u0 breaks) against every
+    candidate: the same feasibility verdict, and its answer feasible and as near to u0."""
+    rng = np.random.default_rng(seed)
+    n = n_rows + 1
+    rows = np.arange(n_rows)
+    own = np.repeat(rows, rng.integers(0, k_pair + 1, n_rows))
+    ang = rng.uniform(0, 2 * np.pi, own.size)
+    nrm = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    beta = rng.uniform(-4.0, 4.0, own.size)
+    u_nom = rng.uniform(-6.0, 6.0, (n, 2))
+    s_ang = rng.uniform(0, 2 * np.pi, n)
+    s_nrm = np.stack([np.cos(s_ang), np.sin(s_ang)], axis=1)
+    s_beta = rng.uniform(-6.0, 1.0, n)
+    u_a = PARAMS.u_max_m_s2
+    u, ok = barrier._solve(rows, u_nom, own, nrm, beta, s_nrm, s_beta, u_a)
+    # the same half-planes, in the reference's layout
+    lines = [[(nrm[m], beta[m]) for m in np.flatnonzero(own == r)]
+             + [(s_nrm[r], s_beta[r])]
+             + [(-o, -u_a * np.cos(np.pi / 8)) for o in barrier._OCT] for r in rows]
+    k = max(len(x) for x in lines)
+    cn, cb = np.zeros((n_rows, k, 2)), np.full((n_rows, k), -1.0)
+    for r, x in enumerate(lines):
+        cn[r, :len(x)] = [a for a, _ in x]
+        cb[r, :len(x)] = [b for _, b in x]
+    ref_cost = _solve_exhaustive(u_nom[rows], cn, cb)
+    assert np.array_equal(ok, np.isfinite(ref_cost))
+    got = u[ok]
+    assert np.all(np.einsum("vk,vjk->vj", got, cn[ok]) >= cb[ok] - 1e-6)
+    cost = ((got - u_nom[rows][ok]) ** 2).sum(1)
+    assert np.all(cost <= ref_cost[ok] + 1e-6)
