@@ -185,7 +185,7 @@ def test_a_pair_keeps_the_mean_of_its_per_vehicle_separations():
 def _solve_exhaustive(u0: np.ndarray, cn: np.ndarray, cb: np.ndarray) -> tuple[np.ndarray, ...]:
     """The reference 2-D QP: every candidate (u0, each projection, each pairwise corner), the
     nearest feasible one. (V, 2) u0, (V, K, 2) cn, (V, K) cb."""
-    v, k = cb.shape
+    k = cb.shape[1]
     viol = np.maximum(cb - (cn * u0[:, None, :]).sum(2), 0.0)
     cand = [u0[:, None, :], u0[:, None, :] + viol[:, :, None] * cn]
     ia, ib = np.triu_indices(k, 1)
