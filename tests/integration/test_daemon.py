@@ -102,6 +102,19 @@ async def test_the_daemons_default_barrier_keeps_d_sep_through_the_real_pipeline
     assert summary["belief_agrees_with_truth"], seen
 
 
+async def test_a_landed_vehicle_takes_off_again_on_the_realistic_px4(tmp_path):
+    """Land, disarm, take off again (touch and go). PX4 ACKs the disarm before its heartbeat
+    says so: the second takeoff must still arm (it skipped arming on the stale flag, and the
+    heartbeat then failed the run with unexpected_disarm)."""
+    path = tmp_path / "again.mission"
+    path.write_text("vehicle 1, start => (0, 0);\n" + "takeoff 1, alt => 1;\nland 1;\n" * 2)
+    summary = await run_networked(load_mission(path), log_path=tmp_path / "net.mcap",
+                                  sitl_args=FAST_READY, zenoh=NO_ZENOH)
+    assert summary["completed"], summary["failed"]
+    kinds = [e["kind"] for e in read_log(tmp_path / "net.mcap").events]
+    assert kinds.count("disarmed_after_landing") == 2 and kinds.count("armed") == 2, kinds
+
+
 async def test_absent_vehicle_fails_start_with_one_line_and_nothing_flies(tmp_path):
     config = tmp_path / "c.toml"
     mission = tmp_path / "m.mission"
