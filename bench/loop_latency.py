@@ -13,13 +13,17 @@ and the daemon's CPU (this process's CPU time over wall time; sitl-mock is not c
 
     .venv/bin/python bench/loop_latency.py [--sizes 4,25,100] [--hover-s 8]
         [--realtime-priority 10] [--tick-sources mocap,clock] [--kernel numba]
-        [--write BENCHMARKS.md] [--section loop_latency_10min]
+        [--drca thesis,daemon] [--write BENCHMARKS.md] [--section loop_latency_10min]
+
+``--drca``: "thesis" flies the thesis's DRCA (all_turn_left, on ``--kernel``), "daemon" what a
+config without a maneuver flies (gcs.settings.DAEMON_DRCA: the barrier, numpy).
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import itertools
 import math
 import sys
 import tempfile
@@ -30,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench.report import write_section
 from gcs.mission import load_mission
-from gcs.settings import ZenohSettings
+from gcs.settings import DAEMON_DRCA, ZenohSettings
 from gcs.sim.networked import run_networked
 
 
@@ -45,7 +49,8 @@ def grid_mission(n: int, spacing_m: float, hover_s: float) -> str:
 
 
 async def measure(n: int, hover_s: float, tmp: Path, realtime_priority: int = 0,
-                  tick_source: str = "mocap", kernel: str = "numba") -> dict:
+                  tick_source: str = "mocap", kernel: str = "numba",
+                  drca: str = "thesis") -> dict:
     path = tmp / f"grid{n}.mission"
     path.write_text(grid_mission(n, 3.0, hover_s))
     mission = load_mission(path)
@@ -63,7 +68,8 @@ async def measure(n: int, hover_s: float, tmp: Path, realtime_priority: int = 0,
 
     wall0, cpu0 = time.perf_counter(), time.process_time()
     summary = await run_networked(mission, log_path=tmp / f"grid{n}.mcap",
-                                  overrides={"kernel": kernel},
+                                  overrides=DAEMON_DRCA if drca == "daemon" else
+                                  {"kernel": kernel},
                                   realtime_priority=realtime_priority, tick_source=tick_source,
                                   zenoh=ZenohSettings(enabled=False),   # the loop alone
                                   on_loop=on_loop)
@@ -83,6 +89,9 @@ def main() -> None:
                     help="gcs.tick_source values, each size and scheduler flown with each")
     ap.add_argument("--kernel", default="numba", choices=("numba", "numpy"),
                     help="the DRCA kernel (config/lab.toml's: numba)")
+    ap.add_argument("--drca", default="thesis",
+                    help="thesis (all_turn_left on --kernel) and/or daemon (DAEMON_DRCA), "
+                         "comma-separated, each flown side by side")
     ap.add_argument("--write", type=Path)
     ap.add_argument("--section", default="loop_latency",
                     help="the BENCHMARKS.md section to write (a long run keeps its own)")
@@ -93,11 +102,12 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for n in [int(s) for s in args.sizes.split(",")]:
             for label, prio in schedulers:       # side by side in one run
-                for source in args.tick_sources.split(","):
+                for source, drca in itertools.product(args.tick_sources.split(","),
+                                                      args.drca.split(",")):
                     s = asyncio.run(measure(n, args.hover_s, Path(tmp), prio, source,
-                                            args.kernel))
-                    rows.append((n, label, source, s))
-                    print(n, label, source, {k: s.get(k) for k in (
+                                            args.kernel, drca))
+                    rows.append((n, drca, label, source, s))
+                    print(n, drca, label, source, {k: s.get(k) for k in (
                         "completed", "ticks", "overruns", "tick_p99_ms",
                         "mocap_to_setpoint_p99_ms", "daemon_cpu_share")})
     section = "" if args.section == "loop_latency" else f" --section {args.section}"
@@ -106,7 +116,8 @@ def main() -> None:
         "",
         f"Command: `.venv/bin/python bench/loop_latency.py --sizes {args.sizes} "
         f"--hover-s {args.hover_s:g} --realtime-priority {args.realtime_priority} "
-        f"--tick-sources {args.tick_sources} --kernel {args.kernel} --write BENCHMARKS.md"
+        f"--tick-sources {args.tick_sources} --kernel {args.kernel} --drca {args.drca} "
+        "--write BENCHMARKS.md"
         f"{section}`. "
         "The daemon and sitl-mock "
         "share the 2 cores. Target at 100 vehicles (issue 14): mocap -> setpoint p99 <= 3 ms, "
@@ -114,15 +125,16 @@ def main() -> None:
         "then with `gcs.realtime_priority` (SCHED_FIFO for the daemon's thread); each with "
         "ticks started by the mocap frame and by the clock (`gcs.tick_source`).",
         "",
-        "| N | scheduler | tick source | ticks | overruns | jitter p50 / p99 [ms] "
+        "| N | DRCA | scheduler | tick source | ticks | overruns | jitter p50 / p99 [ms] "
         "| tick p50 / p99 [ms] | mocap -> setpoint p50 / p99 [ms] | daemon CPU [% of a core] "
         "| mocap frames received [Hz] |",
-        "|---:|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        "|---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for n, label, source, s in rows:
+    for n, drca, label, source, s in rows:
         lines.append(
-            f"| {n} | {label} | {source} | {s['ticks']} | {s['overruns']} | {s['jitter_p50_ms']} / "
-            f"{s['jitter_p99_ms']} | {s['tick_p50_ms']} / {s['tick_p99_ms']} | "
+            f"| {n} | {drca} | {label} | {source} | {s['ticks']} | {s['overruns']} | "
+            f"{s['jitter_p50_ms']} / {s['jitter_p99_ms']} | "
+            f"{s['tick_p50_ms']} / {s['tick_p99_ms']} | "
             f"{s['mocap_to_setpoint_p50_ms']} / {s['mocap_to_setpoint_p99_ms']} | "
             f"{100 * s['daemon_cpu_share']:.0f} | {s['mocap_hz']:.0f} |")
     lines += ["", "tick = tick start to the last setpoint datagram sent; on clock ticks mocap "
