@@ -151,7 +151,8 @@ class DrcaParams:
 
     barrier_approach_s: float = 0.0
     """Barrier only: time constant of a pair's approach to D [s]. Per tick a pair's segment gap
-    may lose at most tick/this of its excess over D (a discrete exponential barrier), so the
+    may lose at most tick/this of its excess over D, within a band of 2 s_max times this (a
+    discrete exponential barrier; farther apart a pair closes freely to the band), so the
     filter starts slowing a closing pair before the boundary rather than at it. 0: the whole
     excess in one tick (the ideal double integrator needs no more). A vehicle whose velocity
     loop lags its command sets about that loop's response time. Must be >= 0."""
