@@ -6,8 +6,8 @@ COPY gcs gcs
 COPY sitl_mock sitl_mock
 COPY drca_common drca_common
 RUN pip install --no-cache-dir .
-# Compile the numba DRCA kernel into the image's cache (~/.cache/drca-gcs/numba), so that a
-# daemon start loads it in under a second instead of compiling (docs/drca.md).
-RUN python -c "from gcs.kernels import drca_numba; drca_numba.warm_up()"
+# Compile the numba DRCA kernels into the image's cache (~/.cache/drca-gcs/numba), so that a
+# daemon start loads them in about a second instead of compiling (docs/drca.md).
+RUN python -m gcs.kernels
 COPY missions missions
 COPY config config

@@ -85,9 +85,11 @@ def orca_setter(sim, pos, vel) -> Callable[[], None]:
     return set_states
 
 
-def startup_s(cache_dir: str) -> float:
+def startup_s(cache_dir: str, script: str = STARTUP) -> float:
+    """Seconds a fresh interpreter takes to run ``script`` (which prints them) with this numba
+    cache."""
     env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir, "PYTHONPATH": str(ROOT)}
-    out = subprocess.run([sys.executable, "-c", STARTUP], env=env, check=True,
+    out = subprocess.run([sys.executable, "-c", script], env=env, check=True,
                          capture_output=True, text=True)
     return float(out.stdout.strip())
 

@@ -15,8 +15,8 @@ and the daemon's CPU (this process's CPU time over wall time; sitl-mock is not c
         [--realtime-priority 10] [--tick-sources mocap,clock] [--kernel numba]
         [--drca thesis,daemon] [--write BENCHMARKS.md] [--section loop_latency_10min]
 
-``--drca``: "thesis" flies the thesis's DRCA (all_turn_left, on ``--kernel``), "daemon" what a
-config without a maneuver flies (gcs.settings.DAEMON_DRCA: the barrier, numpy).
+``--drca``: "thesis" flies the thesis's DRCA (all_turn_left), "daemon" what a config without a
+maneuver flies (gcs.settings.DAEMON_DRCA: the barrier); both on ``--kernel``.
 """
 
 from __future__ import annotations
@@ -68,8 +68,8 @@ async def measure(n: int, hover_s: float, tmp: Path, realtime_priority: int = 0,
 
     wall0, cpu0 = time.perf_counter(), time.process_time()
     summary = await run_networked(mission, log_path=tmp / f"grid{n}.mcap",
-                                  overrides=DAEMON_DRCA if drca == "daemon" else
-                                  {"kernel": kernel},
+                                  overrides={**(DAEMON_DRCA if drca == "daemon" else {}),
+                                             "kernel": kernel},
                                   realtime_priority=realtime_priority, tick_source=tick_source,
                                   zenoh=ZenohSettings(enabled=False),   # the loop alone
                                   on_loop=on_loop)
@@ -90,7 +90,7 @@ def main() -> None:
     ap.add_argument("--kernel", default="numba", choices=("numba", "numpy"),
                     help="the DRCA kernel (config/lab.toml's: numba)")
     ap.add_argument("--drca", default="thesis",
-                    help="thesis (all_turn_left on --kernel) and/or daemon (DAEMON_DRCA), "
+                    help="thesis (all_turn_left) and/or daemon (DAEMON_DRCA), both on --kernel, "
                          "comma-separated, each flown side by side")
     ap.add_argument("--write", type=Path)
     ap.add_argument("--section", default="loop_latency",

@@ -2,13 +2,16 @@
 
 gcs.core stays numpy and stdlib only; a kernel here implements a gcs.core function's exact
 semantics and is chosen by a parameter (``DrcaParams.kernel``), never silently: if it cannot
-run, one warning says why and the reference runs.
+run, one warning says why and the reference runs. Compiled code is cached in
+``$NUMBA_CACHE_DIR``, by default ``$XDG_CACHE_HOME/drca-gcs/numba`` (``~/.cache/drca-gcs/numba``);
+``python -m gcs.kernels`` fills it.
 """
 
 from __future__ import annotations
 
 import importlib
 import logging
+import os
 
 from gcs.core import drca
 from gcs.core.command import DrcaStep
@@ -17,23 +20,36 @@ from gcs.core.params import DrcaParams
 log = logging.getLogger(__name__)
 
 
+def _default_cache_dir() -> str:
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "drca-gcs", "numba")
+
+
+# Before any kernel module imports numba, which reads it once: where compiled code is cached.
+os.environ.setdefault("NUMBA_CACHE_DIR", _default_cache_dir())
+
+
 def drca_step_for(params: DrcaParams) -> DrcaStep:
     """The ``drca.step`` implementation ``params.kernel`` names, compiled and ready to tick.
 
-    "numba" falls back to the numpy reference, with one warning, when numba cannot be imported
-    or the parameters need something the compiled kernel does not implement.
+    "numba" compiles the thesis's maneuver (gcs/kernels/drca_numba.py) or the barrier
+    (gcs/kernels/barrier_numba.py); it falls back to the numpy reference, with one warning, when
+    numba cannot be imported or the parameters need something the compiled kernel does not
+    implement.
     """
     if params.kernel == "numpy":
         return drca.step
+    name = "barrier_numba" if params.maneuver == "barrier" else "drca_numba"
     try:
-        drca_numba = importlib.import_module("gcs.kernels.drca_numba")
+        kernel = importlib.import_module(f"gcs.kernels.{name}")
     except ImportError as exc:
         log.warning("drca.kernel 'numba' unavailable (%s): running the numpy kernel", exc)
         return drca.step
-    missing = drca_numba.unsupported(params)
+    missing = kernel.unsupported(params)
     if missing:
         log.warning("drca.kernel 'numba' does not implement %s: running the numpy kernel",
                     ", ".join(missing))
         return drca.step
-    drca_numba.warm_up()
-    return drca_numba.step
+    kernel.warm_up()
+    step: DrcaStep = kernel.step
+    return step

@@ -4,10 +4,9 @@ The numpy implementation (gcs/core/drca.py) is the reference; :func:`step` retur
 :class:`~gcs.core.drca.DrcaResult` (tests/property/test_drca_kernel.py compares the two to 1e-9,
 tests/scenarios/test_kernel_scenarios.py every mission flown with each). What differs is how:
 
-* **Neighbour search inside the kernel**: all pairs below ``DENSE_MAX_N`` present vehicles; above,
-  a cell list (cells gamma (1 + 1e-6) wide, so a pair within gamma is never two cells apart after
-  rounding), vehicles sorted by cell key and swept with monotone pointers over half the 3x3
-  stencil. Both find exactly the pairs with |r|^2 < gamma^2.
+* **Neighbour search inside the kernel** (gcs/kernels/pairs_numba.py, shared with the barrier's
+  kernel): all pairs below ``DENSE_MAX_N`` present vehicles; above, a cell list. Both find
+  exactly the pairs with |r|^2 < gamma^2, each folded into the state as it is found.
 * **One cone per unordered pair**: every quantity of the pair (j, i) is bit-exactly the copy or the
   negation of (i, j)'s (r, v, c, e and the inward direction change sign; beta, alpha, |e|^2 do
   not), so each pair's cone is computed once and accumulated into both vehicles.
@@ -19,11 +18,12 @@ tests/scenarios/test_kernel_scenarios.py every mission flown with each). What di
   the same float operations in both, so they agree at the cone's very edge too (no atan2/asin,
   whose numpy SIMD and libm results differ by an ulp there).
 
-Only the thesis's maneuver is compiled: :func:`unsupported` names the DrcaParams fields this
-kernel does not implement whose values are not the default (gcs.kernels then runs numpy).
+This kernel compiles the thesis's maneuver (the barrier's is gcs/kernels/barrier_numba.py):
+:func:`unsupported` names the DrcaParams fields it does not implement whose values are not the
+default (gcs.kernels then runs numpy).
 
-Compiled code is cached (``cache=True``) in ``$NUMBA_CACHE_DIR``, by default
-``$XDG_CACHE_HOME/drca-gcs/numba`` (``~/.cache/drca-gcs/numba``); docs/drca.md has the warm-up.
+Compiled code is cached (``cache=True``) in ``$NUMBA_CACHE_DIR`` (gcs/kernels/__init__.py sets
+its default); docs/drca.md has the warm-up.
 """
 
 from __future__ import annotations
@@ -31,21 +31,13 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import os
 
+import numba
+import numpy as np
 
-def _default_cache_dir() -> str:
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return os.path.join(base, "drca-gcs", "numba")
-
-
-os.environ.setdefault("NUMBA_CACHE_DIR", _default_cache_dir())
-
-import numba  # noqa: E402  (numba reads NUMBA_CACHE_DIR when it is first imported)
-import numpy as np  # noqa: E402
-
-from gcs.core import drca  # noqa: E402
-from gcs.core.params import DrcaParams  # noqa: E402
+from gcs.core import drca
+from gcs.core.params import DrcaParams
+from gcs.kernels.pairs_numba import candidate_windows
 
 EPS = drca.EPS
 MODE_FREE, MODE_MAINTAIN, MODE_MANEUVER = drca.MODE_FREE, drca.MODE_MAINTAIN, drca.MODE_MANEUVER
@@ -55,11 +47,6 @@ MODE_FREE, MODE_MAINTAIN, MODE_MANEUVER = drca.MODE_FREE, drca.MODE_MAINTAIN, dr
 #: save 23 % at 128; on a packed 1.5 m square, where most pairs are in bound anyway, all pairs
 #: stay 5-15 % cheaper up to 256.
 DENSE_MAX_N = 64
-#: Cells are this much wider than gamma: rounding of x/cell can then never put two vehicles
-#: closer than gamma two cells apart (for coordinates below 1e9 gamma).
-CELL_GROW = 1.0 + 1e-6
-#: A fleet spread over more cells than this per axis is searched densely (no int64 cell key).
-MAX_CELLS_PER_AXIS = 2.0**30
 
 #: DrcaParams fields this kernel implements (or that do not enter drca.step). Any other field
 #: must keep its default, or :func:`step` refuses the parameters.
@@ -189,54 +176,14 @@ def _pair(st, i, j, gamma_sq):
 
 
 @numba.njit(cache=True, nogil=True)
-def _cell_order(st, idx, gamma):
-    """Present vehicles sorted by cell key, their keys, and the key stride of one cell row;
-    stride 0: the fleet spans too many cells, search densely."""
-    m = idx.shape[0]
-    x0, y0, x1, y1 = np.inf, np.inf, -np.inf, -np.inf
-    for a in range(m):
-        x, y = st[idx[a], X], st[idx[a], Y]
-        x0, y0, x1, y1 = min(x0, x), min(y0, y), max(x1, x), max(y1, y)
-    cell = gamma * CELL_GROW
-    if (x1 - x0) / cell >= MAX_CELLS_PER_AXIS or (y1 - y0) / cell >= MAX_CELLS_PER_AXIS:
-        return idx, idx, 0
-    width = int((y1 - y0) / cell) + 3        # rows never wrap into each other: cy in 1..width-2
-    keys = np.empty(m, np.int64)
-    for a in range(m):
-        cx = int((st[idx[a], X] - x0) / cell) + 1
-        cy = int((st[idx[a], Y] - y0) / cell) + 1
-        keys[a] = cx * width + cy
-    order = np.argsort(keys)
-    return idx[order], keys[order], width
-
-
-@numba.njit(cache=True, nogil=True)
 def _all_pairs(st, present, gamma, dense_max):
     """Fold every in-bound pair of present vehicles into the state; the directed pair count."""
-    idx = np.flatnonzero(present)
-    m = idx.shape[0]
+    idx, win = candidate_windows(st, present, gamma, dense_max)
     gamma_sq = gamma * gamma
-    keys, width = idx, 0
-    if m > dense_max:
-        idx, keys, width = _cell_order(st, idx, gamma)
-    # Dense: every later vehicle. Cell list, half stencil: the rest of the own cell and the next
-    # one (keys k..k+1), and the three cells of the next row (k+width-1 .. k+width+1); the
-    # pointers only move forward.
-    n_pairs, end_next, row_lo, row_hi = 0, m if width == 0 else 0, 0, 0
-    for a in range(m):
-        if width > 0:
-            k = keys[a]
-            end_next = max(end_next, a + 1)
-            while end_next < m and keys[end_next] <= k + 1:
-                end_next += 1
-            while row_lo < m and keys[row_lo] < k + width - 1:
-                row_lo += 1
-            row_hi = max(row_hi, row_lo)
-            while row_hi < m and keys[row_hi] <= k + width + 1:
-                row_hi += 1
+    n_pairs = 0
+    for a in range(idx.shape[0]):
         for part in range(2):       # one call site: _pair is inlined
-            lo, hi = (a + 1, end_next) if part == 0 else (row_lo, row_hi)
-            for b in range(lo, hi):
+            for b in range(win[a, 2 * part], win[a, 2 * part + 1]):
                 n_pairs += _pair(st, idx[a], idx[b], gamma_sq)
     return n_pairs
 

@@ -10,12 +10,15 @@ import pytest
 
 from gcs.core import drca
 from gcs.core.params import DrcaParams, ParamError
-from gcs.kernels import drca_numba, drca_step_for
+from gcs.kernels import barrier_numba, drca_numba, drca_step_for
+from gcs.settings import DAEMON_DRCA
 
 
 def test_kernel_parameter_selects_the_implementation():
     assert drca_step_for(DrcaParams()) is drca.step
     assert drca_step_for(DrcaParams(kernel="numba")) is drca_numba.step
+    assert drca_step_for(DrcaParams(**DAEMON_DRCA)) is drca.step
+    assert drca_step_for(DrcaParams(**DAEMON_DRCA, kernel="numba")) is barrier_numba.step
 
 
 def test_unknown_kernel_is_a_param_error_naming_it():
@@ -33,14 +36,16 @@ def test_without_numba_the_numpy_kernel_runs_with_one_warning(monkeypatch, caplo
 
 
 def test_parameters_the_kernel_lacks_fall_back_to_numpy(caplog):
-    """The barrier maneuver is numpy only: asking numba for it runs the reference, warned."""
+    """The thesis's kernel implements none of the barrier's fields: the thesis's maneuver with
+    one of them set runs the reference, warned; called directly, the kernel refuses them."""
     assert drca_step_for(DrcaParams(kernel="numba")) is drca_numba.step   # default: compiled
-    params = DrcaParams(kernel="numba", maneuver="barrier")
+    params = DrcaParams(kernel="numba", barrier_lag_s=0.5)
     with caplog.at_level(logging.WARNING, logger="gcs.kernels"):
         assert drca_step_for(params) is drca.step
-    assert "does not implement maneuver='barrier'" in caplog.text
+    assert "does not implement barrier_lag_s=0.5" in caplog.text
     with pytest.raises(ValueError, match="does not implement maneuver='barrier'"):
-        drca_numba.step(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), params)
+        drca_numba.step(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)),
+                        DrcaParams(maneuver="barrier"))
 
 
 def test_kernel_rejects_masks_of_the_wrong_shape_and_non_finite_input():
@@ -51,6 +56,16 @@ def test_kernel_rejects_masks_of_the_wrong_shape_and_non_finite_input():
         drca_numba.step(z, z, z, DrcaParams(), d_sep_m=np.ones((3, 1)))
     with pytest.raises(ValueError, match="u_d_ne_m_s2 must be finite"):
         drca_numba.step(z, z, np.full((3, 2), np.inf), DrcaParams())
+
+
+def test_barrier_kernel_rejects_masks_of_the_wrong_shape_and_non_finite_input():
+    z, params = np.zeros((3, 2)), DrcaParams(**DAEMON_DRCA)
+    with pytest.raises(ValueError, match=r"priority must have shape \(3,\), got \(4,\)"):
+        barrier_numba.step(z, z, z, params, priority=np.arange(4))
+    with pytest.raises(ValueError, match=r"active must have shape \(3,\), got \(1,\)"):
+        barrier_numba.step(z, z, z, params, active=np.ones(1, bool))
+    with pytest.raises(ValueError, match="vel_ne_m_s must be finite"):
+        barrier_numba.step(z, np.full((3, 2), np.nan), z, params)
 
 
 def test_kernel_takes_strided_and_integer_input_and_leaves_it_alone():
