@@ -84,6 +84,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/drca_tick.py --write $(BENCH_MD)
 	$(BIN)/python bench/maneuver_tick.py --write $(BENCH_MD)
 	$(BIN)/python bench/barrier_approach.py --write $(BENCH_MD)
+	$(BIN)/python bench/barrier_kernel.py --write $(BENCH_MD)
 	$(BIN)/python bench/fuzz.py --write $(BENCH_MD)
 	$(BIN)/drca-gcs compare --methods drca,drca_acc,orca,none --out $(STUDY_OUT) \
 		--write $(BENCH_MD) --quiet
@@ -103,6 +104,8 @@ bench: $(STAMP)
 		--write $(BENCH_MD) --quiet --csv $(STUDY_OUT)/sweep_circle_10_orca_tau.csv
 	$(BIN)/python bench/telemetry_cost.py --write $(BENCH_MD)
 	$(BIN)/python bench/loop_latency.py --sizes 4,25,100 --write $(BENCH_MD)
+	$(BIN)/python bench/loop_latency.py --sizes 100 --realtime-priority 0 --tick-sources mocap \
+		--drca thesis,daemon --write $(BENCH_MD) --section loop_latency_drca
 	$(BIN)/python bench/sitl_load.py --vehicles 25 50 100 200 --write $(BENCH_MD)
 	$(BIN)/python bench/shard_border.py --vehicles 100 --write $(BENCH_MD)
 	$(MAKE) dashboard-figure

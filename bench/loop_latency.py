@@ -127,8 +127,8 @@ def main() -> None:
         "",
         "| N | DRCA | scheduler | tick source | ticks | overruns | jitter p50 / p99 [ms] "
         "| tick p50 / p99 [ms] | mocap -> setpoint p50 / p99 [ms] | daemon CPU [% of a core] "
-        "| mocap frames received [Hz] |",
-        "|---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| mocap frames received [Hz] | completed | true min separation [m] |",
+        "|---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|---:|",
     ]
     for n, drca, label, source, s in rows:
         lines.append(
@@ -136,17 +136,23 @@ def main() -> None:
             f"{s['jitter_p50_ms']} / {s['jitter_p99_ms']} | "
             f"{s['tick_p50_ms']} / {s['tick_p99_ms']} | "
             f"{s['mocap_to_setpoint_p50_ms']} / {s['mocap_to_setpoint_p99_ms']} | "
-            f"{100 * s['daemon_cpu_share']:.0f} | {s['mocap_hz']:.0f} |")
+            f"{100 * s['daemon_cpu_share']:.0f} | {s['mocap_hz']:.0f} | "
+            f"{'yes' if s['completed'] else 'no'} | {_metres(s.get('true_min_separation_m'))} |")
     lines += ["", "tick = tick start to the last setpoint datagram sent; on clock ticks mocap "
               "-> setpoint includes the wait for the next 50 Hz deadline (mocap runs at 100 Hz); "
               "on mocap ticks jitter (start - slot) is negative by up to half a period; mocap "
               "frames "
               "received: what reached the daemon from sitl-mock's 100 Hz emulator, from the "
-              "first tick to the last."]
+              "first tick to the last; completed and true min separation: the flight itself (the "
+              "mission done, every pair's minimum over sitl-mock's true states)."]
     report = "\n".join(lines)
     print(report)
     if args.write:
         write_section(args.write, args.section, report)
+
+
+def _metres(value: float | None) -> str:
+    return "-" if value is None else f"{value:.2f}"
 
 
 if __name__ == "__main__":
