@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Below this many vehicles the dense (N, N) test is cheaper than the grid (measured: 100
-#: vehicles on a 3 m grid, 0.16 ms dense vs 0.21 ms grid; 150: 0.45 vs 0.40 ms).
-DENSE_MAX_N = 128
+#: Up to this many vehicles the dense (N, N) test is cheaper than the grid (measured on a 3 m
+#: grid, gamma 9 m: 100 vehicles 0.05 ms dense vs 0.20 ms grid). Above about 112 an (N, N)
+#: float array passes 100 KB and numpy's temporaries come from fresh mmap'd pages (glibc's
+#: threshold, 128 KB): 128 vehicles 0.33 ms dense vs 0.23 ms grid.
+DENSE_MAX_N = 112
 
 _OFFSETS = tuple((dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1))
 
@@ -27,17 +29,19 @@ def pairs_within(pos_m: np.ndarray, radius_m: float,
     pts = pos_m[idx]
     if len(idx) <= DENSE_MAX_N:
         i_loc, j_loc = _dense(pts, radius_m)
-    else:
-        i_loc, j_loc = _grid(pts, radius_m)
+        return idx[i_loc], idx[j_loc]      # row-major nonzero, idx increasing: sorted
+    i_loc, j_loc = _grid(pts, radius_m)
     i_all, j_all = idx[i_loc], idx[j_loc]
     order = np.argsort(i_all * n + j_all, kind="stable")
     return i_all[order], j_all[order]
 
 
 def _dense(pts: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
-    diff = pts[None, :, :] - pts[:, None, :]
-    dist_sq = np.einsum("ijk,ijk->ij", diff, diff)
-    mask = dist_sq < radius_m * radius_m
+    # |r|^2 as dx dx + dy dy on (N, N) arrays: 3-4x einsum over an (N, N, 2) difference at
+    # N = 100, the same float operations (the compiled kernels' too)
+    dx = pts[None, :, 0] - pts[:, None, 0]
+    dy = pts[None, :, 1] - pts[:, None, 1]
+    mask = dx * dx + dy * dy < radius_m * radius_m
     np.fill_diagonal(mask, False)
     i_loc, j_loc = np.nonzero(mask)
     return i_loc.astype(np.int64), j_loc.astype(np.int64)
@@ -67,6 +71,7 @@ def _grid(pts: np.ndarray, radius_m: float) -> tuple[np.ndarray, np.ndarray]:
         return np.empty(0, np.int64), np.empty(0, np.int64)
     i_cand = np.concatenate(i_parts)
     j_cand = np.concatenate(j_parts)
-    diff = pts[j_cand] - pts[i_cand]
-    keep = (i_cand != j_cand) & (np.einsum("ij,ij->i", diff, diff) < radius_m * radius_m)
+    dx = pts[j_cand, 0] - pts[i_cand, 0]
+    dy = pts[j_cand, 1] - pts[i_cand, 1]
+    keep = (i_cand != j_cand) & (dx * dx + dy * dy < radius_m * radius_m)
     return i_cand[keep], j_cand[keep]
