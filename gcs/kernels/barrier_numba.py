@@ -396,7 +396,7 @@ def _kernel(pos, vel, u_d, intent, active, present, d_veh, priority, oct_nrm, sc
                 ux, uy = -vel[i, 0] / tick, -vel[i, 1] / tick
             infeasible[i] = True
         u[i, 0], u[i, 1] = ux, uy
-    mode = np.zeros(n, np.int8)
+    mode = np.full(n, MODE_FREE, np.int8)
     conflict = np.zeros(n, np.bool_)
     for i in range(n):
         conflict[i] = hit_any[i] and not collision[i]
@@ -442,19 +442,15 @@ def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
 
 
 @functools.lru_cache(maxsize=64)
-def _params_scalars(params: DrcaParams) -> tuple[float, ...]:
-    return tuple(float(x) for x in (
-            params.gamma_m, params.u_max_m_s2, params.tick_s, barrier.horizon_s(params),
-            params.barrier_margin_m, barrier.approach_share(params),
-            barrier.approach_band_m(params), params.s_max_m_s, params.brake_m_s2,
-            params.barrier_lag_s, params.hover_speed_m_s, params.barrier_bias_horizon_s))
-
-
 def _scalars(params: DrcaParams, gain_s: float) -> tuple[float, ...]:
+    """The kernel's scalar arguments (the order _kernel unpacks them in)."""
     ang = np.radians(params.barrier_turn_deg) * (1.0 if params.turn == "left" else -1.0)
-    return (*_params_scalars(params), float(gain_s), float(np.cos(ang)), float(np.sin(ang)),
-            1.0 if params.turn == "left" else -1.0,
-            float(-params.u_max_m_s2 * np.cos(np.pi / 8)))
+    return tuple(float(x) for x in (
+        params.gamma_m, params.u_max_m_s2, params.tick_s, barrier.horizon_s(params),
+        params.barrier_margin_m, barrier.approach_share(params), barrier.approach_band_m(params),
+        params.s_max_m_s, params.brake_m_s2, params.barrier_lag_s, params.hover_speed_m_s,
+        params.barrier_bias_horizon_s, gain_s, np.cos(ang), np.sin(ang),
+        1.0 if params.turn == "left" else -1.0, -params.u_max_m_s2 * np.cos(np.pi / 8)))
 
 
 def warm_up() -> None:
