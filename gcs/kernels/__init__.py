@@ -9,6 +9,7 @@ run, one warning says why and the reference runs. Compiled code is cached in
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import logging
 import os
@@ -27,6 +28,15 @@ def _default_cache_dir() -> str:
 
 # Before any kernel module imports numba, which reads it once: where compiled code is cached.
 os.environ.setdefault("NUMBA_CACHE_DIR", _default_cache_dir())
+
+
+def unsupported_fields(params: DrcaParams, implemented: frozenset[str]) -> tuple[str, ...]:
+    """``name=value`` of each DrcaParams field set away from its default that is not in
+    ``implemented`` (a kernel's fields)."""
+    default = type(params)()
+    return tuple(f"{f.name}={getattr(params, f.name)!r}" for f in dataclasses.fields(params)
+                 if f.name not in implemented
+                 and getattr(params, f.name) != getattr(default, f.name))
 
 
 def drca_step_for(params: DrcaParams) -> DrcaStep:

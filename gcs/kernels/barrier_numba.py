@@ -19,7 +19,6 @@ same point). Compiled code is cached as gcs/kernels/drca_numba.py's is.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 
@@ -28,7 +27,7 @@ import numpy as np
 
 from gcs.core import barrier, drca
 from gcs.core.params import DrcaParams
-from gcs.kernels import drca_numba
+from gcs.kernels import drca_numba, unsupported_fields
 from gcs.kernels.pairs_numba import pair_list
 
 EPS, EPS_SQ, TOL = barrier.EPS, barrier.EPS_SQ, barrier.TOL_M_S2
@@ -49,10 +48,7 @@ IMPLEMENTED_FIELDS = drca_numba.IMPLEMENTED_FIELDS | frozenset({
 @functools.lru_cache(maxsize=64)
 def unsupported(params: DrcaParams) -> tuple[str, ...]:
     """``name=value`` of each DrcaParams field set away from its default that this kernel lacks."""
-    default = type(params)()
-    return tuple(f"{f.name}={getattr(params, f.name)!r}" for f in dataclasses.fields(params)
-                 if f.name not in IMPLEMENTED_FIELDS
-                 and getattr(params, f.name) != getattr(default, f.name))
+    return unsupported_fields(params, IMPLEMENTED_FIELDS)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")

@@ -28,7 +28,6 @@ its default); docs/drca.md has the warm-up.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 
@@ -37,6 +36,7 @@ import numpy as np
 
 from gcs.core import drca
 from gcs.core.params import DrcaParams
+from gcs.kernels import unsupported_fields
 from gcs.kernels.pairs_numba import candidate_windows
 
 EPS = drca.EPS
@@ -58,10 +58,7 @@ IMPLEMENTED_FIELDS = frozenset({
 @functools.lru_cache(maxsize=64)
 def unsupported(params: DrcaParams) -> tuple[str, ...]:
     """``name=value`` of each DrcaParams field set away from its default that this kernel lacks."""
-    default = type(params)()
-    return tuple(f"{f.name}={getattr(params, f.name)!r}" for f in dataclasses.fields(params)
-                 if f.name not in IMPLEMENTED_FIELDS
-                 and getattr(params, f.name) != getattr(default, f.name))
+    return unsupported_fields(params, IMPLEMENTED_FIELDS)
 
 
 @numba.njit(cache=True, nogil=True)

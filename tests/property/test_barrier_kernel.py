@@ -20,6 +20,7 @@ from gcs.core import drca
 from gcs.core.params import DrcaParams
 from gcs.kernels import barrier_numba
 from gcs.settings import DAEMON_DRCA
+from tests.property.kernel_checks import assert_same, floats
 
 PARAMS = (DrcaParams(**DAEMON_DRCA), DrcaParams(maneuver="barrier"),
           DrcaParams(maneuver="barrier", turn="right", barrier_approach_s=0.5),
@@ -27,23 +28,6 @@ PARAMS = (DrcaParams(**DAEMON_DRCA), DrcaParams(maneuver="barrier"),
                      barrier_lag_s=0.0),
           DrcaParams(**{**DAEMON_DRCA, "d_sep_m": 1.5, "hover_speed_m_s": 0.2,
                         "barrier_turn_deg": 90.0}))
-FLOAT_FIELDS = ("u_ne_m_s2", "p_plus", "p_minus", "u_d_box_ne_m_s2", "nearest_m")
-EXACT_FIELDS = ("mode", "in_bound", "conflict", "collision", "infeasible")
-
-
-def assert_same(ref: drca.DrcaResult, out: drca.DrcaResult) -> None:
-    for name in FLOAT_FIELDS:
-        np.testing.assert_allclose(getattr(out, name), getattr(ref, name), rtol=0, atol=1e-9,
-                                   err_msg=name)
-    for name in EXACT_FIELDS:
-        np.testing.assert_array_equal(getattr(out, name), getattr(ref, name), err_msg=name)
-    assert out.n_pairs == ref.n_pairs
-
-
-def _floats(lo: float, hi: float) -> st.SearchStrategy[float]:
-    return st.floats(lo, hi, allow_nan=False, width=64)
-
-
 @st.composite
 def fleets(draw, lattice: bool):
     n = draw(st.integers(1, 14))
@@ -53,10 +37,10 @@ def fleets(draw, lattice: bool):
         intent = draw(arrays(float, (n, 2), elements=st.integers(-2, 2))) * 0.5
     else:   # packed (most invariants broken: the brake) or spread (most solves succeed)
         half_m = draw(st.sampled_from([5.0, 15.0]))
-        pos = draw(arrays(float, (n, 2), elements=_floats(-half_m, half_m)))
-        vel = draw(arrays(float, (n, 2), elements=_floats(-1.3, 1.3)))
-        intent = draw(arrays(float, (n, 2), elements=_floats(-1.3, 1.3)))
-    u_d = draw(arrays(float, (n, 2), elements=_floats(-8.0, 8.0)))
+        pos = draw(arrays(float, (n, 2), elements=floats(-half_m, half_m)))
+        vel = draw(arrays(float, (n, 2), elements=floats(-1.3, 1.3)))
+        intent = draw(arrays(float, (n, 2), elements=floats(-1.3, 1.3)))
+    u_d = draw(arrays(float, (n, 2), elements=floats(-8.0, 8.0)))
     masks = st.none() | arrays(bool, n)
     d_sep = draw(st.none() | arrays(float, n, elements=st.sampled_from([0.5, 1.0, 1.5])))
     priority = draw(st.none() | st.permutations(range(n)).map(np.array))

@@ -15,26 +15,10 @@ from hypothesis.extra.numpy import arrays
 from gcs.core import drca
 from gcs.core.params import DrcaParams
 from gcs.kernels import drca_numba
+from tests.property.kernel_checks import assert_same, floats
 
 PARAMS = (DrcaParams(), DrcaParams(turn="right"), DrcaParams(decomposition="body"),
           DrcaParams(eps_m_s=0.4, d_sep_m=1.5, gamma_m=8.0, hover_speed_m_s=0.2))
-FLOAT_FIELDS = ("u_ne_m_s2", "p_plus", "p_minus", "u_d_box_ne_m_s2", "nearest_m")
-EXACT_FIELDS = ("mode", "in_bound", "conflict", "collision")
-
-
-def assert_same(ref: drca.DrcaResult, out: drca.DrcaResult) -> None:
-    for name in FLOAT_FIELDS:
-        np.testing.assert_allclose(getattr(out, name), getattr(ref, name), rtol=0, atol=1e-9,
-                                   err_msg=name)
-    for name in EXACT_FIELDS:
-        np.testing.assert_array_equal(getattr(out, name), getattr(ref, name), err_msg=name)
-    assert out.n_pairs == ref.n_pairs
-
-
-def _floats(lo: float, hi: float) -> st.SearchStrategy[float]:
-    return st.floats(lo, hi, allow_nan=False, width=64)
-
-
 @st.composite
 def fleets(draw, lattice: bool):
     n = draw(st.integers(1, 14))
@@ -42,9 +26,9 @@ def fleets(draw, lattice: bool):
         pos = draw(arrays(float, (n, 2), elements=st.integers(-16, 16))) * 0.5
         vel = draw(arrays(float, (n, 2), elements=st.integers(-3, 3))) * 0.5
     else:
-        pos = draw(arrays(float, (n, 2), elements=_floats(-9.0, 9.0)))
-        vel = draw(arrays(float, (n, 2), elements=_floats(-1.6, 1.6)))
-    u_d = draw(arrays(float, (n, 2), elements=_floats(-12.0, 12.0)))
+        pos = draw(arrays(float, (n, 2), elements=floats(-9.0, 9.0)))
+        vel = draw(arrays(float, (n, 2), elements=floats(-1.6, 1.6)))
+    u_d = draw(arrays(float, (n, 2), elements=floats(-12.0, 12.0)))
     masks = st.none() | arrays(bool, n)
     d_sep = draw(st.none() | arrays(float, n, elements=st.sampled_from([0.5, 1.0, 1.5])))
     return pos, vel, u_d, draw(masks), draw(masks), d_sep
