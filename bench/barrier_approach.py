@@ -10,7 +10,6 @@ bench/loop_latency.py). Interleaved in one run, medians and their ratio.
 
 from __future__ import annotations
 
-import argparse
 import platform
 import statistics
 import sys
@@ -23,7 +22,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench.drca_tick import circle_states
-from bench.report import write_section
+from bench.report import publish, sizes_and_write
 from gcs.core import drca
 from gcs.core.params import DrcaParams
 from gcs.settings import DAEMON_DRCA
@@ -69,18 +68,11 @@ def compare(sizes: list[int], write: Path | None) -> None:
                     times[key].append(time.perf_counter() - t0)
             a, b = (statistics.median(times[k]) for k in ("without", "with"))
             lines.append(f"| {name} | {n} | {a * 1e3:.3f} | {b * 1e3:.3f} | {b / a:.2f} |")
-    report = "\n".join(lines)
-    print(report)
-    if write:
-        write_section(write, "barrier_approach", report)
+    publish("\n".join(lines), write, "barrier_approach")
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", default="10,100,1000")
-    ap.add_argument("--write", type=Path, help="update this markdown file's section")
-    args = ap.parse_args()
-    compare([int(s) for s in args.sizes.split(",")], args.write)
+    compare(*sizes_and_write(__doc__, "10,100,1000"))
 
 
 if __name__ == "__main__":

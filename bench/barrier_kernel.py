@@ -13,7 +13,6 @@ empty cache (compiles) and then with that cache.
 
 from __future__ import annotations
 
-import argparse
 import functools
 import platform
 import statistics
@@ -27,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench.barrier_approach import STATES
 from bench.drca_tick import make_orca, orca_setter, startup_s, timed
-from bench.report import write_section
+from bench.report import publish, sizes_and_write
 from gcs.core import drca
 from gcs.core.params import DrcaParams
 from gcs.kernels import barrier_numba, drca_numba
@@ -101,15 +100,9 @@ def report(rows: list[tuple], cold_s: float, warm_s: float, argv: list[str]) -> 
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", default="10,100,1000,10000")
-    ap.add_argument("--write", type=Path, help="update this markdown file's section")
-    args = ap.parse_args()
-    rows, cold_s, warm_s = measure([int(s) for s in args.sizes.split(",")])
-    text = report(rows, cold_s, warm_s, sys.argv[1:])
-    print(text)
-    if args.write:
-        write_section(args.write, "barrier_kernel", text)
+    sizes, write = sizes_and_write(__doc__, "10,100,1000,10000")
+    rows, cold_s, warm_s = measure(sizes)
+    publish(report(rows, cold_s, warm_s, sys.argv[1:]), write, "barrier_kernel")
 
 
 if __name__ == "__main__":

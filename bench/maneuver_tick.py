@@ -9,7 +9,6 @@ interleaved in one run on the numpy reference, medians and their ratio (issue bu
 
 from __future__ import annotations
 
-import argparse
 import platform
 import statistics
 import sys
@@ -21,7 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench.drca_tick import circle_states
-from bench.report import write_section
+from bench.report import publish, sizes_and_write
 from gcs.core import drca
 from gcs.core.params import DrcaParams
 
@@ -67,18 +66,11 @@ def compare_maneuvers(sizes: list[int], write: Path | None) -> None:
         a_cpu, b_cpu = (statistics.median(t[1] for t in x) for x in (a_times, b_times))
         lines.append(f"| {n} | {a_med * 1e3:.3f} | {b_med * 1e3:.3f} | {b_med / a_med:.2f} "
                      f"| {a_cpu * 1e3:.3f} | {b_cpu * 1e3:.3f} | {b_cpu / a_cpu:.2f} |")
-    report = "\n".join(lines)
-    print(report)
-    if write:
-        write_section(write, "drca_tick_maneuvers", report)
+    publish("\n".join(lines), write, "drca_tick_maneuvers")
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", default="10,100,1000,10000")
-    ap.add_argument("--write", type=Path, help="update this markdown file's section")
-    args = ap.parse_args()
-    compare_maneuvers([int(s) for s in args.sizes.split(",")], args.write)
+    compare_maneuvers(*sizes_and_write(__doc__, "10,100,1000,10000"))
 
 
 if __name__ == "__main__":

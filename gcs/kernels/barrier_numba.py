@@ -28,6 +28,7 @@ import numpy as np
 from gcs.core import barrier, drca
 from gcs.core.params import DrcaParams
 from gcs.kernels import drca_numba, unsupported_fields
+from gcs.kernels.drca_numba import _inside
 from gcs.kernels.pairs_numba import pair_list
 
 EPS, EPS_SQ, TOL = barrier.EPS, barrier.EPS_SQ, barrier.TOL_M_S2
@@ -88,19 +89,12 @@ def _closest(p1x, p1y, d1x, d1y, p2x, p2y, d2x, d2y):
     return p1x + s * d1x, p1y + s * d1y, p2x + t * d2x, p2y + t * d2y
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def _in_cone(rx, ry, wx, wy, d_pair):
-    dot = rx * wx + ry * wy
-    return dot > 0 and dot * dot > (wx * wx + wy * wy) * max(rx * rx + ry * ry
-                                                              - d_pair * d_pair, 0.0)
-
-
 @numba.njit(cache=True, nogil=True)
 def _intent_hit(pos, vel, intent, i, j, d_pair, horizon):
     """barrier.intent_conflict's test of the directed pair (i, j)."""
     rx, ry = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1]
     wx, wy = intent[i, 0] - vel[j, 0], intent[i, 1] - vel[j, 1]
-    if not _in_cone(rx, ry, wx, wy, d_pair):
+    if not _inside(rx, ry, wx, wy, d_pair):
         return False
     dot = rx * wx + ry * wy
     w_sq = wx * wx + wy * wy
@@ -111,18 +105,15 @@ def _intent_hit(pos, vel, intent, i, j, d_pair, horizon):
 
 @numba.njit(cache=True, nogil=True)
 def _constraints(pos, vel, running, d_veh, lo, hi, sc):
-    """barrier._pair_constraints: (own, other, nx, ny, beta, gap), the side of every pair's
-    lower row first, then every higher row's, each for a running row only."""
-    tick, t_look, margin, prune_m = sc[0], sc[1], sc[2], sc[3]
-    share, band = sc[4], sc[5]
+    """barrier._pair_constraints: (own, other, nx, ny, beta, gap), each pair's two sides (a
+    running row's only) one after the other."""
+    tick, t_look, margin, prune_m, share, band = sc
     m = lo.shape[0]
     k_max = 2 * m
     own, other = np.empty(k_max, np.int64), np.empty(k_max, np.int64)
     cnx, cny, cbeta, cgap = np.empty(k_max), np.empty(k_max), np.empty(k_max), np.empty(k_max)
-    side_b = np.empty((m, 4))           # per near pair: the b side's normal x, y, bound, gap
-    pair_b = np.empty(m, np.int64)
     k_p, k_q = 0.5 * tick * tick, 0.5 * tick * tick + t_look * tick
-    k, n_b = 0, 0
+    k = 0
     for p in range(m):
         a, b = lo[p], hi[p]
         sax, say = vel[a, 0] * t_look, vel[a, 1] * t_look
@@ -159,16 +150,9 @@ def _constraints(pos, vel, running, d_veh, lo, hi, sc):
             cbeta[k] = _beta(pos, vel, a, dx, dy, bound_a, tick, t_look, k_p, k_q)
             k += 1
         if running[b]:
-            side_b[n_b, 0], side_b[n_b, 1], side_b[n_b, 2], side_b[n_b, 3] = \
-                -dx, -dy, bound_b, gap
-            pair_b[n_b] = p
-            n_b += 1
-    for q in range(n_b):
-        p = pair_b[q]
-        nx, ny, bound = side_b[q, 0], side_b[q, 1], side_b[q, 2]
-        own[k], other[k], cnx[k], cny[k], cgap[k] = hi[p], lo[p], nx, ny, side_b[q, 3]
-        cbeta[k] = _beta(pos, vel, hi[p], nx, ny, bound, tick, t_look, k_p, k_q)
-        k += 1
+            own[k], other[k], cnx[k], cny[k], cgap[k] = b, a, -dx, -dy, gap
+            cbeta[k] = _beta(pos, vel, b, -dx, -dy, bound_b, tick, t_look, k_p, k_q)
+            k += 1
     return own[:k], other[:k], cnx[:k], cny[:k], cbeta[:k], cgap[:k]
 
 
@@ -227,11 +211,15 @@ def _kernel(pos, vel, u_d, intent, active, present, d_veh, priority, oct_nrm, sc
      rot_c, rot_s, turn_sign, oct_b) = sc
     n = pos.shape[0]
     running = active & present
+    speed, want = np.empty(n), np.empty(n)      # |v|, |v_d|
+    for i in range(n):
+        speed[i] = math.sqrt(vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1])
+        want[i] = math.sqrt(intent[i, 0] * intent[i, 0] + intent[i, 1] * intent[i, 1])
     # DRCA's axes and the clipped u_d (drca.step), the thesis kernel's way.
     u_d_box = np.empty((n, 2))
     for i in range(n):
         t0, t1, n0, n1 = 1.0, 0.0, 0.0, 1.0
-        s = math.sqrt(vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1])
+        s = speed[i]
         if body and s >= hover:
             t0, t1 = vel[i, 0] / s, vel[i, 1] / s
             n0, n1 = t1, -t0
@@ -252,7 +240,7 @@ def _kernel(pos, vel, u_d, intent, active, present, d_veh, priority, oct_nrm, sc
         vx, vy = vel[a, 0] - vel[b, 0], vel[a, 1] - vel[b, 1]
         d_pair = 0.5 * (d_veh[a] + d_veh[b])
         dist = math.sqrt(rx * rx + ry * ry)
-        hit = _in_cone(rx, ry, vx, vy, d_pair)
+        hit = _inside(rx, ry, vx, vy, d_pair)
         for i in (a, b):
             in_bound[i] = True
             nearest[i] = min(nearest[i], dist)
@@ -266,24 +254,19 @@ def _kernel(pos, vel, u_d, intent, active, present, d_veh, priority, oct_nrm, sc
                                     horizon):
                 turning[i] = True
     # barrier.prune_margin_m
-    v_max = 0.0
-    for i in range(n):
-        v_max = max(v_max, math.sqrt(vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1]))
+    v_max = speed.max() if n else 0.0
     reach = 2.0 * (v_max * tick + u_a * (0.5 * tick * tick + t_look * tick))
     if share < 1.0:
         reach = min(reach / share, reach + (1.0 - share) * band)
     prune_m = max(YIELD_RANGE_M, reach) + 0.05
     own, other, cnx, cny, cbeta, cgap = _constraints(
         pos, vel, running, d_veh, lo, hi,
-        np.array([tick, t_look, margin, prune_m, share, band]))
+        (tick, t_look, margin, prune_m, share, band))
     n_k = own.shape[0]
     # barrier._blocked
-    want = np.empty(n)
     slow = np.empty(n, np.bool_)
     for i in range(n):
-        want[i] = math.sqrt(intent[i, 0] * intent[i, 0] + intent[i, 1] * intent[i, 1])
-        speed = math.sqrt(vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1])
-        slow[i] = running[i] and want[i] >= hover and speed < BLOCKED_SPEED_SHARE * want[i]
+        slow[i] = running[i] and want[i] >= hover and speed[i] < BLOCKED_SPEED_SHARE * want[i]
     close, ahead = np.empty(n_k, np.bool_), np.empty(n_k, np.bool_)
     blocked = np.zeros(n, np.bool_)
     for k in range(n_k):
@@ -336,12 +319,12 @@ def _kernel(pos, vel, u_d, intent, active, present, d_veh, priority, oct_nrm, sc
     s_nrm, s_beta = np.empty((n, 2)), np.empty(n)
     bad = np.zeros(n, np.bool_)
     for i in range(n):
-        speed = math.sqrt(vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1])
-        num = s_max * s_max - speed * speed - (tick * u_a) * (tick * u_a)
+        s = speed[i]
+        num = s_max * s_max - s * s - (tick * u_a) * (tick * u_a)
         rhs = num / (2.0 * (tick + lag)) if num > 0 else num / (2.0 * tick)
-        if speed > EPS:
-            s_nrm[i, 0], s_nrm[i, 1] = -(vel[i, 0] / speed), -(vel[i, 1] / speed)
-            s_beta[i] = -rhs / speed
+        if s > EPS:
+            s_nrm[i, 0], s_nrm[i, 1] = -(vel[i, 0] / s), -(vel[i, 1] / s)
+            s_beta[i] = -rhs / s
         else:
             s_nrm[i, 0], s_nrm[i, 1], s_beta[i] = -0.0, -0.0, -1.0
         if s_nrm[i, 0] * u_nom[i, 0] + s_nrm[i, 1] * u_nom[i, 1] - s_beta[i] < -TOL:
@@ -385,9 +368,8 @@ def _kernel(pos, vel, u_d, intent, active, present, d_veh, priority, oct_nrm, sc
             m += 1
         ux, uy, ok = _solve_one(u_nom[i, 0], u_nom[i, 1], ln, lb, m)
         if not ok:                          # barrier.brake_accel
-            speed = math.sqrt(vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1])
-            if speed > brake * tick:
-                ux, uy = -brake * vel[i, 0] / speed, -brake * vel[i, 1] / speed
+            if speed[i] > brake * tick:
+                ux, uy = -brake * vel[i, 0] / speed[i], -brake * vel[i, 1] / speed[i]
             else:
                 ux, uy = -vel[i, 0] / tick, -vel[i, 1] / tick
             infeasible[i] = True
