@@ -39,7 +39,7 @@ from gcs.io.mavlink.telemetry_table import NO_LANDED_STATE, TelemetryTable
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
 from gcs.io.shard import ShardLink
-from gcs.kernels import drca_step_for
+from gcs.kernels import drca_step_for, fusion_numba, setpoint_numba
 from gcs.log.background import BackgroundFlightLog
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import tick_record
@@ -187,11 +187,16 @@ class ControlLoop:
                                     drca_step=drca_step or drca_step_for(params))
         self.controller = controller
         """The per-tick logic shared with the lockstep simulation (gcs/control); the DRCA
-        kernel is compiled now, not in a tick. ``serve`` passes its fleet controller over
-        every configured vehicle (``Controller`` is that class with one mission's run)."""
+        kernel is compiled now, not in a tick, and so is the setpoint encoder (below).
+        ``serve`` passes its fleet controller over every configured vehicle (``Controller`` is
+        that class with one mission's run)."""
+        setpoint_numba.warm_up()
+        fusion_numba.warm_up()
         self.metrics = self.controller.metrics
-        self.fusion = StateFusion(n, params.d_sep_m,
-                                  telemetry_error_m=settings.fleet.telemetry_error_m)
+        fusion = StateFusion if params.kernel == "numpy" else fusion_numba.CompiledStateFusion
+        self.fusion = fusion(n, params.d_sep_m, telemetry_error_m=settings.fleet.telemetry_error_m)
+        """Which state each vehicle flies on (gcs.core.fleet_state); compiled with the DRCA
+        kernel (``drca.kernel``, gcs/kernels/fusion_numba.py)."""
         self.monitor = VelocityMonitor(n)
         self.stats = LoopStats()
         self.state = RunState()

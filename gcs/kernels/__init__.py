@@ -1,8 +1,10 @@
-"""Compiled kernels beside the numpy reference in gcs.core, and the choice between them.
+"""Compiled kernels beside their numpy references, and the choice between them.
 
-gcs.core stays numpy and stdlib only; a kernel here implements a gcs.core function's exact
+gcs.core stays numpy and stdlib only; a DRCA kernel here implements a gcs.core function's exact
 semantics and is chosen by a parameter (``DrcaParams.kernel``), never silently: if it cannot
-run, one warning says why and the reference runs. Compiled code is cached in
+run, one warning says why and the reference runs. The setpoint kernel (setpoint_numba: what
+drca_common.setpoint_frames encodes, and the sends) is the daemon's only send path for unsigned
+velocity setpoints. Compiled code is cached in
 ``$NUMBA_CACHE_DIR``, by default ``$XDG_CACHE_HOME/drca-gcs/numba`` (``~/.cache/drca-gcs/numba``);
 ``python -m gcs.kernels`` fills it.
 """

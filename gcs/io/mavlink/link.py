@@ -21,11 +21,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
-from drca_common.setpoint_frames import velocity_frames
 from gcs.errors import CommandRejected, LinkTimeout
 from gcs.io.mavlink.autopilots import Autopilot, adapter_for, unhealthy_bits
 from gcs.io.mavlink.telemetry_table import SAFETY_ARMED, Column
-from gcs.io.mavlink.transport import LinkStats, Route, Transport
+from gcs.io.mavlink.tlog import TlogWriter
+from gcs.io.mavlink.transport import DROPPED, LinkStats, Route, Transport
+from gcs.kernels.setpoint_numba import SIZE as FRAME_SIZE
+from gcs.kernels.setpoint_numba import encode_send
 from gcs.settings import VehicleSettings, parse_peer
 
 #: SET_POSITION_TARGET_LOCAL_NED mask (bits set = ignore; velocity setpoints: see
@@ -108,6 +110,9 @@ class VehicleLink:
         self.link_timeout_s = link_timeout_s
         self.telemetry = Telemetry()
         self.stats = LinkStats()
+        self.frame_ids = (0, 0, self.sys_id)
+        """(source system, source component, target system) of every frame to the vehicle
+        (the transport's codec's, set when the link is entered)."""
         self._acks: dict[int, asyncio.Future[int]] = {}
         self._heartbeat_event = asyncio.Event()
 
@@ -116,6 +121,8 @@ class VehicleLink:
         self._route = self.transport.attach(
             self.sys_id, self._on_message, self.stats,
             None if peer is None else parse_peer(peer, f"vehicle {self.sys_id} peer"))
+        mav_ = self.transport.codec.mav
+        self.frame_ids = (mav_.srcSystem, mav_.srcComponent, self.sys_id)
         return self
 
     async def __aexit__(self, *exc: object) -> None:
@@ -377,21 +384,26 @@ DECODED_MSG_IDS: frozenset[int] = frozenset(
 def send_velocities(links: list[VehicleLink], vel_ned_m_s: np.ndarray
                     ) -> list[tuple[int, Exception]]:
     """Velocity setpoints to several vehicles, (K, 3) [m/s; NED] one row per link (the 50 Hz
-    hot path). Every unsigned frame, across transports, is encoded in one numpy batch
-    (drca_common.setpoint_frames: each transport's codec gives its sequence numbers); a signed
-    link's frame packs through pymavlink. Returns (row, error) for every vehicle whose setpoint
-    failed: one vehicle's failure never stops the others'."""
+    hot path). Every unsigned frame, across transports, is encoded in one compiled call that
+    also writes those whose transport gives a socket (Transport.setpoint_slot: udpout;
+    gcs.kernels.setpoint_numba; each transport's codec gives its sequence numbers); the
+    others leave through their transport, as does a frame whose direct write failed; a
+    signed link's frame packs through pymavlink. Returns (row, error) for every vehicle whose
+    setpoint failed: one vehicle's failure never stops the others'."""
     errors: list[tuple[int, Exception]] = []
-    batch: list[tuple[int, Transport, Route]] = []
-    seqs: list[int] = []
+    rows: list[int] = []
+    slots: list[int] = []
+    ids: list[tuple[int, int, int, int]] = []
     for k, link in enumerate(links):
         link.stats.setpoints += 1
         route, transport = link._route, link.transport
         try:
-            if route is None or not transport.can_send(route):
+            slot = DROPPED if route is None else transport.setpoint_slot(route)
+            if slot == DROPPED:
                 continue
             codec = transport.codec
             if codec.signs:
+                assert route is not None
                 msg = codec.velocity_message(link.sys_id, vel_ned_m_s[k])
                 if transport.send_frame(route, codec.encode_one(msg)):
                     link.stats.sent += 1
@@ -399,19 +411,27 @@ def send_velocities(links: list[VehicleLink], vel_ned_m_s: np.ndarray
         except Exception as exc:
             errors.append((k, exc))
             continue
-        batch.append((k, transport, route))
-        seqs.append(codec.take_seq())
-    if not batch:
+        rows.append(k)
+        slots.append(slot)
+        ids.append((codec.take_seq(), *link.frame_ids))
+    if not rows:
         return errors
-    rows = [k for k, _, _ in batch]
-    mavs = [transport.codec.mav for _, transport, _ in batch]
-    frames = velocity_frames(np.array([m.srcSystem for m in mavs]),
-                             np.array([m.srcComponent for m in mavs]), np.array(seqs),
-                             np.array([links[k].sys_id for k in rows]), vel_ned_m_s[rows])
-    for (k, transport, route), data in zip(batch, frames, strict=True):
-        try:
-            if transport.send_frame(route, data):
-                links[k].stats.sent += 1
+    seq, src, comp, target = np.array(ids).T
+    frames, written = encode_send(np.array(slots), seq, src, comp, target, vel_ned_m_s[rows])
+    direct: dict[TlogWriter | None, list[int]] = {}
+    for j, (k, result) in enumerate(zip(rows, written.tolist(), strict=True)):
+        link = links[k]
+        if result == FRAME_SIZE:
+            link.stats.sent += 1
+            direct.setdefault(link.transport.tlog, []).append(j)
+            continue
+        try:                       # no socket, or its write failed: asyncio's path
+            assert link._route is not None
+            if link.transport.send_frame(link._route, frames[j].tobytes()):
+                link.stats.sent += 1
         except Exception as exc:
             errors.append((k, exc))
+    for tlog, written_rows in direct.items():
+        if tlog is not None:
+            tlog.write_frames(frames[written_rows])
     return errors

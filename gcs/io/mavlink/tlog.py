@@ -6,7 +6,8 @@ the transports accepted and every frame they sent (gcs/io/mavlink/transport.py).
 ``mavlogdump.py`` and ``mavutil.mavlink_connection(path)`` read it. One file per run: an
 existing file of the same name is replaced, never appended to. ``write`` only appends to memory
 (it sits in the setpoint send path); ``flush_if_due`` writes the buffer to the file at most every
-``flush_every_s`` and is called by the control loop after its setpoints are out.
+``flush_every_s`` and is called by the control loop after its setpoints are out; the
+setpoints of a tick are one ``write_frames``.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ import struct
 import time
 from pathlib import Path
 from typing import IO
+
+import numpy as np
 
 _STAMP = struct.Struct(">Q")
 
@@ -36,6 +39,14 @@ class TlogWriter:
         self._pending.append(_STAMP.pack(int(time.time() * 1e6)))
         self._pending.append(frame)
         self.records += 1
+
+    def write_frames(self, frames: np.ndarray) -> None:
+        """(M, L) uint8: M records of one L-byte frame each, all stamped now."""
+        records = np.empty((len(frames), _STAMP.size + frames.shape[1]), np.uint8)
+        records[:, :_STAMP.size] = np.frombuffer(_STAMP.pack(int(time.time() * 1e6)), np.uint8)
+        records[:, _STAMP.size:] = frames
+        self._pending.append(records.tobytes())
+        self.records += len(frames)
 
     def flush_if_due(self) -> None:
         """Write what is buffered if the last write is ``flush_every_s`` old."""

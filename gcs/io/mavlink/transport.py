@@ -54,6 +54,9 @@ BACKOFF_MIN_S, BACKOFF_MAX_S = 0.1, 2.0
 MAX_WRITE_BUFFER = 4096
 """Bytes queued on a stream beyond which new frames are dropped: at 57600 baud, 0.7 s."""
 
+SEND_FRAME, DROPPED = -1, -2
+"""Transport.setpoint_slot's answers other than a file descriptor."""
+
 Peer = tuple[str, int] | str
 """A datagram's or connection's source address, or the endpoint itself for one-peer kinds."""
 
@@ -236,6 +239,13 @@ class Transport:
             self.tlog.write(data)
         return True
 
+    def setpoint_slot(self, route: Route) -> int:
+        """Where this tick's setpoint frame to the route goes: the file descriptor of a
+        connected datagram socket it may be written to directly (gcs.kernels.setpoint_numba;
+        the caller logs it to the .tlog), :data:`SEND_FRAME` (through :meth:`send_frame`) or
+        :data:`DROPPED` (it cannot leave now: counted, as :meth:`can_send` counts it)."""
+        return SEND_FRAME if self.can_send(route) else DROPPED
+
     def _can_send(self, route: Route) -> bool:
         return route.peer is not None
 
@@ -276,6 +286,7 @@ class UdpTransport(Transport):
         super().__init__(*args, **kwargs)
         self.one_peer = outbound
         self._transport: asyncio.DatagramTransport | None = None
+        self._fd = -1
 
     async def open(self) -> None:
         loop = asyncio.get_running_loop()
@@ -289,6 +300,19 @@ class UdpTransport(Transport):
                     lambda: _Datagrams(self), local_addr=addr)
         except OSError as exc:
             raise LinkError(f"cannot open {self.endpoint}: {exc}") from exc
+        if self.one_peer:
+            self._fd = self._transport.get_extra_info("socket").fileno()
+
+    def setpoint_slot(self, route: Route) -> int:
+        """udpout's connected socket while asyncio has nothing queued on it (a frame written
+        directly then would overtake the queue), never once it closes (its descriptor may be
+        another file's by then); udpin's frames go through :meth:`send_frame` (to the locked
+        peer)."""
+        transport = self._transport
+        if self._fd < 0 or transport is None or transport.is_closing() \
+                or transport.get_write_buffer_size():
+            return super().setpoint_slot(route)
+        return self._fd
 
     def _write(self, route: Route, data: bytes) -> bool:
         if self._transport is None:
@@ -301,6 +325,7 @@ class UdpTransport(Transport):
         return True
 
     async def close(self) -> None:
+        self._fd = -1
         if self._transport is not None:
             self._transport.close()
             self._transport = None

@@ -1,0 +1,105 @@
+"""The 50 Hz velocity setpoints of a fleet encoded and sent in one compiled call.
+
+drca_common.setpoint_frames encodes K SET_POSITION_TARGET_LOCAL_NED frames with numpy; it stays
+the reference (tests/property/test_setpoint_kernel.py: byte for byte). The daemon's tick used it,
+then sent each frame through its transport: at 100 vehicles on this machine's 2 shared cores
+the encoding took 0.11 ms and the per-frame Python of the sends (the transport layers, asyncio's
+``sendto``, the .tlog) as much as the 100 ``send`` syscalls themselves (docs/daemon.md).
+
+:func:`encode_send` does both in one numba call: per frame, a template's bytes with the
+sender's system and component ids, its sequence number, the target and the velocity written
+in, the X.25 checksum (MAVLink's ``crc_accumulate``) over the covered bytes, then, where the
+row has a socket (a connected ``udpout`` whose asyncio transport has nothing queued), libc's
+``send(fd, frame, 65, MSG_DONTWAIT)``. What a row's ``send`` returns is reported as is: 65 sent;
+-1 failed (EAGAIN, a pending ICMP error, ...), and the caller sends that frame through its
+transport instead (asyncio's path, which queues or reports the error); 0: not sent (no socket),
+the caller's to send.
+
+Compiled code is cached like the DRCA kernels' (gcs/kernels/__init__.py sets
+``$NUMBA_CACHE_DIR``; ``python -m gcs.kernels`` fills it). gcs.io.mavlink.link's
+``send_velocities`` is its caller.
+"""
+
+from __future__ import annotations
+
+import socket
+
+import numba
+import numpy as np
+
+from drca_common.setpoint_frames import CRC_EXTRA, FRAME, velocity_frames
+
+SIZE = FRAME.itemsize
+_PAYLOAD = FRAME.fields["payload"][1]
+_FIELDS = FRAME["payload"].fields
+SEQ, SYSID, COMPID = (FRAME.fields[name][1] for name in ("seq", "sysid", "compid"))
+VX = _PAYLOAD + _FIELDS["vx"][1]
+"""Offset of vx; vy and vz follow it (float32, little-endian)."""
+TARGET = _PAYLOAD + _FIELDS["target_system"][1]
+CRC = FRAME.fields["crc"][1]
+TEMPLATE = np.frombuffer(velocity_frames(0, 0, 0, np.zeros(1, np.int64),
+                                         np.zeros((1, 3)))[0], np.uint8).copy()
+"""One frame of the message with every varying byte zero (the checksum is recomputed)."""
+assert VX + 12 <= TARGET < CRC == SIZE - 2
+
+MSG_DONTWAIT = getattr(socket, "MSG_DONTWAIT", 0x40)
+#: libc's ``ssize_t send(int fd, const void *buf, size_t len, int flags)``, bound by name when
+#: the kernel is linked (the process has libc loaded), so the compiled code can be cached (a
+#: ctypes function pointer would tie it to this process); the buffer passes as an address.
+_send = numba.types.ExternalFunction(
+    "send", numba.types.intp(numba.types.int32, numba.types.uintp, numba.types.uintp,
+                             numba.types.int32))
+
+
+@numba.njit(cache=True)
+def _crc(frame: np.ndarray) -> int:
+    """X.25 over the bytes after the start byte up to the checksum, then CRC_EXTRA."""
+    crc = 0xFFFF
+    for p in range(1, CRC + 1):
+        byte = frame[p] if p < CRC else CRC_EXTRA
+        tmp = (byte ^ crc) & 0xFF
+        tmp = (tmp ^ (tmp << 4)) & 0xFF
+        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
+    return crc
+
+
+@numba.njit(cache=True)
+def _encode_send(fds: np.ndarray, ids: np.ndarray, vel_bytes: np.ndarray, frames: np.ndarray,
+                 sent: np.ndarray) -> None:
+    base = frames.ctypes.data
+    for k in range(fds.shape[0]):
+        frame = frames[k]
+        frame[:] = TEMPLATE
+        frame[SEQ] = ids[k, 0]
+        frame[SYSID] = ids[k, 1]
+        frame[COMPID] = ids[k, 2]
+        frame[TARGET] = ids[k, 3]
+        frame[VX:VX + 12] = vel_bytes[k]
+        crc = _crc(frame)
+        frame[CRC] = crc & 0xFF
+        frame[CRC + 1] = crc >> 8
+        sent[k] = _send(fds[k], base + k * SIZE, SIZE, MSG_DONTWAIT) if fds[k] >= 0 else 0
+
+
+def encode_send(fds: np.ndarray, seq: np.ndarray, src_system: np.ndarray,
+                src_component: np.ndarray, target_system: np.ndarray,
+                vel_ned_m_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """K frames, encoded as :func:`drca_common.setpoint_frames.velocity_frames` encodes them,
+    each sent on ``fds[k]`` where it is >= 0 (a connected datagram socket).
+
+    Returns (frames (K, 65) uint8, sent (K,) int64: 65 sent, -1 ``send`` failed, 0 no socket).
+    seq, src_system, src_component, target_system: (K,) in [0, 255]; vel_ned_m_s: (K, 3) [m/s;
+    NED] (float32 on the wire)."""
+    k = len(fds)
+    ids = np.empty((k, 4), np.uint8)
+    ids[:, 0], ids[:, 1], ids[:, 2], ids[:, 3] = seq, src_system, src_component, target_system
+    vel_bytes = np.ascontiguousarray(vel_ned_m_s, "<f4").view(np.uint8).reshape(k, 12)
+    frames = np.empty((k, SIZE), np.uint8)
+    sent = np.zeros(k, np.int64)
+    _encode_send(np.asarray(fds, np.int64), ids, vel_bytes, frames, sent)
+    return frames, sent
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) before the first tick: one frame, no socket."""
+    encode_send(np.full(1, -1), np.zeros(1), np.ones(1), np.ones(1), np.ones(1), np.zeros((1, 3)))

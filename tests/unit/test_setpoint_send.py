@@ -1,0 +1,128 @@
+"""The fleet's setpoint send path (gcs.io.mavlink.link.send_velocities) over real loopback
+sockets: udpout frames written by the compiled kernel, a udpin vehicle's through its transport
+to its locked peer, a refused write falling back to asyncio's path, a signed link through
+pymavlink; each frame once on the wire and once in the .tlog, with its codec's sequence."""
+
+from __future__ import annotations
+
+import asyncio
+import socket
+import struct
+import time
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mav
+
+from drca_common.mavlink_codec import Codec
+from drca_common.setpoint_frames import velocity_frames
+from gcs.io.mavlink.link import VehicleLink, send_velocities
+from gcs.io.mavlink.tlog import TlogWriter
+from gcs.io.mavlink.transport import DROPPED, SEND_FRAME, Transports
+from gcs.settings import VehicleSettings
+
+pytestmark = pytest.mark.asyncio
+
+
+def _udp() -> socket.socket:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    s.settimeout(2.0)
+    return s
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+def _records(raw: bytes) -> list[bytes]:
+    out, k = [], 0
+    while k < len(raw):
+        length, signed = raw[k + 9], raw[k + 10] & 1
+        size = 12 + length + (13 if signed else 0)
+        out.append(raw[k + 8:k + 8 + size])
+        k += 8 + size
+    return out
+
+
+async def test_udpout_udpin_and_signed_setpoints_each_leave_once_and_are_logged(tmp_path):
+    vehicles = [_udp() for _ in range(3)]           # udpout peers: vehicles 1-3
+    udpin_vehicle = _udp()                           # vehicle 4 sends to our udpin port
+    udpin_port = _free_port()
+    tlog = TlogWriter(tmp_path / "run.tlog")
+    async with Transports(255, None, tlog) as pool, \
+            Transports(255, bytes(range(32)), None) as signed_pool:
+        links = []
+        for sys_id, sock in enumerate(vehicles, start=1):
+            endpoint = f"udpout:127.0.0.1:{sock.getsockname()[1]}"
+            links.append(VehicleLink(VehicleSettings(sys_id, endpoint),
+                                     await pool.get(endpoint, "v"), now_s=time.monotonic))
+        udpin = f"udpin:127.0.0.1:{udpin_port}"
+        links.append(VehicleLink(VehicleSettings(4, udpin), await pool.get(udpin, "v"),
+                                 now_s=time.monotonic))
+        signed_sock = _udp()
+        signed_ep = f"udpout:127.0.0.1:{signed_sock.getsockname()[1]}"
+        links.append(VehicleLink(VehicleSettings(5, signed_ep), await signed_pool.get(
+            signed_ep, "v"), now_s=time.monotonic))
+        for link in links:
+            await link.__aenter__()
+        udp_in = links[3].transport
+        assert udp_in.setpoint_slot(links[3]._route) == DROPPED     # not locked yet
+        udpin_vehicle.sendto(Codec(4).encode([mav.MAVLink_heartbeat_message(2, 12, 1, 0, 3, 3)]),
+                             ("127.0.0.1", udpin_port))
+        async with asyncio.timeout(2):
+            while links[3]._route.peer is None:
+                await asyncio.sleep(0.005)
+        seq0 = [link.transport.codec.mav.seq for link in links]
+        vel = np.array([[1.0, -2.0, 0.5], [0.0, 0.0, 0.0], [3.25, 1.5, -0.25],
+                        [0.1, 0.2, 0.3], [-1.0, 1.0, 0.0]])
+        assert send_velocities(links, vel) == []
+        got = [s.recv(300) for s in (*vehicles, udpin_vehicle, signed_sock)]
+        for k in range(4):                           # the reference's bytes, with each seq
+            assert got[k] == velocity_frames(255, 190, seq0[k], np.array([k + 1]),
+                                             vel[k:k + 1])[0]
+        signed = Codec(5, signing_key=bytes(range(32))).decode(got[4])
+        assert [m.get_type() for m in signed] == ["SET_POSITION_TARGET_LOCAL_NED"]
+        assert [link.transport.codec.mav.seq for link in links] == [(s + 1) % 256 for s in seq0]
+        assert [(link.stats.setpoints, link.stats.sent) for link in links] == [(1, 1)] * 5
+        for link in links:
+            await link.__aexit__()
+    tlog.close()
+    records = _records((tmp_path / "run.tlog").read_bytes())
+    setpoints = [r for r in records if r[7] == mav.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED]
+    assert sorted(setpoints) == sorted(got[:4])      # the unsigned pool's tlog: one each
+    assert len(records) == 5                         # and vehicle 4's heartbeat
+    for s in (*vehicles, udpin_vehicle, signed_sock):
+        s.close()
+
+
+async def test_a_failed_write_goes_through_asyncio_and_a_queued_socket_is_not_overtaken():
+    """The kernel's write fails (here: a descriptor that is no socket, EBADF): that frame
+    leaves through asyncio's path, once; a transport with frames queued in asyncio gets the
+    next frame through that queue, not past it."""
+    live = _udp()
+    endpoint = f"udpout:127.0.0.1:{live.getsockname()[1]}"
+    async with Transports(255, None, None) as pool:
+        link = VehicleLink(VehicleSettings(1, endpoint), await pool.get(endpoint, "v"),
+                           now_s=time.monotonic)
+        await link.__aenter__()
+        transport, vel = link.transport, np.zeros((1, 3))
+        assert send_velocities([link], vel) == []
+        real_fd, transport._fd = transport._fd, 1 << 20        # EBADF in the kernel
+        assert send_velocities([link], vel) == []
+        transport._fd = real_fd
+        assert [live.recv(300)[4] for _ in range(2)] == [0, 1]            # seq, in order
+        assert (link.stats.sent, transport.stats.socket_errors) == (2, 0)
+        transport._transport.get_write_buffer_size = lambda: 1           # asyncio is queueing
+        assert transport.setpoint_slot(link._route) == SEND_FRAME
+        queued: list[bytes] = []
+        transport._transport.sendto = lambda data, addr=None: queued.append(data)
+        assert send_velocities([link], vel) == [] and len(queued) == 1
+        assert struct.unpack_from("B", queued[0], 4)[0] == 2
+        live.settimeout(0.05)
+        with pytest.raises(TimeoutError):
+            live.recv(300)                                   # nothing went past the queue
+        await link.__aexit__()
+    live.close()
