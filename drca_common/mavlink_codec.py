@@ -123,6 +123,8 @@ class Codec:
         self.stats = CodecStats()
         self.decode_ids = decode_ids if signing_key is None else None
         """Message ids decoded in full (None: all); the others become RawFrames."""
+        self.signs = signing_key is not None
+        """Outgoing frames are signed (each packs through :meth:`encode_one`)."""
         if signing_key is not None:
             signing = self.mav.signing
             signing.secret_key = bytes(signing_key)
@@ -243,11 +245,6 @@ class Codec:
             data = pack_unsigned(msg, m.seq, m.srcSystem, m.srcComponent)
         m.seq = (m.seq + 1) % 256
         return data
-
-    @property
-    def signs(self) -> bool:
-        """Outgoing frames are signed (each packs through :meth:`encode_one`)."""
-        return bool(self.mav.signing.sign_outgoing)
 
     def take_seq(self) -> int:
         """The next sequence number, as :meth:`encode_one` would use it (for a frame encoded

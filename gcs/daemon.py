@@ -39,7 +39,7 @@ from gcs.io.mavlink.telemetry_table import NO_LANDED_STATE, TelemetryTable
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
 from gcs.io.shard import ShardLink
-from gcs.kernels import drca_step_for, fusion_numba, setpoint_numba
+from gcs.kernels import drca_step_for, fusion_numba, guidance_law_for, setpoint_numba
 from gcs.log.background import BackgroundFlightLog
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import tick_record
@@ -184,7 +184,8 @@ class ControlLoop:
         if controller is None:
             assert mission is not None
             controller = Controller(mission, params, command_path=settings.command_path,
-                                    drca_step=drca_step or drca_step_for(params))
+                                    drca_step=drca_step or drca_step_for(params),
+                                    guidance=guidance_law_for(params))
         self.controller = controller
         """The per-tick logic shared with the lockstep simulation (gcs/control); the DRCA
         kernel is compiled now, not in a tick, and so is the setpoint encoder (below).
@@ -384,7 +385,7 @@ class ControlLoop:
         on their own autopilot's command."""
         excluded = (self.state.lost | self.state.alarms | self.landing | self.taking_off
                     | self.state.autopilot_failures)
-        return np.isin(self.ids, list(excluded))
+        return np.isin(self.ids, list(excluded)) if excluded else np.zeros(len(self.ids), bool)
 
     def _send_setpoints(self, tick: TickOutput) -> None:
         out, usable, sane = tick.command, tick.send, tick.sane

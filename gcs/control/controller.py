@@ -16,6 +16,7 @@ from gcs.control.tick import Avoider
 from gcs.core import drca
 from gcs.core.command import DrcaStep
 from gcs.core.params import DrcaParams
+from gcs.mission.executor import GuidanceLaw, guidance_law
 from gcs.mission.model import Mission
 
 RUN_ID = "mission"
@@ -26,9 +27,11 @@ class Controller(FleetController):
     """The fleet controller of one mission's vehicles, its run guided from :meth:`start`."""
 
     def __init__(self, mission: Mission, params: DrcaParams, *, command_path: str = "velocity",
-                 avoid: Avoider | None = None, drca_step: DrcaStep = drca.step) -> None:
+                 avoid: Avoider | None = None, drca_step: DrcaStep = drca.step,
+                 guidance: GuidanceLaw = guidance_law) -> None:
         super().__init__([v.sys_id for v in mission.vehicles], params,
-                         command_path=command_path, avoid=avoid, drca_step=drca_step)
+                         command_path=command_path, avoid=avoid, drca_step=drca_step,
+                         guidance=guidance)
         self.mission = mission
         self.run: FleetRun = self.start_run(RUN_ID, mission, go=False, metrics=self.metrics)
         self.outcome = self.run.outcome

@@ -32,7 +32,7 @@ from gcs.core.fleet_state import airborne
 from gcs.core.params import DrcaParams
 from gcs.core.remote_fleet import Obstacles
 from gcs.core.separation import SeparationTracker
-from gcs.mission.executor import MissionExecutor
+from gcs.mission.executor import GuidanceLaw, MissionExecutor, guidance_law
 from gcs.mission.model import Command, Mission
 
 #: Gain of the idle hold on its position error [1/s], and its climb/descent limit [m/s] (the
@@ -61,6 +61,8 @@ class FleetRun:
     phase: tuple[str, ...] = ()
     go: bool = True
     """The executor runs; until then the run's vehicles are guided as idle ones."""
+    flies: np.ndarray = field(default_factory=lambda: np.ones(0, bool))
+    """(M,) still in the run (not abandoned), in the mission's order."""
 
     @property
     def sys_ids(self) -> list[int]:
@@ -71,12 +73,15 @@ class FleetController:
     """The per-tick logic of the whole fleet; see the module docstring."""
 
     def __init__(self, ids: list[int], params: DrcaParams, *, command_path: str = "velocity",
-                 avoid: Avoider | None = None, drca_step: DrcaStep = drca.step) -> None:
+                 avoid: Avoider | None = None, drca_step: DrcaStep = drca.step,
+                 guidance: GuidanceLaw = guidance_law) -> None:
         n = len(ids)
         self.ids, self.params, self.command_path = list(ids), params, command_path
         self._avoid = avoid or self._command_path
         """The avoidance method: the command path by default (lockstep may fly ORCA)."""
         self._drca_step = drca_step
+        self._guidance = guidance
+        """Every run's executor's guidance law (the numpy reference or its compiled twin)."""
         self._border: Obstacles | None = None
         """While a tick runs with obstacles (other shards' vehicles): them."""
         self.runs: dict[str, FleetRun] = {}
@@ -113,9 +118,11 @@ class FleetController:
         if busy or run_id in self.runs:
             raise ValueError(f"run {run_id}: vehicle(s) {busy} are in another run")
         run = FleetRun(run_id, mission, rows,
-                       MissionExecutor(mission, s_max_m_s=self.params.s_max_m_s),
+                       MissionExecutor(mission, s_max_m_s=self.params.s_max_m_s,
+                                       law=self._guidance),
                        metrics or SeparationTracker(len(self.ids), self.params.d_sep_m,
-                                                    radius_m=self.params.gamma_m), go=go)
+                                                    radius_m=self.params.gamma_m), go=go,
+                       flies=np.ones(len(rows), bool))
         self.runs[run_id] = run
         for r, v in zip(rows, mission.vehicles, strict=True):
             self.run_of[self.ids[r]] = run_id
@@ -147,6 +154,8 @@ class FleetController:
                 run.executor.abandon(sys_id)
             del self.run_of[sys_id]
         row = self.ids.index(sys_id)
+        if run_id is not None:
+            run.flies[run.rows == row] = False
         self.mode[row], self.target_ned_m[row], self.active[row] = HOLD, np.nan, True
 
     def hold(self, row: int) -> None:
@@ -258,13 +267,13 @@ class FleetController:
             run.outcome.started, run.t0_s = True, t_s
         g = run.executor.tick(t_s, pos[rows], vel[rows], ground[rows])
         run.t_s = t_s
-        ids, run_of = self.ids, self.run_of
-        flies = [run_of.get(ids[r]) == run.run_id for r in rows]  # not abandoned: in the run
-        mine = np.asarray(rows)[flies]
+        flies = run.flies
+        mine = rows[flies]
         v_d[mine] = g.vel_des_ned_m_s[flies]
-        for r, k in zip(mine.tolist(), np.flatnonzero(flies).tolist(), strict=True):
-            phase[r] = g.phase[k]
-        guided = np.zeros(len(ids), bool)
+        for r, fly, p in zip(rows.tolist(), flies.tolist(), g.phase, strict=True):
+            if fly:
+                phase[r] = p
+        guided = np.zeros(len(self.ids), bool)
         guided[mine] = True
         run.phase = g.phase
         for k, action in g.actions:

@@ -19,6 +19,8 @@ import os
 from gcs.core import drca
 from gcs.core.command import DrcaStep
 from gcs.core.params import DrcaParams
+from gcs.mission import executor
+from gcs.mission.executor import GuidanceLaw
 
 log = logging.getLogger(__name__)
 
@@ -39,6 +41,16 @@ def unsupported_fields(params: DrcaParams, implemented: frozenset[str]) -> tuple
     return tuple(f"{f.name}={getattr(params, f.name)!r}" for f in dataclasses.fields(params)
                  if f.name not in implemented
                  and getattr(params, f.name) != getattr(default, f.name))
+
+
+def guidance_law_for(params: DrcaParams) -> GuidanceLaw:
+    """The mission executor's guidance law ``params.kernel`` names: the numpy reference, or
+    (numba) gcs/kernels/guidance_numba.py, compiled and ready to tick."""
+    if params.kernel == "numpy":
+        return executor.guidance_law
+    from gcs.kernels import guidance_numba
+    guidance_numba.warm_up()
+    return guidance_numba.guidance_law
 
 
 def drca_step_for(params: DrcaParams) -> DrcaStep:

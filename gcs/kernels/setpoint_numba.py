@@ -9,7 +9,7 @@ the encoding took 0.11 ms and the per-frame Python of the sends (the transport l
 :func:`encode_send` does both in one numba call: per frame, a template's bytes with the
 sender's system and component ids, its sequence number, the target and the velocity written
 in, the X.25 checksum (MAVLink's ``crc_accumulate``) over the covered bytes, then, where the
-row has a socket (a connected ``udpout`` whose asyncio transport has nothing queued), libc's
+row has a socket (a connected ``udpout``: Transport.direct_fd), libc's
 ``send(fd, frame, 65, MSG_DONTWAIT)``. What a row's ``send`` returns is reported as is: 65 sent;
 -1 failed (EAGAIN, a pending ICMP error, ...), and the caller sends that frame through its
 transport instead (asyncio's path, which queues or reports the error); 0: not sent (no socket),

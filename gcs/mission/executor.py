@@ -22,6 +22,7 @@ decision.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,7 +30,7 @@ import numpy as np
 from gcs.errors import MissionParseError, MissionRuntimeError
 from gcs.mission import model as m
 
-__all__ = ["TAKEOFF_ALT_TOL_M", "Guidance", "MissionExecutor"]
+__all__ = ["TAKEOFF_ALT_TOL_M", "Guidance", "GuidanceLaw", "MissionExecutor", "guidance_law"]
 
 TAKEOFF_ALT_TOL_M = 0.05
 """A takeoff completes once the vehicle is airborne and within this of its target altitude [m]."""
@@ -73,6 +74,42 @@ _PHASES = ("idle", "takeoff", "goto", "goto", "hover", "land", "ground", "hover"
 _P_GROUND, _P_HOVER = 6, 7
 
 
+GuidanceLaw = Callable[..., tuple[np.ndarray, np.ndarray]]
+"""(t_s, law, airborne, speed, t_start, start, direction, length, carrot, target_d, pos, k_p,
+s_max, climb) -> (v_d (N, 3), carrot (N, 3)): :func:`guidance_law` or its compiled twin
+(gcs/kernels/guidance_numba.py)."""
+
+
+def guidance_law(t_s: float, law: np.ndarray, air: np.ndarray, speed: np.ndarray,
+                 t_start_s: np.ndarray, start: np.ndarray, direction: np.ndarray,
+                 length_m: np.ndarray, carrot_state: np.ndarray, target_d_m: np.ndarray,
+                 pos: np.ndarray, k_p_1_s: float, s_max_m_s: float, climb_speed_m_s: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The guidance law over every row (module docstring): v_d and the carrot tracked, from
+    each row's law code and the state its command set (MissionExecutor's arrays, unchanged)."""
+    elapsed_s = t_s - t_start_s
+    goto = air & (law == _GOTO)               # full-row operations: a lab's few vehicles
+    travelled_m = np.minimum(speed * elapsed_s, length_m)   # cost no more than one
+    carrot = np.where(goto[:, None], start + direction * travelled_m[:, None], carrot_state)
+    v_carrot = np.where((goto & (travelled_m < length_m))[:, None], direction * speed[:, None],
+                        0.0)
+    carrot[:, 2] = np.where(air & (law == _LAND),
+                            np.minimum(start[:, 2] + speed * elapsed_s, 0.0), carrot[:, 2])
+    rate = (law == _TAKEOFF) | (law == _LAND)
+    rate_d = np.where(law == _LAND, speed, np.sign(target_d_m - pos[:, 2]) * speed)
+    err = carrot - pos
+    vel = v_carrot.copy()
+    vel[:, :2] += k_p_1_s * err[:, :2]
+    speed_h = np.hypot(vel[:, 0], vel[:, 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(speed_h > s_max_m_s, s_max_m_s / speed_h, 1.0)
+    vel[:, :2] *= scale[:, None]
+    hold_d = np.clip(k_p_1_s * err[:, 2], -climb_speed_m_s, climb_speed_m_s)
+    vel[:, 2] = np.where(rate, rate_d, v_carrot[:, 2] + hold_d)
+    vel[~air] = 0.0
+    return vel, carrot
+
+
 class _ArriveTimeout(Exception):
     def __init__(self, index: int, message: str) -> None:
         self.index, self.message = index, message
@@ -82,7 +119,8 @@ class MissionExecutor:
     """Runs a :class:`~gcs.mission.model.Mission` plan; see the module docstring."""
 
     def __init__(self, mission: m.Mission, *, s_max_m_s: float, arrive_radius_m: float = 0.3,
-                 k_p_1_s: float = 1.0, climb_speed_m_s: float = 0.5) -> None:
+                 k_p_1_s: float = 1.0, climb_speed_m_s: float = 0.5,
+                 law: GuidanceLaw = guidance_law) -> None:
         for name, value in (("s_max_m_s", s_max_m_s), ("arrive_radius_m", arrive_radius_m),
                             ("k_p_1_s", k_p_1_s), ("climb_speed_m_s", climb_speed_m_s)):
             if not (np.isfinite(value) and value > 0.0):
@@ -96,6 +134,7 @@ class MissionExecutor:
                         f"goto: speed {goto.speed_m_s:g} m/s exceeds s_max_m_s {s_max_m_s:g} m/s "
                         "(the carrot would outrun the vehicle)")
         self.mission = mission
+        self._law_fn = law
         self.sys_ids = mission.sys_ids
         self.drca_enabled = np.array([v.drca for v in mission.vehicles], dtype=bool)
         self.s_max_m_s, self.arrive_radius_m = float(s_max_m_s), float(arrive_radius_m)
@@ -331,35 +370,17 @@ class MissionExecutor:
 
     # -- guidance law ---------------------------------------------------------------------------
     def _guidance(self, t_s: float, pos: np.ndarray, actions: list[tuple[int, str]]) -> Guidance:
-        law, air, speed = self._law, self._airborne, self._speed_m_s
-        elapsed_s = t_s - self._t_start_s
-        start, direction, length_m = self._start_ned_m, self._dir_ned, self._length_m
-        goto = air & (law == _GOTO)               # full-row operations: a lab's few vehicles
-        travelled_m = np.minimum(speed * elapsed_s, length_m)   # cost no more than one
-        carrot = np.where(goto[:, None], start + direction * travelled_m[:, None],
-                          self._carrot_ned_m)
-        v_carrot = np.where((goto & (travelled_m < length_m))[:, None],
-                            direction * speed[:, None], 0.0)
-        carrot[:, 2] = np.where(air & (law == _LAND),
-                                np.minimum(start[:, 2] + speed * elapsed_s, 0.0), carrot[:, 2])
+        law, air = self._law, self._airborne
+        vel, carrot = self._law_fn(t_s, law, air, self._speed_m_s, self._t_start_s,
+                                   self._start_ned_m, self._dir_ned, self._length_m,
+                                   self._carrot_ned_m, self._target_d_m, pos, self.k_p_1_s,
+                                   self.s_max_m_s, self.climb_speed_m_s)
         codes = np.where(air, law, _P_GROUND)
         if self.error is not None:
             codes[air & (law == _NONE)] = _P_HOVER
         if not np.array_equal(codes, self._phase_codes):
             self._phase_codes = codes
             self._phases = tuple(_PHASES[k] for k in codes)
-        rate = (law == _TAKEOFF) | (law == _LAND)
-        rate_d = np.where(law == _LAND, speed, np.sign(self._target_d_m - pos[:, 2]) * speed)
-        err = carrot - pos
-        vel = v_carrot.copy()
-        vel[:, :2] += self.k_p_1_s * err[:, :2]
-        speed_h = np.hypot(vel[:, 0], vel[:, 1])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            scale = np.where(speed_h > self.s_max_m_s, self.s_max_m_s / speed_h, 1.0)
-        vel[:, :2] *= scale[:, None]
-        hold_d = np.clip(self.k_p_1_s * err[:, 2], -self.climb_speed_m_s, self.climb_speed_m_s)
-        vel[:, 2] = np.where(rate, rate_d, v_carrot[:, 2] + hold_d)
-        vel[~air] = 0.0
         vel.setflags(write=False)
         carrot.setflags(write=False)
         done = (self.error is None and self._pc == len(self.mission.plan)

@@ -28,7 +28,7 @@ from gcs.daemon import ControlLoop
 from gcs.errors import GcsError
 from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mocap import MocapTracker
-from gcs.kernels import drca_step_for
+from gcs.kernels import drca_step_for, guidance_law_for
 from gcs.log.background import BackgroundFlightLog
 from gcs.settings import Settings
 
@@ -52,7 +52,8 @@ class ServiceLoop(ControlLoop):
                  writer: BackgroundFlightLog | None, log_path: str = "") -> None:
         fleet = FleetController([link.sys_id for link in links], params,
                                 command_path=settings.command_path,
-                                drca_step=drca_step_for(params))
+                                drca_step=drca_step_for(params),
+                                guidance=guidance_law_for(params))
         super().__init__(settings, params, None, links, tracker, clock, writer,
                          controller=fleet)
         self.fleet = fleet
@@ -74,7 +75,7 @@ class ServiceLoop(ControlLoop):
     def _excluded(self) -> np.ndarray:
         excluded = (self.state.lost | self.state.alarms | self.landing | self.taking_off
                     | self.estopped)
-        return np.isin(self.ids, list(excluded))
+        return np.isin(self.ids, list(excluded)) if excluded else np.zeros(len(self.ids), bool)
 
     def _check_done(self) -> None:
         for sys_id in list(self.landing):     # landed on its own command, and disarmed

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import asyncio
 import socket
-import struct
 import time
 
 import numpy as np
@@ -18,7 +17,7 @@ from drca_common.mavlink_codec import Codec
 from drca_common.setpoint_frames import velocity_frames
 from gcs.io.mavlink.link import VehicleLink, send_velocities
 from gcs.io.mavlink.tlog import TlogWriter
-from gcs.io.mavlink.transport import DROPPED, SEND_FRAME, Transports
+from gcs.io.mavlink.transport import Transports
 from gcs.settings import VehicleSettings
 
 pytestmark = pytest.mark.asyncio
@@ -68,8 +67,9 @@ async def test_udpout_udpin_and_signed_setpoints_each_leave_once_and_are_logged(
             signed_ep, "v"), now_s=time.monotonic))
         for link in links:
             await link.__aenter__()
-        udp_in = links[3].transport
-        assert udp_in.setpoint_slot(links[3]._route) == DROPPED     # not locked yet
+        assert send_velocities(links[3:4], np.zeros((1, 3))) == []   # not locked yet: dropped
+        assert (links[3].stats.setpoints, links[3].stats.sent) == (1, 0)
+        assert [link.transport.direct_fd >= 0 for link in links] == [True] * 3 + [False] * 2
         udpin_vehicle.sendto(Codec(4).encode([mav.MAVLink_heartbeat_message(2, 12, 1, 0, 3, 3)]),
                              ("127.0.0.1", udpin_port))
         async with asyncio.timeout(2):
@@ -86,7 +86,8 @@ async def test_udpout_udpin_and_signed_setpoints_each_leave_once_and_are_logged(
         signed = Codec(5, signing_key=bytes(range(32))).decode(got[4])
         assert [m.get_type() for m in signed] == ["SET_POSITION_TARGET_LOCAL_NED"]
         assert [link.transport.codec.mav.seq for link in links] == [(s + 1) % 256 for s in seq0]
-        assert [(link.stats.setpoints, link.stats.sent) for link in links] == [(1, 1)] * 5
+        assert [(link.stats.setpoints, link.stats.sent) for link in links] == [
+            (1, 1), (1, 1), (1, 1), (2, 1), (1, 1)]
         for link in links:
             await link.__aexit__()
     tlog.close()
@@ -98,10 +99,10 @@ async def test_udpout_udpin_and_signed_setpoints_each_leave_once_and_are_logged(
         s.close()
 
 
-async def test_a_failed_write_goes_through_asyncio_and_a_queued_socket_is_not_overtaken():
+async def test_a_failed_write_goes_through_asyncio_and_a_closed_socket_is_never_written():
     """The kernel's write fails (here: a descriptor that is no socket, EBADF): that frame
-    leaves through asyncio's path, once; a transport with frames queued in asyncio gets the
-    next frame through that queue, not past it."""
+    leaves through asyncio's path, once, in sequence. Once the transport closes, its
+    descriptor (another file's, perhaps, soon) is no longer written to."""
     live = _udp()
     endpoint = f"udpout:127.0.0.1:{live.getsockname()[1]}"
     async with Transports(255, None, None) as pool:
@@ -110,19 +111,17 @@ async def test_a_failed_write_goes_through_asyncio_and_a_queued_socket_is_not_ov
         await link.__aenter__()
         transport, vel = link.transport, np.zeros((1, 3))
         assert send_velocities([link], vel) == []
-        real_fd, transport._fd = transport._fd, 1 << 20        # EBADF in the kernel
+        real_fd, transport.direct_fd = transport.direct_fd, 1 << 20     # EBADF in the kernel
         assert send_velocities([link], vel) == []
-        transport._fd = real_fd
+        transport.direct_fd = real_fd
         assert [live.recv(300)[4] for _ in range(2)] == [0, 1]            # seq, in order
         assert (link.stats.sent, transport.stats.socket_errors) == (2, 0)
-        transport._transport.get_write_buffer_size = lambda: 1           # asyncio is queueing
-        assert transport.setpoint_slot(link._route) == SEND_FRAME
-        queued: list[bytes] = []
-        transport._transport.sendto = lambda data, addr=None: queued.append(data)
-        assert send_velocities([link], vel) == [] and len(queued) == 1
-        assert struct.unpack_from("B", queued[0], 4)[0] == 2
+        transport._transport.close()                  # asyncio closes it (a fatal error)
+        await asyncio.sleep(0)
+        assert transport.direct_fd == -1
+        assert send_velocities([link], vel) == []      # asyncio's closed transport drops it
         live.settimeout(0.05)
         with pytest.raises(TimeoutError):
-            live.recv(300)                                   # nothing went past the queue
+            live.recv(300)
         await link.__aexit__()
     live.close()

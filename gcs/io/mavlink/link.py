@@ -25,7 +25,7 @@ from gcs.errors import CommandRejected, LinkTimeout
 from gcs.io.mavlink.autopilots import Autopilot, adapter_for, unhealthy_bits
 from gcs.io.mavlink.telemetry_table import SAFETY_ARMED, Column
 from gcs.io.mavlink.tlog import TlogWriter
-from gcs.io.mavlink.transport import DROPPED, LinkStats, Route, Transport
+from gcs.io.mavlink.transport import LinkStats, Route, Transport
 from gcs.kernels.setpoint_numba import SIZE as FRAME_SIZE
 from gcs.kernels.setpoint_numba import encode_send
 from gcs.settings import VehicleSettings, parse_peer
@@ -384,54 +384,80 @@ DECODED_MSG_IDS: frozenset[int] = frozenset(
 def send_velocities(links: list[VehicleLink], vel_ned_m_s: np.ndarray
                     ) -> list[tuple[int, Exception]]:
     """Velocity setpoints to several vehicles, (K, 3) [m/s; NED] one row per link (the 50 Hz
-    hot path). Every unsigned frame, across transports, is encoded in one compiled call that
-    also writes those whose transport gives a socket (Transport.setpoint_slot: udpout;
-    gcs.kernels.setpoint_numba; each transport's codec gives its sequence numbers); the
-    others leave through their transport, as does a frame whose direct write failed; a
-    signed link's frame packs through pymavlink. Returns (row, error) for every vehicle whose
-    setpoint failed: one vehicle's failure never stops the others'."""
+    hot path). Every unsigned frame, across transports, is encoded in one compiled call
+    (gcs.kernels.setpoint_numba; each transport's codec gives its sequence numbers) that also
+    writes those of transports with a ``direct_fd`` (udpout); the others leave through their
+    transport, as does a frame whose direct write failed (EAGAIN: asyncio queues it); a signed
+    link's frame packs through pymavlink. A direct frame may overtake frames asyncio has
+    queued on the same socket (UDP keeps no order anyway). Returns (row, error) for every
+    vehicle whose setpoint failed: one vehicle's failure never stops the others'."""
     errors: list[tuple[int, Exception]] = []
     rows: list[int] = []
-    slots: list[int] = []
-    ids: list[tuple[int, int, int, int]] = []
-    for k, link in enumerate(links):
+    fds: list[int] = []
+    for k, link in enumerate(links):            # kept lean: 100 vehicles at 50 Hz
         link.stats.setpoints += 1
-        route, transport = link._route, link.transport
-        try:
-            slot = DROPPED if route is None else transport.setpoint_slot(route)
-            if slot == DROPPED:
-                continue
-            codec = transport.codec
-            if codec.signs:
-                assert route is not None
-                msg = codec.velocity_message(link.sys_id, vel_ned_m_s[k])
-                if transport.send_frame(route, codec.encode_one(msg)):
-                    link.stats.sent += 1
-                continue
-        except Exception as exc:
-            errors.append((k, exc))
+        if link._route is None:                 # not entered (or left): nowhere to send
             continue
-        rows.append(k)
-        slots.append(slot)
-        ids.append((codec.take_seq(), *link.frame_ids))
+        fd = link.transport.direct_fd
+        if fd >= 0:
+            rows.append(k)
+            fds.append(fd)
+        else:
+            _through_transport(link, k, vel_ned_m_s[k], rows, fds, errors)
     if not rows:
         return errors
-    seq, src, comp, target = np.array(ids).T
-    frames, written = encode_send(np.array(slots), seq, src, comp, target, vel_ned_m_s[rows])
-    direct: dict[TlogWriter | None, list[int]] = {}
-    for j, (k, result) in enumerate(zip(rows, written.tolist(), strict=True)):
+    codecs = [links[k].transport.codec for k in rows]
+    seq = np.array([codec.take_seq() for codec in codecs])
+    src, comp, target = np.array([links[k].frame_ids for k in rows]).T
+    frames, written = encode_send(np.array(fds), seq, src, comp, target, vel_ned_m_s[rows])
+    left = written == FRAME_SIZE
+    for j in np.flatnonzero(~left).tolist():    # no socket, or its write failed
+        k = rows[j]
         link = links[k]
-        if result == FRAME_SIZE:
-            link.stats.sent += 1
-            direct.setdefault(link.transport.tlog, []).append(j)
-            continue
-        try:                       # no socket, or its write failed: asyncio's path
+        try:
             assert link._route is not None
             if link.transport.send_frame(link._route, frames[j].tobytes()):
                 link.stats.sent += 1
         except Exception as exc:
             errors.append((k, exc))
-    for tlog, written_rows in direct.items():
-        if tlog is not None:
-            tlog.write_frames(frames[written_rows])
+    direct = np.flatnonzero(left).tolist()
+    for j in direct:
+        links[rows[j]].stats.sent += 1
+    _log_direct([links[rows[j]].transport.tlog for j in direct], frames[left])
     return errors
+
+
+def _through_transport(link: VehicleLink, k: int, vel_ned_m_s: np.ndarray, rows: list[int],
+                       fds: list[int], errors: list[tuple[int, Exception]]) -> None:
+    """A setpoint to a link without a direct socket: dropped (counted) if it cannot leave,
+    signed and sent now, or queued for the batch encoder (fd -1) and its transport."""
+    transport, route = link.transport, link._route
+    assert route is not None
+    try:
+        if not transport.can_send(route):
+            return
+        codec = transport.codec
+        if codec.signs:
+            msg = codec.velocity_message(link.sys_id, vel_ned_m_s)
+            if transport.send_frame(route, codec.encode_one(msg)):
+                link.stats.sent += 1
+            return
+    except Exception as exc:
+        errors.append((k, exc))
+        return
+    rows.append(k)
+    fds.append(-1)
+
+
+def _log_direct(tlogs: list[TlogWriter | None], frames: np.ndarray) -> None:
+    """The .tlog records of the frames written directly, one ``write_frames`` per log (one,
+    the Transports', in the daemon)."""
+    if not tlogs:
+        return
+    first = tlogs[0]
+    if all(tlog is first for tlog in tlogs):
+        if first is not None:
+            first.write_frames(frames)
+        return
+    for tlog in {id(t): t for t in tlogs if t is not None}.values():
+        tlog.write_frames(frames[[t is tlog for t in tlogs]])

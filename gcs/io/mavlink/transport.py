@@ -54,9 +54,6 @@ BACKOFF_MIN_S, BACKOFF_MAX_S = 0.1, 2.0
 MAX_WRITE_BUFFER = 4096
 """Bytes queued on a stream beyond which new frames are dropped: at 57600 baud, 0.7 s."""
 
-SEND_FRAME, DROPPED = -1, -2
-"""Transport.setpoint_slot's answers other than a file descriptor."""
-
 Peer = tuple[str, int] | str
 """A datagram's or connection's source address, or the endpoint itself for one-peer kinds."""
 
@@ -151,6 +148,11 @@ class Transport:
         self.last_error: str | None = None
         self._sys_id = codec.mav.srcSystem
         self._comp_id = codec.mav.srcComponent
+        self.direct_fd = -1
+        """While >= 0: the descriptor of a connected datagram socket to the one peer that
+        unsigned frames may be written to directly, bypassing asyncio (the setpoint path:
+        gcs.io.mavlink.link.send_velocities); -1 before it opens, once it closes (the
+        descriptor may be another file's by then), and on every other kind of transport."""
 
     # ---- routes ----------------------------------------------------------------------------
     def attach(self, sys_id: int, deliver: Callable[[mav.MAVLink_message], None],
@@ -239,13 +241,6 @@ class Transport:
             self.tlog.write(data)
         return True
 
-    def setpoint_slot(self, route: Route) -> int:
-        """Where this tick's setpoint frame to the route goes: the file descriptor of a
-        connected datagram socket it may be written to directly (gcs.kernels.setpoint_numba;
-        the caller logs it to the .tlog), :data:`SEND_FRAME` (through :meth:`send_frame`) or
-        :data:`DROPPED` (it cannot leave now: counted, as :meth:`can_send` counts it)."""
-        return SEND_FRAME if self.can_send(route) else DROPPED
-
     def _can_send(self, route: Route) -> bool:
         return route.peer is not None
 
@@ -278,6 +273,9 @@ class _Datagrams(asyncio.DatagramProtocol):
     def error_received(self, exc: Exception) -> None:
         self.owner.stats.socket_errors += 1
 
+    def connection_lost(self, exc: Exception | None) -> None:
+        self.owner.direct_fd = -1           # called before asyncio closes the socket
+
 
 class UdpTransport(Transport):
     """``udpin`` (bind, peers locked by heartbeat) or ``udpout`` (connected to the vehicle)."""
@@ -286,7 +284,6 @@ class UdpTransport(Transport):
         super().__init__(*args, **kwargs)
         self.one_peer = outbound
         self._transport: asyncio.DatagramTransport | None = None
-        self._fd = -1
 
     async def open(self) -> None:
         loop = asyncio.get_running_loop()
@@ -300,19 +297,8 @@ class UdpTransport(Transport):
                     lambda: _Datagrams(self), local_addr=addr)
         except OSError as exc:
             raise LinkError(f"cannot open {self.endpoint}: {exc}") from exc
-        if self.one_peer:
-            self._fd = self._transport.get_extra_info("socket").fileno()
-
-    def setpoint_slot(self, route: Route) -> int:
-        """udpout's connected socket while asyncio has nothing queued on it (a frame written
-        directly then would overtake the queue), never once it closes (its descriptor may be
-        another file's by then); udpin's frames go through :meth:`send_frame` (to the locked
-        peer)."""
-        transport = self._transport
-        if self._fd < 0 or transport is None or transport.is_closing() \
-                or transport.get_write_buffer_size():
-            return super().setpoint_slot(route)
-        return self._fd
+        if self.one_peer and not self.codec.signs:     # udpout: connected to its one peer
+            self.direct_fd = self._transport.get_extra_info("socket").fileno()
 
     def _write(self, route: Route, data: bytes) -> bool:
         if self._transport is None:
@@ -325,7 +311,7 @@ class UdpTransport(Transport):
         return True
 
     async def close(self) -> None:
-        self._fd = -1
+        self.direct_fd = -1
         if self._transport is not None:
             self._transport.close()
             self._transport = None

@@ -1,0 +1,49 @@
+"""The compiled guidance law (gcs/kernels/guidance_numba.py) is the mission executor's numpy
+law (gcs.mission.executor.guidance_law), to the bit, on random executor states: every law code
+airborne or not, gotos before, at and past their end, landings at the ground, takeoffs above,
+below and at their altitude, saturated and unsaturated horizontal speeds and climbs."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from gcs.kernels.guidance_numba import guidance_law as compiled
+from gcs.mission.executor import guidance_law as reference
+
+#: Values on a 0.25 lattice (so a goto ends exactly, a takeoff is exactly at its altitude, a
+#: speed is exactly s_max) and anywhere between.
+VALUES = st.one_of(st.integers(-12, 12).map(lambda k: 0.25 * k), st.floats(-5, 5, width=64))
+
+
+@st.composite
+def states(draw):
+    n = draw(st.integers(1, 12))
+    def vec(shape, elements=VALUES):   # noqa: E306
+        return draw(arrays(float, shape, elements=elements))
+    direction = vec((n, 3))
+    norm = np.linalg.norm(direction, axis=1, keepdims=True)
+    direction = np.where(norm > 0, direction / np.where(norm > 0, norm, 1.0), 0.0)
+    return (draw(st.sampled_from([0.0, 0.5, 3.0, 10.0])),                    # t_s
+            draw(arrays(np.int64, n, elements=st.integers(0, 5))),          # law code
+            draw(arrays(bool, n)),                                          # airborne
+            np.abs(vec(n)), np.abs(vec(n)),                                 # speed, t_start
+            vec((n, 3)), direction, np.abs(vec(n)),                         # start, dir, length
+            vec((n, 3)), vec(n), vec((n, 3)),                               # carrot, target, pos
+            draw(st.sampled_from([0.5, 1.0])), draw(st.sampled_from([0.25, 1.0, 2.0])),
+            draw(st.sampled_from([0.25, 0.5])))                             # k_p, s_max, climb
+
+
+@settings(max_examples=500, deadline=None)
+@given(states())
+def test_compiled_guidance_is_the_reference_to_the_bit(state):
+    copies = [a.copy() if isinstance(a, np.ndarray) else a for a in state]
+    vel_ref, carrot_ref = reference(*state)
+    vel, carrot = compiled(*copies)
+    np.testing.assert_array_equal(vel, vel_ref)
+    np.testing.assert_array_equal(carrot, carrot_ref)
+    for before, after in zip(state, copies, strict=True):     # the executor's state untouched
+        if isinstance(before, np.ndarray):
+            np.testing.assert_array_equal(after, before)
