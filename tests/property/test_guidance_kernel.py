@@ -21,7 +21,7 @@ VALUES = st.one_of(st.integers(-12, 12).map(lambda k: 0.25 * k), st.floats(-5, 5
 @st.composite
 def states(draw):
     n = draw(st.integers(1, 12))
-    def vec(shape, elements=VALUES):   # noqa: E306
+    def vec(shape, elements=VALUES):
         return draw(arrays(float, shape, elements=elements))
     direction = vec((n, 3))
     norm = np.linalg.norm(direction, axis=1, keepdims=True)
