@@ -39,7 +39,7 @@ from gcs.io.mavlink.telemetry_table import NO_LANDED_STATE, TelemetryTable
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
 from gcs.io.shard import ShardLink
-from gcs.kernels import drca_step_for, fusion_numba, guidance_law_for, setpoint_numba
+from gcs.kernels import drca_step_for, fusion_numba, guidance_law_for
 from gcs.log.background import BackgroundFlightLog
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import tick_record
@@ -188,13 +188,14 @@ class ControlLoop:
                                     guidance=guidance_law_for(params))
         self.controller = controller
         """The per-tick logic shared with the lockstep simulation (gcs/control); the DRCA
-        kernel is compiled now, not in a tick, and so is the setpoint encoder (below).
-        ``serve`` passes its fleet controller over every configured vehicle (``Controller`` is
-        that class with one mission's run)."""
-        setpoint_numba.warm_up()
-        fusion_numba.warm_up()
+        kernel is compiled now, not in a tick, as is the state fusion's (below; the setpoint
+        encoder's when the links are entered). ``serve`` passes its fleet controller over
+        every configured vehicle (``Controller`` is that class with one mission's run)."""
         self.metrics = self.controller.metrics
-        fusion = StateFusion if params.kernel == "numpy" else fusion_numba.CompiledStateFusion
+        fusion = StateFusion
+        if params.kernel == "numba":
+            fusion_numba.warm_up()
+            fusion = fusion_numba.CompiledStateFusion
         self.fusion = fusion(n, params.d_sep_m, telemetry_error_m=settings.fleet.telemetry_error_m)
         """Which state each vehicle flies on (gcs.core.fleet_state); compiled with the DRCA
         kernel (``drca.kernel``, gcs/kernels/fusion_numba.py)."""

@@ -101,7 +101,7 @@ def guidance_law(t_s: float, law: np.ndarray, air: np.ndarray, speed: np.ndarray
     vel = v_carrot.copy()
     vel[:, :2] += k_p_1_s * err[:, :2]
     speed_h = np.hypot(vel[:, 0], vel[:, 1])
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):   # taken where > s_max
         scale = np.where(speed_h > s_max_m_s, s_max_m_s / speed_h, 1.0)
     vel[:, :2] *= scale[:, None]
     hold_d = np.clip(k_p_1_s * err[:, 2], -climb_speed_m_s, climb_speed_m_s)

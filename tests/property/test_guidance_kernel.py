@@ -25,7 +25,8 @@ def states(draw):
         return draw(arrays(float, shape, elements=elements))
     direction = vec((n, 3))
     norm = np.linalg.norm(direction, axis=1, keepdims=True)
-    direction = np.where(norm > 0, direction / np.where(norm > 0, norm, 1.0), 0.0)
+    with np.errstate(over="ignore"):                       # a subnormal norm: not a unit
+        direction = np.where(norm > 0, direction / np.where(norm > 0, norm, 1.0), 0.0)
     return (draw(st.sampled_from([0.0, 0.5, 3.0, 10.0])),                    # t_s
             draw(arrays(np.int64, n, elements=st.integers(0, 5))),          # law code
             draw(arrays(bool, n)),                                          # airborne
