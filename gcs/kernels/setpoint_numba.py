@@ -23,6 +23,7 @@ Compiled code is cached like the DRCA kernels' (gcs/kernels/__init__.py sets
 from __future__ import annotations
 
 import socket
+import sys
 
 import numba
 import numpy as np
@@ -42,6 +43,8 @@ TEMPLATE = np.frombuffer(velocity_frames(0, 0, 0, np.zeros(1, np.int64),
 """One frame of the message with every varying byte zero (the checksum is recomputed)."""
 assert VX + 12 <= TARGET < CRC == SIZE - 2
 
+if sys.byteorder != "little":    # the kernel writes float32 in the machine's order
+    raise ImportError("gcs.kernels.setpoint_numba: little-endian hosts only (MAVLink's order)")
 MSG_DONTWAIT = getattr(socket, "MSG_DONTWAIT", 0x40)
 #: libc's ``ssize_t send(int fd, const void *buf, size_t len, int flags)``, bound by name when
 #: the kernel is linked (the process has libc loaded), so the compiled code can be cached (a
@@ -64,17 +67,21 @@ def _crc(frame: np.ndarray) -> int:
 
 
 @numba.njit(cache=True)
-def _encode_send(fds: np.ndarray, ids: np.ndarray, vel_bytes: np.ndarray, frames: np.ndarray,
+def _encode_send(fds: np.ndarray, seq: np.ndarray, src: np.ndarray, comp: np.ndarray,
+                 target: np.ndarray, vel: np.ndarray, frames: np.ndarray,
                  sent: np.ndarray) -> None:
     base = frames.ctypes.data
+    vel32 = np.empty(3, np.float32)
+    vel_bytes = vel32.view(np.uint8)       # little-endian, as the wire wants (x86, ARM)
     for k in range(fds.shape[0]):
         frame = frames[k]
         frame[:] = TEMPLATE
-        frame[SEQ] = ids[k, 0]
-        frame[SYSID] = ids[k, 1]
-        frame[COMPID] = ids[k, 2]
-        frame[TARGET] = ids[k, 3]
-        frame[VX:VX + 12] = vel_bytes[k]
+        frame[SEQ] = seq[k]
+        frame[SYSID] = src[k]
+        frame[COMPID] = comp[k]
+        frame[TARGET] = target[k]
+        vel32[0], vel32[1], vel32[2] = vel[k, 0], vel[k, 1], vel[k, 2]
+        frame[VX:VX + 12] = vel_bytes
         crc = _crc(frame)
         frame[CRC] = crc & 0xFF
         frame[CRC + 1] = crc >> 8
@@ -88,15 +95,15 @@ def encode_send(fds: np.ndarray, seq: np.ndarray, src_system: np.ndarray,
     each sent on ``fds[k]`` where it is >= 0 (a connected datagram socket).
 
     Returns (frames (K, 65) uint8, sent (K,) int64: 65 sent, -1 ``send`` failed, 0 no socket).
-    seq, src_system, src_component, target_system: (K,) in [0, 255]; vel_ned_m_s: (K, 3) [m/s;
-    NED] (float32 on the wire)."""
+    fds, seq, src_system, src_component, target_system: (K,) integers, the last four in
+    [0, 255]; vel_ned_m_s: (K, 3) [m/s; NED] (float32 on the wire)."""
     k = len(fds)
-    ids = np.empty((k, 4), np.uint8)
-    ids[:, 0], ids[:, 1], ids[:, 2], ids[:, 3] = seq, src_system, src_component, target_system
-    vel_bytes = np.ascontiguousarray(vel_ned_m_s, "<f4").view(np.uint8).reshape(k, 12)
     frames = np.empty((k, SIZE), np.uint8)
-    sent = np.zeros(k, np.int64)
-    _encode_send(np.asarray(fds, np.int64), ids, vel_bytes, frames, sent)
+    sent = np.empty(k, np.int64)
+    i64 = np.int64
+    _encode_send(np.asarray(fds, i64), np.asarray(seq, i64), np.asarray(src_system, i64),
+                 np.asarray(src_component, i64), np.asarray(target_system, i64),
+                 np.asarray(vel_ned_m_s, np.float64), frames, sent)
     return frames, sent
 
 

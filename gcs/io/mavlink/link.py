@@ -395,60 +395,59 @@ def send_velocities(links: list[VehicleLink], vel_ned_m_s: np.ndarray
     vehicle whose setpoint failed: one vehicle's failure never stops the others'."""
     errors: list[tuple[int, Exception]] = []
     rows: list[int] = []
+    batch: list[VehicleLink] = []
     fds: list[int] = []
     for k, link in enumerate(links):            # kept lean: 100 vehicles at 50 Hz
         link.stats.setpoints += 1
         if link._route is None:                 # not entered (or left): nowhere to send
             continue
         fd = link.transport.direct_fd
-        if fd >= 0:
-            rows.append(k)
-            fds.append(fd)
-        else:
-            _through_transport(link, k, vel_ned_m_s[k], rows, fds, errors)
+        if fd < 0 and not _through_transport(link, k, vel_ned_m_s[k], errors):
+            continue
+        rows.append(k)
+        batch.append(link)
+        fds.append(fd)
     if not rows:
         return errors
-    codecs = [links[k].transport.codec for k in rows]
-    seq = np.array([codec.take_seq() for codec in codecs])
-    src, comp, target = np.array([links[k].frame_ids for k in rows]).T
+    seq = np.array([link.transport.codec.take_seq() for link in batch])
+    src, comp, target = np.array([x for link in batch for x in link.frame_ids]).reshape(-1, 3).T
     frames, written = encode_send(np.array(fds), seq, src, comp, target, vel_ned_m_s[rows])
     left = written == FRAME_SIZE
-    for j in np.flatnonzero(~left).tolist():    # no socket, or its write failed
-        k = rows[j]
-        link = links[k]
-        try:
+    tlogs: list[TlogWriter | None] = []
+    for j, (link, direct) in enumerate(zip(batch, left.tolist(), strict=True)):
+        if direct:
+            link.stats.sent += 1
+            tlogs.append(link.transport.tlog)
+            continue
+        try:                                    # no socket, or its write failed
             assert link._route is not None
             if link.transport.send_frame(link._route, frames[j].tobytes()):
                 link.stats.sent += 1
         except Exception as exc:
-            errors.append((k, exc))
-    direct = np.flatnonzero(left).tolist()
-    for j in direct:
-        links[rows[j]].stats.sent += 1
-    _log_direct([links[rows[j]].transport.tlog for j in direct], frames[left])
+            errors.append((rows[j], exc))
+    _log_direct(tlogs, frames[left])
     return errors
 
 
-def _through_transport(link: VehicleLink, k: int, vel_ned_m_s: np.ndarray, rows: list[int],
-                       fds: list[int], errors: list[tuple[int, Exception]]) -> None:
+def _through_transport(link: VehicleLink, k: int, vel_ned_m_s: np.ndarray,
+                       errors: list[tuple[int, Exception]]) -> bool:
     """A setpoint to a link without a direct socket: dropped (counted) if it cannot leave,
-    signed and sent now, or queued for the batch encoder (fd -1) and its transport."""
+    signed and sent now, or (True) to be encoded with the batch and sent by its transport."""
     transport, route = link.transport, link._route
     assert route is not None
     try:
         if not transport.can_send(route):
-            return
+            return False
         codec = transport.codec
         if codec.signs:
             msg = codec.velocity_message(link.sys_id, vel_ned_m_s)
             if transport.send_frame(route, codec.encode_one(msg)):
                 link.stats.sent += 1
-            return
+            return False
     except Exception as exc:
         errors.append((k, exc))
-        return
-    rows.append(k)
-    fds.append(-1)
+        return False
+    return True
 
 
 def _log_direct(tlogs: list[TlogWriter | None], frames: np.ndarray) -> None:
