@@ -85,6 +85,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/maneuver_tick.py --write $(BENCH_MD)
 	$(BIN)/python bench/barrier_approach.py --write $(BENCH_MD)
 	$(BIN)/python bench/barrier_kernel.py --write $(BENCH_MD)
+	$(BIN)/python bench/setpoint_send.py --write $(BENCH_MD)
 	$(BIN)/python bench/fuzz.py --write $(BENCH_MD)
 	$(BIN)/drca-gcs compare --methods drca,drca_acc,orca,none --out $(STUDY_OUT) \
 		--write $(BENCH_MD) --quiet
