@@ -61,8 +61,11 @@ class FleetRun:
     phase: tuple[str, ...] = ()
     go: bool = True
     """The executor runs; until then the run's vehicles are guided as idle ones."""
-    flies: np.ndarray = field(default_factory=lambda: np.ones(0, bool))
+    flies: np.ndarray = field(init=False)
     """(M,) still in the run (not abandoned), in the mission's order."""
+
+    def __post_init__(self) -> None:
+        self.flies = np.ones(len(self.rows), bool)
 
     @property
     def sys_ids(self) -> list[int]:
@@ -121,8 +124,7 @@ class FleetController:
                        MissionExecutor(mission, s_max_m_s=self.params.s_max_m_s,
                                        law=self._guidance),
                        metrics or SeparationTracker(len(self.ids), self.params.d_sep_m,
-                                                    radius_m=self.params.gamma_m), go=go,
-                       flies=np.ones(len(rows), bool))
+                                                    radius_m=self.params.gamma_m), go=go)
         self.runs[run_id] = run
         for r, v in zip(rows, mission.vehicles, strict=True):
             self.run_of[self.ids[r]] = run_id

@@ -11,7 +11,9 @@ the ground station per endpoint):
   ``vehicle.peer``; frames of that system id from any other address are dropped (``wrong_peer``),
   frames before the lock too (``before_lock``). Replies go to the locked address only.
 - ``udpout:HOST:PORT`` sends to the vehicle's port from a connected socket (the kernel drops
-  datagrams from anyone else).
+  datagrams from anyone else). The daemon's velocity setpoints are written to that socket
+  directly (``Transport.direct_fd``, gcs.kernels.setpoint_numba), everything else through
+  asyncio.
 - ``tcp:HOST:PORT`` connects, and reconnects with exponential backoff (0.1 s doubling to 2 s)
   whenever the server is absent or drops the connection.
 - ``tcpin:HOST:PORT`` listens; each route locks to the connection whose heartbeat names it, and
