@@ -112,11 +112,10 @@ class CompiledStateFusion(StateFusion):
         pos, vel = np.empty((n, 3)), np.empty((n, 3))
         age, d_sep = np.empty(n), np.empty(n)
         fresh, code = np.empty(n, bool), np.empty(n, np.int64)
-        f64 = np.float64
-        _fuse(float(now_s), np.asarray(mocap_pos, f64), np.asarray(mocap_vel, f64),
-              np.asarray(mocap_age_s, f64), float(mocap_timeout_s), np.asarray(tel_pos, f64),
-              np.asarray(tel_vel, f64), np.asarray(tel_age_s, f64), float(tel_timeout_s),
-              np.asarray(link_up, bool), self._limits, float(self.d_sep_m),
+        f64, c = np.float64, np.ascontiguousarray   # one signature, the warm-up's
+        _fuse(float(now_s), c(mocap_pos, f64), c(mocap_vel, f64), c(mocap_age_s, f64),
+              float(mocap_timeout_s), c(tel_pos, f64), c(tel_vel, f64), c(tel_age_s, f64),
+              float(tel_timeout_s), c(link_up, np.bool_), self._limits, float(self.d_sep_m),
               float(self.telemetry_error_m), float(self.cap_m), self.last_pos,
               self.last_speed, self.last_fresh_t, self.rejected_mocap,
               self.rejected_telemetry, self.telemetry_ok, self.telemetry_refused,

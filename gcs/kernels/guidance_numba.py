@@ -74,8 +74,10 @@ def guidance_law(t_s: float, law: np.ndarray, air: np.ndarray, speed: np.ndarray
     """:func:`gcs.mission.executor.guidance_law`, compiled (same arguments, same results)."""
     n = len(law)
     vel, carrot = np.empty((n, 3)), np.empty((n, 3))
-    _law(float(t_s), law, air, speed, t_start_s, start, direction, length_m, carrot_state,
-         target_d_m, np.asarray(pos, np.float64), float(k_p_1_s), float(s_max_m_s),
+    f64, c = np.float64, np.ascontiguousarray     # one signature, the warm-up's: no compile later
+    _law(float(t_s), c(law, np.int64), c(air, np.bool_), c(speed, f64), c(t_start_s, f64),
+         c(start, f64), c(direction, f64), c(length_m, f64), c(carrot_state, f64),
+         c(target_d_m, f64), c(pos, f64), float(k_p_1_s), float(s_max_m_s),
          float(climb_speed_m_s), vel, carrot)
     return vel, carrot
 

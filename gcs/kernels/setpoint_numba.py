@@ -100,10 +100,9 @@ def encode_send(fds: np.ndarray, seq: np.ndarray, src_system: np.ndarray,
     k = len(fds)
     frames = np.empty((k, SIZE), np.uint8)
     sent = np.empty(k, np.int64)
-    i64 = np.int64
-    _encode_send(np.asarray(fds, i64), np.asarray(seq, i64), np.asarray(src_system, i64),
-                 np.asarray(src_component, i64), np.asarray(target_system, i64),
-                 np.asarray(vel_ned_m_s, np.float64), frames, sent)
+    ints = (np.ascontiguousarray(a, np.int64)     # one signature (C layout), the warm-up's:
+            for a in (fds, seq, src_system, src_component, target_system))   # no compile later
+    _encode_send(*ints, np.ascontiguousarray(vel_ned_m_s, np.float64), frames, sent)
     return frames, sent
 
 

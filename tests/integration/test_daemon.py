@@ -192,3 +192,26 @@ async def test_signed_link_flies_and_unsigned_commands_are_refused(tmp_path):
     # sitl-mock never answers a peer whose frames it refuses, so we never hear it either
     with pytest.raises(MissionStartError, match="vehicle 1: no heartbeat"):
         await _fly_signed(tmp_path / "b", None)
+
+
+async def test_no_kernel_compiles_during_a_flight(tmp_path):
+    """Every compiled kernel of the tick (DRCA, fusion, guidance, setpoints) runs in flight on
+    the one signature its warm-up compiled: a first call with other array layouts or dtypes
+    would compile inside a tick (seconds with an empty cache: PX4 then refused OFFBOARD for the
+    setpoints that did not stream, on a fresh clone)."""
+    from gcs.kernels import barrier_numba, fusion_numba, guidance_numba, setpoint_numba
+    dispatchers = (barrier_numba._kernel, fusion_numba._fuse, guidance_numba._law,
+                   setpoint_numba._encode_send)
+    for kernel in (barrier_numba, fusion_numba, guidance_numba, setpoint_numba):
+        kernel.warm_up()
+    before = [list(d.signatures) for d in dispatchers]
+    path = tmp_path / "two.mission"
+    path.write_text("vehicle 1, start => (0, 0);\nvehicle 2, start => (3, 0);\n"
+                    "takeoff 1, alt => 1;\ntakeoff 2, alt => 1;\nbarrier;\n"
+                    "goto 1, (0, 2), speed => 1;\ngoto 2, (3, 2), speed => 1;\nbarrier;\n"
+                    "land 1;\nland 2;\n")
+    summary = await run_networked(load_mission(path), log_path=tmp_path / "net.mcap",
+                                  overrides={**DAEMON_DRCA, "kernel": "numba"},
+                                  sitl_args=FAST_READY, zenoh=NO_ZENOH)
+    assert summary["completed"], summary["failed"]
+    assert [list(d.signatures) for d in dispatchers] == before
