@@ -38,7 +38,7 @@ from gcs.io.mavlink.transport import TransportFactory, Transports, link_stats
 from gcs.io.mocap import MocapReceiver, MocapTracker
 from gcs.io.shard import open_shard
 from gcs.io.telemetry import daemon_telemetry
-from gcs.kernels import drca_step_for
+from gcs.kernels import drca_step_for, warm_up_tick
 from gcs.log.background import BackgroundFlightLog
 from gcs.log.records import params_record
 from gcs.mission.model import Mission
@@ -74,7 +74,10 @@ async def open_adapters(stack: contextlib.AsyncExitStack, settings: Settings,
                         tlog_path: Path, make_transport: TransportFactory | None = None
                         ) -> tuple[list[VehicleLink], MocapTracker | None, TlogWriter]:
     """Open the .tlog, one transport per endpoint, one link per vehicle and the mocap source,
-    owned by ``stack``. ``make_transport`` replaces the sockets (in-memory transport, tests)."""
+    owned by ``stack``. ``make_transport`` replaces the sockets (in-memory transport, tests).
+    The tick's compiled kernels are ready first: a compile with an empty cache takes seconds,
+    and with sockets open the telemetry and mocap that queue meanwhile arrive out of turn."""
+    warm_up_tick()
     key = bytes.fromhex(settings.signing_key) if settings.signing_key else None
     tlog = stack.enter_context(TlogWriter(tlog_path))
     transports = await stack.enter_async_context(

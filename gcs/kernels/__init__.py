@@ -43,6 +43,15 @@ def unsupported_fields(params: DrcaParams, implemented: frozenset[str]) -> tuple
                  and getattr(params, f.name) != getattr(default, f.name))
 
 
+def warm_up_tick() -> None:
+    """Compile (or load) the kernels of the daemon's tick besides DRCA's (the setpoint sends,
+    and the fusion and guidance that ``kernel = "numba"`` selects): before any link is open
+    (gcs.app.open_adapters), as ``drca_step_for`` compiles DRCA's."""
+    from gcs.kernels import fusion_numba, guidance_numba, setpoint_numba
+    for kernel in (setpoint_numba, fusion_numba, guidance_numba):
+        kernel.warm_up()
+
+
 def guidance_law_for(params: DrcaParams) -> GuidanceLaw:
     """The mission executor's guidance law ``params.kernel`` names: the numpy reference, or
     (numba) gcs/kernels/guidance_numba.py, compiled and ready to tick."""
