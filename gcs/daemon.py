@@ -223,7 +223,9 @@ class ControlLoop:
         unexpected until the mission lands them or the daemon commands a hold/land."""
         self._seen_armed = np.zeros(n, bool)
         self._seen_custom_mode = np.full(n, -1, np.int64)
-        """(N,) armed and custom_mode as last watched (-1: no heartbeat yet)."""
+        self._seen_arming_changes = np.zeros(n, np.int64)
+        """(N,) armed, custom_mode and the count of arming changes as last watched (mode -1:
+        no heartbeat yet)."""
         self._seen_texts = np.zeros(n, np.int64)
         self._last_tick_t_s = 0.0
         self._landed = np.full(n, NO_LANDED_STATE)
@@ -461,7 +463,8 @@ class ControlLoop:
         heard = tab.heartbeat_t_s > -np.inf
         armed = tab.armed
         texts = tab.statustext_count != self._seen_texts
-        moved = heard & ((armed != self._seen_armed) | (tab.custom_mode != self._seen_custom_mode))
+        moved = heard & ((armed != self._seen_armed) | (tab.custom_mode != self._seen_custom_mode)
+                         | (tab.arming_changes != self._seen_arming_changes))
         for i in np.flatnonzero(texts | moved).tolist():      # the others have nothing new
             link, sys_id = self.links[i], self.ids[i]
             tel = link.telemetry
@@ -478,18 +481,26 @@ class ControlLoop:
                 continue
             was_armed, was_mode = bool(self._seen_armed[i]), int(self._seen_custom_mode[i])
             seen = (bool(armed[i]), int(tab.custom_mode[i]))
+            changes = int(tab.arming_changes[i] - self._seen_arming_changes[i])
+            changes += (changes % 2) != (was_armed != seen[0])   # at least the flag's change
             self._seen_armed[i], self._seen_custom_mode[i] = seen
+            self._seen_arming_changes[i] = tab.arming_changes[i]
             ap = link.autopilot
             if was_mode != -1 and seen[1] != was_mode:
                 self._event(t_s, "mode_changed", vehicle=sys_id, mode=ap.mode_name(seen[1]),
                             previous=ap.mode_name(was_mode))
-            if was_armed != seen[0] and was_mode != -1:
-                self._event(t_s, "armed" if seen[0] else "disarmed", vehicle=sys_id)
+            if was_mode != -1:
+                # every change since the last watch, in order: a disarm and the next arming
+                # can both arrive between two ticks (touch and go on a loaded machine)
+                for k in range(changes - 1, -1, -1):
+                    now_armed = seen[0] == (k % 2 == 0)
+                    self._event(t_s, "armed" if now_armed else "disarmed", vehicle=sys_id)
             if sys_id not in self.flying or self.hold_all:
                 continue
             # transitions only: a heartbeat sent between the mode switch and the arming (PX4
-            # reports them up to 1 s late) is neither a disarm nor a mode change
-            if was_armed and not tel.armed:
+            # reports them up to 1 s late) is neither a disarm nor a mode change; a disarm
+            # and a re-arm between two watches are a disarm all the same
+            if was_armed and (not tel.armed or changes >= 2):
                 self._autopilot_failed(t_s, i, "unexpected_disarm",
                                        "disarmed by its autopilot while flying the mission")
             elif ap.in_offboard(was_mode) and not ap.in_offboard(tel.custom_mode):

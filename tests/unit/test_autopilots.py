@@ -276,6 +276,23 @@ def test_disarm_while_flying_is_unexpected_but_a_commanded_landing_is_not():
     assert loop.state.autopilot_failures == {1}
 
 
+def test_a_disarm_and_the_next_arming_between_two_watches_are_both_events():
+    """Touch and go on a loaded machine: the disarm's heartbeat and the re-arming's can both
+    arrive between two ticks. Both are events; while flying, the disarm fails the vehicle."""
+    links = [WatchedLink(1), WatchedLink(2)]
+    loop, events = _loop(links)
+    loop._watch_autopilots(0.0)
+    loop.flying.update({1})                  # 2 landed and takes off again
+    for link in links:
+        link.telemetry.arming_changes += 2   # disarmed, then armed: the flag reads the same
+    loop._watch_autopilots(1.0)
+    arming = [(k, f["vehicle"]) for k, f in events if k in ("armed", "disarmed")]
+    assert arming == [("disarmed", 1), ("armed", 1), ("disarmed", 2), ("armed", 2)]
+    assert [f["vehicle"] for k, f in events if k == "unexpected_disarm"] == [1]
+    loop._watch_autopilots(2.0)              # nothing new: no more events
+    assert len([k for k, _ in events if k in ("armed", "disarmed")]) == 4
+
+
 # ---- failsafe parameters ------------------------------------------------------------------
 class ParamLink(FakeLink):
     """Answers PARAM_REQUEST_READ / PARAM_SET like the autopilot's parameter store."""

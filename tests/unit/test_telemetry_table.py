@@ -48,3 +48,16 @@ def test_a_links_handlers_write_its_row_of_the_loops_table():
     np.testing.assert_allclose(table.vel_ned_m_s[1], [0.1, 0.2, 0.3], rtol=1e-6)
     assert table.custom_mode[1] == 6 << 16 and link.telemetry.armed and link.link_up()
     assert table.heartbeat_t_s[0] == -math.inf              # the other row is untouched
+
+
+def test_each_heartbeat_that_flips_the_armed_flag_counts_once():
+    link = VehicleLink(VehicleSettings(3, "udpout:127.0.0.1:9"), None,  # type: ignore[arg-type]
+                       now_s=lambda: 5.0)
+    table = TelemetryTable.bind([link.telemetry])
+    autopilot = mav.MAVLink(None, srcSystem=3, srcComponent=mav.MAV_COMP_ID_AUTOPILOT1)
+    armed = mav.MAV_MODE_FLAG_SAFETY_ARMED
+    for base_mode in (0, armed, armed, 0, armed):
+        msg = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4,
+                                            base_mode, 0, mav.MAV_STATE_ACTIVE, 3)
+        link._on_message(autopilot.decode(bytearray(msg.pack(autopilot))))
+    assert table.arming_changes[0] == link.telemetry.arming_changes == 3

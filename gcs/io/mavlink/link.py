@@ -74,6 +74,8 @@ class Telemetry:
     """The last 20 (severity, text)."""
     statustext_count: Column = Column("int")
     """STATUSTEXTs received so far (the list keeps the last 20)."""
+    arming_changes: Column = Column("int")
+    """Heartbeats so far whose armed flag changed (arming and disarming alike)."""
     origin_geo: tuple[float, float, float] | None = None
     """GPS_GLOBAL_ORIGIN (lat_deg, lon_deg, alt_m AMSL): the origin of LOCAL_POSITION_NED."""
     global_t_s: float = -math.inf
@@ -151,6 +153,7 @@ class VehicleLink:
         if not was_up:
             self._log_connect(last_s)
         if t.armed != was_armed:
+            t.arming_changes += 1
             log.info("vehicle %d: %s", self.sys_id, "armed" if t.armed else "disarmed",
                      extra={"vehicle": self.sys_id, "armed": t.armed})
 

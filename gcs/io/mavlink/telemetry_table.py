@@ -37,6 +37,9 @@ class TelemetryTable:
         self.base_mode = np.zeros(n, np.int64)
         self.custom_mode = np.zeros(n, np.int64)
         self.statustext_count = np.zeros(n, np.int64)
+        self.arming_changes = np.zeros(n, np.int64)
+        """Heartbeats whose armed flag differed from the one before: a watcher that polls
+        between two of them (a disarm and the next arming) still sees both."""
 
     @property
     def armed(self) -> np.ndarray:
@@ -44,7 +47,8 @@ class TelemetryTable:
         return (self.base_mode & SAFETY_ARMED) != 0
 
     COLUMNS = ("heartbeat_t_s", "position_t_s", "pos_ned_m", "vel_ned_m_s", "landed_state",
-               "landed_state_t_s", "base_mode", "custom_mode", "statustext_count")
+               "landed_state_t_s", "base_mode", "custom_mode", "statustext_count",
+               "arming_changes")
 
     @classmethod
     def bind(cls, telemetries: Sequence[_Bindable]) -> TelemetryTable:
