@@ -188,13 +188,13 @@ class ControlLoop:
                                     guidance=guidance_law_for(params))
         self.controller = controller
         """The per-tick logic shared with the lockstep simulation (gcs/control); the DRCA
-        kernel is compiled now, not in a tick, as is the state fusion's (below; the setpoint
-        encoder's when the links are entered). ``serve`` passes its fleet controller over
-        every configured vehicle (``Controller`` is that class with one mission's run)."""
+        kernel is compiled now, not in a tick (the fusion's and the setpoint encoder's were,
+        before the links opened: gcs.kernels.warm_up_tick). ``serve`` passes its fleet
+        controller over every configured vehicle (``Controller`` is that class with one
+        mission's run)."""
         self.metrics = self.controller.metrics
         fusion = StateFusion
         if params.kernel == "numba":
-            fusion_numba.warm_up()
             fusion = fusion_numba.CompiledStateFusion
         self.fusion = fusion(n, params.d_sep_m, telemetry_error_m=settings.fleet.telemetry_error_m)
         """Which state each vehicle flies on (gcs.core.fleet_state); compiled with the DRCA

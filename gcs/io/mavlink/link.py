@@ -26,7 +26,6 @@ from gcs.io.mavlink.autopilots import Autopilot, adapter_for, unhealthy_bits
 from gcs.io.mavlink.telemetry_table import SAFETY_ARMED, Column
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mavlink.transport import LinkStats, Route, Transport
-from gcs.kernels import setpoint_numba
 from gcs.kernels.setpoint_numba import SIZE as FRAME_SIZE
 from gcs.kernels.setpoint_numba import encode_send
 from gcs.settings import VehicleSettings, parse_peer
@@ -120,7 +119,6 @@ class VehicleLink:
         self._heartbeat_event = asyncio.Event()
 
     async def __aenter__(self) -> VehicleLink:
-        setpoint_numba.warm_up()    # the first setpoint must not wait for a compile (preflight)
         peer = self.vehicle.peer
         self._route = self.transport.attach(
             self.sys_id, self._on_message, self.stats,
