@@ -1,8 +1,8 @@
 """The daemon's setpoint send path at one tick: the compiled encoder-sender against the path it
 replaced, side by side, to N real udpout transports over loopback.
 
-* compiled: gcs.io.mavlink.link.send_velocities (gcs/kernels/setpoint_numba.py encodes every
-  frame and writes each to its transport's socket in one call; one .tlog write);
+* compiled: the loop's gcs.io.mavlink.setpoints.SetpointSender (gcs/kernels/setpoint_numba.py
+  encodes every frame and writes each to its transport's socket in one call; one .tlog write);
 * reference: the numpy encoder (drca_common.setpoint_frames.velocity_frames, each codec's
   sequence number taken per link) and one ``Transport.send_frame`` per frame (asyncio's
   ``sendto`` and one .tlog record each): the daemon's path until 2026-12-24;
@@ -33,7 +33,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench.report import publish, sizes_and_write
 from drca_common.setpoint_frames import velocity_frames
-from gcs.io.mavlink.link import VehicleLink, send_velocities
+from gcs.io.mavlink.link import VehicleLink
+from gcs.io.mavlink.setpoints import SetpointSender
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mavlink.transport import Transports
 from gcs.kernels.setpoint_numba import encode_send
@@ -94,7 +95,8 @@ async def measure(n: int) -> dict[str, float]:
                 fds = np.array([link.transport.direct_fd for link in links])
                 ids = np.array([link.frame_ids for link in links]).T
                 seq = np.zeros(n, np.int64)
-                paths = {"compiled": lambda: send_velocities(links, vel),
+                sender, rows = SetpointSender(links), np.arange(n)
+                paths = {"compiled": lambda: sender.send(rows, vel),
                          "reference": lambda: reference(links, vel),
                          "syscalls": lambda: encode_send(fds, seq, *ids, vel)}
                 times: dict[str, list[float]] = {name: [] for name in paths}
@@ -121,7 +123,7 @@ def main() -> None:
         f"Command: `.venv/bin/python bench/setpoint_send.py --sizes {','.join(map(str, sizes))} "
         f"--write BENCHMARKS.md` (Python {platform.python_version()}, numpy {np.__version__}). "
         "One tick's velocity setpoints to N udpout transports over loopback, each datagram "
-        "read by an asyncio reader in a child process; compiled (send_velocities: "
+        "read by an asyncio reader in a child process; compiled (SetpointSender: "
         "gcs/kernels/setpoint_numba.py), reference (numpy frames and one Transport.send_frame "
         "each: the path before), syscalls (the N send calls alone); interleaved, "
         f"{GAP_S * 1e3:g} ms apart, medians of {ROUNDS - ROUNDS // 10} rounds.", "",

@@ -111,14 +111,57 @@ def _refuse_unsigned(_mav: mav.MAVLink, _msg_id: int) -> bool:
     return False
 
 
+class SeqCounters:
+    """The outgoing sequence numbers of several codecs, one int64 each in :attr:`seq`, so that
+    a batch encoder (gcs.io.mavlink.setpoints) reads and advances them all at once."""
+
+    def __init__(self, capacity: int = 1024) -> None:
+        self.seq = np.zeros(capacity, np.int64)
+        self.used = 0
+
+    def take_row(self) -> int | None:
+        """A row of its own for one more codec (None when full: that codec counts alone)."""
+        if self.used == len(self.seq):
+            return None
+        self.used += 1
+        return self.used - 1
+
+
+class _CountedNode(mav.MAVLink):  # type: ignore[misc]
+    """pymavlink's node with its ``seq`` kept in a row of a :class:`SeqCounters`."""
+
+    def __init__(self, counters: SeqCounters, row: int, *args: object, **kwargs: object) -> None:
+        self._counters, self._row = counters.seq, row
+        super().__init__(*args, **kwargs)
+
+    @property
+    def seq(self) -> int:
+        return int(self._counters[self._row])
+
+    @seq.setter
+    def seq(self, value: int) -> None:
+        self._counters[self._row] = value
+
+
 class Codec:
-    """Encoder and decoder for one node (system id, component: 1 = autopilot, 190 = GCS)."""
+    """Encoder and decoder for one node (system id, component: 1 = autopilot, 190 = GCS).
+
+    ``counters``: keep the outgoing sequence number in a row of these (``seq_row``)."""
 
     def __init__(self, sys_id: int, signing_key: bytes | None = None,
                  initial_timestamp: int | None = None,
                  component: int = mav.MAV_COMP_ID_AUTOPILOT1,
-                 decode_ids: frozenset[int] | None = None) -> None:
-        self.mav = mav.MAVLink(None, srcSystem=sys_id, srcComponent=component)
+                 decode_ids: frozenset[int] | None = None,
+                 counters: SeqCounters | None = None) -> None:
+        row = None if counters is None else counters.take_row()
+        self.seq_row: tuple[SeqCounters, int] | None = None
+        """(counters, row) holding this codec's sequence number, or None (its own)."""
+        if counters is None or row is None:
+            self.mav = mav.MAVLink(None, srcSystem=sys_id, srcComponent=component)
+        else:
+            self.seq_row = (counters, row)
+            self.mav = _CountedNode(counters, row, None, srcSystem=sys_id,
+                                    srcComponent=component)
         self.mav.robust_parsing = True
         self.stats = CodecStats()
         self.decode_ids = decode_ids if signing_key is None else None

@@ -34,7 +34,8 @@ from gcs.core.params import DrcaParams
 from gcs.errors import GcsError
 from gcs.io.geo import to_fleet
 from gcs.io.mavlink.autopilots import IN_AIR, ON_GROUND
-from gcs.io.mavlink.link import VehicleLink, send_velocities
+from gcs.io.mavlink.link import VehicleLink
+from gcs.io.mavlink.setpoints import SetpointSender
 from gcs.io.mavlink.telemetry_table import NO_LANDED_STATE, TelemetryTable
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
@@ -181,6 +182,8 @@ class ControlLoop:
         count, one row each (the links' receive handlers write it; the snapshot and the
         autopilot watch read it as arrays)."""
         self._link_timeout_s = np.array([link.link_timeout_s for link in links], float)
+        self.sender = SetpointSender(links)
+        """The tick's velocity setpoints, all in one compiled call."""
         if controller is None:
             assert mission is not None
             controller = Controller(mission, params, command_path=settings.command_path,
@@ -406,8 +409,7 @@ class ControlLoop:
         errors: list[tuple[int, Exception]] = []
         if out.path == "velocity":          # an insane row holds: a zero velocity
             batch = np.where(sane[rows, None], vel[rows], 0.0)
-            errors = [(int(rows[k]), exc) for k, exc in
-                      send_velocities([self.links[i] for i in rows], batch)]
+            errors = [(int(rows[k]), exc) for k, exc in self.sender.send(rows, batch)]
         else:
             for i in rows:
                 try:

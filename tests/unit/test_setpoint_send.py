@@ -1,4 +1,4 @@
-"""The fleet's setpoint send path (gcs.io.mavlink.link.send_velocities) over real loopback
+"""The fleet's setpoint send path (gcs.io.mavlink.setpoints.send_velocities) over real loopback
 sockets: udpout frames written by the compiled kernel, a udpin vehicle's through its transport
 to its locked peer, a refused write falling back to asyncio's path, a signed link through
 pymavlink; each frame once on the wire and once in the .tlog, with its codec's sequence."""
@@ -15,7 +15,8 @@ from pymavlink.dialects.v20 import common as mav
 
 from drca_common.mavlink_codec import Codec
 from drca_common.setpoint_frames import velocity_frames
-from gcs.io.mavlink.link import VehicleLink, send_velocities
+from gcs.io.mavlink.link import VehicleLink
+from gcs.io.mavlink.setpoints import SetpointSender, send_velocities
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mavlink.transport import Transports
 from gcs.settings import VehicleSettings
@@ -102,7 +103,8 @@ async def test_udpout_udpin_and_signed_setpoints_each_leave_once_and_are_logged(
 async def test_a_failed_write_goes_through_asyncio_and_a_closed_socket_is_never_written():
     """The kernel's write fails (here: a descriptor that is no socket, EBADF): that frame
     leaves through asyncio's path, once, in sequence. Once the transport closes, its
-    descriptor (another file's, perhaps, soon) is no longer written to."""
+    descriptor (another file's, perhaps, soon) is no longer written to: the loop's one sender
+    sees each change of socket at its next send."""
     live = _udp()
     endpoint = f"udpout:127.0.0.1:{live.getsockname()[1]}"
     async with Transports(255, None, None) as pool:
@@ -110,18 +112,47 @@ async def test_a_failed_write_goes_through_asyncio_and_a_closed_socket_is_never_
                            now_s=time.monotonic)
         await link.__aenter__()
         transport, vel = link.transport, np.zeros((1, 3))
-        assert send_velocities([link], vel) == []
+        sender, row = SetpointSender([link]), np.array([0])
+        assert sender.send(row, vel) == []
         real_fd, transport.direct_fd = transport.direct_fd, 1 << 20     # EBADF in the kernel
-        assert send_velocities([link], vel) == []
+        assert sender.send(row, vel) == []
         transport.direct_fd = real_fd
         assert [live.recv(300)[4] for _ in range(2)] == [0, 1]            # seq, in order
         assert (link.stats.sent, transport.stats.socket_errors) == (2, 0)
         transport._transport.close()                  # asyncio closes it (a fatal error)
         await asyncio.sleep(0)
         assert transport.direct_fd == -1
-        assert send_velocities([link], vel) == []      # asyncio's closed transport drops it
+        assert sender.send(row, vel) == []             # asyncio's closed transport drops it
         live.settimeout(0.05)
         with pytest.raises(TimeoutError):
             live.recv(300)
         await link.__aexit__()
     live.close()
+
+
+async def test_a_tick_takes_every_codecs_sequence_number_at_once_in_step_with_its_other_frames():
+    """One Transports keeps its codecs' sequence numbers in one array: the sender takes and
+    advances a tick's together, and a heartbeat packed by pymavlink in between continues the
+    same vehicle's sequence (a gap or a repeat would read as loss to the autopilot)."""
+    socks = [_udp() for _ in range(3)]
+    async with Transports(255, None, None) as pool:
+        links = []
+        for sys_id, sock in enumerate(socks, start=1):
+            endpoint = f"udpout:127.0.0.1:{sock.getsockname()[1]}"
+            links.append(VehicleLink(VehicleSettings(sys_id, endpoint),
+                                     await pool.get(endpoint, "v"), now_s=time.monotonic))
+            await links[-1].__aenter__()
+        assert all(link.transport.codec.seq_row[0] is pool.seq_counters for link in links)
+        links[2].transport.codec.mav.seq = 254          # wraps at 256
+        sender, vel = SetpointSender(links), np.zeros((3, 3))
+        assert sender.send(np.arange(3), vel) == []
+        links[0].send_heartbeat()
+        assert sender.send(np.array([0, 2]), vel[:2]) == []
+        got = [[frame[4] for frame in (sock.recv(300) for _ in range(n))]
+               for sock, n in zip(socks, (3, 1, 2), strict=True)]
+        assert got == [[0, 1, 2], [0], [254, 255]]
+        assert [link.transport.codec.mav.seq for link in links] == [3, 1, 0]
+        for link in links:
+            await link.__aexit__()
+    for sock in socks:
+        sock.close()

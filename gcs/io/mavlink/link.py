@@ -23,11 +23,9 @@ from pymavlink.dialects.v20 import common as mav
 
 from gcs.errors import CommandRejected, LinkTimeout
 from gcs.io.mavlink.autopilots import Autopilot, adapter_for, unhealthy_bits
+from gcs.io.mavlink.setpoints import send_velocities
 from gcs.io.mavlink.telemetry_table import SAFETY_ARMED, Column
-from gcs.io.mavlink.tlog import TlogWriter
-from gcs.io.mavlink.transport import LinkStats, Route, Transport
-from gcs.kernels.setpoint_numba import SIZE as FRAME_SIZE
-from gcs.kernels.setpoint_numba import encode_send
+from gcs.io.mavlink.transport import LinkStats, Route, Transport, layout_changed
 from gcs.settings import VehicleSettings, parse_peer
 
 #: SET_POSITION_TARGET_LOCAL_NED mask (bits set = ignore; velocity setpoints: see
@@ -107,7 +105,7 @@ class VehicleLink:
         self.vehicle = vehicle
         self.sys_id = vehicle.system_id
         self.transport = transport
-        self._route: Route | None = None
+        self._route = None
         self._now_s = now_s
         self.link_timeout_s = link_timeout_s
         self.telemetry = Telemetry()
@@ -117,6 +115,16 @@ class VehicleLink:
         (the transport's codec's, set when the link is entered)."""
         self._acks: dict[int, asyncio.Future[int]] = {}
         self._heartbeat_event = asyncio.Event()
+
+    @property
+    def _route(self) -> Route | None:
+        """The route on the transport while the link is entered, else None."""
+        return self._entered_route
+
+    @_route.setter
+    def _route(self, route: Route | None) -> None:
+        self._entered_route = route
+        layout_changed()
 
     async def __aenter__(self) -> VehicleLink:
         peer = self.vehicle.peer
@@ -382,84 +390,3 @@ _HANDLERS: dict[str, Callable[[VehicleLink, mav.MAVLink_message], None]] = {
 DECODED_MSG_IDS: frozenset[int] = frozenset(
     getattr(mav, f"MAVLINK_MSG_ID_{name}") for name in _HANDLERS)
 """The messages a vehicle link reads: the transports decode these and pass the rest on raw."""
-
-
-def send_velocities(links: list[VehicleLink], vel_ned_m_s: np.ndarray
-                    ) -> list[tuple[int, Exception]]:
-    """Velocity setpoints to several vehicles, (K, 3) [m/s; NED] one row per link (the 50 Hz
-    hot path). Every unsigned frame, across transports, is encoded in one compiled call
-    (gcs.kernels.setpoint_numba; each transport's codec gives its sequence numbers) that also
-    writes those of transports with a ``direct_fd`` (udpout); the others leave through their
-    transport, as does a frame whose direct write failed (EAGAIN: asyncio queues it); a signed
-    link's frame packs through pymavlink. A direct frame may overtake frames asyncio has
-    queued on the same socket (UDP keeps no order anyway). Returns (row, error) for every
-    vehicle whose setpoint failed: one vehicle's failure never stops the others'."""
-    errors: list[tuple[int, Exception]] = []
-    rows: list[int] = []
-    batch: list[VehicleLink] = []
-    fds: list[int] = []
-    for k, link in enumerate(links):            # kept lean: 100 vehicles at 50 Hz
-        link.stats.setpoints += 1
-        if link._route is None:                 # not entered (or left): nowhere to send
-            continue
-        fd = link.transport.direct_fd
-        if fd < 0 and not _through_transport(link, k, vel_ned_m_s[k], errors):
-            continue
-        rows.append(k)
-        batch.append(link)
-        fds.append(fd)
-    if not rows:
-        return errors
-    seq = np.array([link.transport.codec.take_seq() for link in batch])
-    src, comp, target = np.array([x for link in batch for x in link.frame_ids]).reshape(-1, 3).T
-    frames, written = encode_send(np.array(fds), seq, src, comp, target, vel_ned_m_s[rows])
-    left = written == FRAME_SIZE
-    tlogs: list[TlogWriter | None] = []
-    for j, (link, direct) in enumerate(zip(batch, left.tolist(), strict=True)):
-        if direct:
-            link.stats.sent += 1
-            tlogs.append(link.transport.tlog)
-            continue
-        try:                                    # no socket, or its write failed
-            assert link._route is not None
-            if link.transport.send_frame(link._route, frames[j].tobytes()):
-                link.stats.sent += 1
-        except Exception as exc:
-            errors.append((rows[j], exc))
-    _log_direct(tlogs, frames[left])
-    return errors
-
-
-def _through_transport(link: VehicleLink, k: int, vel_ned_m_s: np.ndarray,
-                       errors: list[tuple[int, Exception]]) -> bool:
-    """A setpoint to a link without a direct socket: dropped (counted) if it cannot leave,
-    signed and sent now, or (True) to be encoded with the batch and sent by its transport."""
-    transport, route = link.transport, link._route
-    assert route is not None
-    try:
-        if not transport.can_send(route):
-            return False
-        codec = transport.codec
-        if codec.signs:
-            msg = codec.velocity_message(link.sys_id, vel_ned_m_s)
-            if transport.send_frame(route, codec.encode_one(msg)):
-                link.stats.sent += 1
-            return False
-    except Exception as exc:
-        errors.append((k, exc))
-        return False
-    return True
-
-
-def _log_direct(tlogs: list[TlogWriter | None], frames: np.ndarray) -> None:
-    """The .tlog records of the frames written directly, one ``write_frames`` per log (one,
-    the Transports', in the daemon)."""
-    if not tlogs:
-        return
-    first = tlogs[0]
-    if all(tlog is first for tlog in tlogs):
-        if first is not None:
-            first.write_frames(frames)
-        return
-    for tlog in {id(t): t for t in tlogs if t is not None}.values():
-        tlog.write_frames(frames[[t is tlog for t in tlogs]])

@@ -42,7 +42,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
 
-from drca_common.mavlink_codec import Codec, CodecStats
+from drca_common.mavlink_codec import Codec, CodecStats, SeqCounters
 from gcs.errors import ConfigError, LinkError
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.settings import parse_endpoint
@@ -133,6 +133,20 @@ def unsigned_warning(endpoints: dict[int, str], signed: bool) -> str | None:
             f"reach them can command the vehicles: set gcs.signing_key (docs/daemon.md)")
 
 
+_layout_version = 0
+
+
+def layout_version() -> int:
+    """Changes so far, in this process, to where frames go: a transport's ``direct_fd`` or a
+    link's route (gcs.io.mavlink.setpoints rebuilds its per-link arrays when it moved)."""
+    return _layout_version
+
+
+def layout_changed() -> None:
+    global _layout_version
+    _layout_version += 1
+
+
 class Transport:
     """One endpoint's socket or connections, shared by the routes attached to it."""
 
@@ -150,11 +164,20 @@ class Transport:
         self.last_error: str | None = None
         self._sys_id = codec.mav.srcSystem
         self._comp_id = codec.mav.srcComponent
-        self.direct_fd = -1
+        self._direct_fd = -1
+
+    @property
+    def direct_fd(self) -> int:
         """While >= 0: the descriptor of a connected datagram socket to the one peer that
         unsigned frames may be written to directly, bypassing asyncio (the setpoint path:
-        gcs.io.mavlink.link.send_velocities); -1 before it opens, once it closes (the
-        descriptor may be another file's by then), and on every other kind of transport."""
+        gcs.io.mavlink.setpoints); -1 before it opens, once it closes (the descriptor may be
+        another file's by then), and on every other kind of transport."""
+        return self._direct_fd
+
+    @direct_fd.setter
+    def direct_fd(self, fd: int) -> None:
+        self._direct_fd = fd
+        layout_changed()
 
     # ---- routes ----------------------------------------------------------------------------
     def attach(self, sys_id: int, deliver: Callable[[mav.MAVLink_message], None],
@@ -503,8 +526,12 @@ class Transports:
         self._decode_ids = decode_ids
         """Message ids decoded in full (None: all); others are delivered as RawFrames."""
         self._open: dict[tuple[str, str, int], Transport] = {}
+        self.seq_counters = SeqCounters()
+        """The sequence numbers of the transports' codecs, in one array (the setpoint
+        sender takes a tick's at once)."""
 
     def _codec(self) -> Codec:
+        """A connection's decoder (it sends nothing)."""
         return Codec(self._sys_id, self._key, component=MAV_COMP_ID_MISSIONPLANNER,
                      decode_ids=self._decode_ids)
 
@@ -519,7 +546,9 @@ class Transports:
                                   f"{found.endpoint}, not {port}")
             return found
         args = (endpoint, host, port)
-        kwargs: dict[str, Any] = {"codec": self._codec(), "new_decoder": self._codec,
+        codec = Codec(self._sys_id, self._key, component=MAV_COMP_ID_MISSIONPLANNER,
+                      decode_ids=self._decode_ids, counters=self.seq_counters)
+        kwargs: dict[str, Any] = {"codec": codec, "new_decoder": self._codec,
                                   "tlog": self.tlog}
         transport: Transport
         if self._make is not None:
