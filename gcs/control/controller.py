@@ -16,7 +16,7 @@ from gcs.control.tick import Avoider
 from gcs.core import drca
 from gcs.core.command import DrcaStep
 from gcs.core.params import DrcaParams
-from gcs.mission.executor import GuidanceLaw, guidance_law
+from gcs.mission.executor import NUMPY_KERNELS, ExecutorKernels
 from gcs.mission.model import Mission
 
 RUN_ID = "mission"
@@ -28,10 +28,10 @@ class Controller(FleetController):
 
     def __init__(self, mission: Mission, params: DrcaParams, *, command_path: str = "velocity",
                  avoid: Avoider | None = None, drca_step: DrcaStep = drca.step,
-                 guidance: GuidanceLaw = guidance_law) -> None:
+                 executor_kernels: ExecutorKernels = NUMPY_KERNELS) -> None:
         super().__init__([v.sys_id for v in mission.vehicles], params,
                          command_path=command_path, avoid=avoid, drca_step=drca_step,
-                         guidance=guidance)
+                         executor_kernels=executor_kernels)
         self.mission = mission
         self.run: FleetRun = self.start_run(RUN_ID, mission, go=False, metrics=self.metrics)
         self.outcome = self.run.outcome

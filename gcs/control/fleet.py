@@ -32,7 +32,7 @@ from gcs.core.fleet_state import airborne
 from gcs.core.params import DrcaParams
 from gcs.core.remote_fleet import Obstacles
 from gcs.core.separation import SeparationTracker
-from gcs.mission.executor import GuidanceLaw, MissionExecutor, guidance_law
+from gcs.mission.executor import NUMPY_KERNELS, ExecutorKernels, MissionExecutor
 from gcs.mission.model import Command, Mission
 
 #: Gain of the idle hold on its position error [1/s], and its climb/descent limit [m/s] (the
@@ -77,14 +77,15 @@ class FleetController:
 
     def __init__(self, ids: list[int], params: DrcaParams, *, command_path: str = "velocity",
                  avoid: Avoider | None = None, drca_step: DrcaStep = drca.step,
-                 guidance: GuidanceLaw = guidance_law) -> None:
+                 executor_kernels: ExecutorKernels = NUMPY_KERNELS) -> None:
         n = len(ids)
         self.ids, self.params, self.command_path = list(ids), params, command_path
         self._avoid = avoid or self._command_path
         """The avoidance method: the command path by default (lockstep may fly ORCA)."""
         self._drca_step = drca_step
-        self._guidance = guidance
-        """Every run's executor's guidance law (the numpy reference or its compiled twin)."""
+        self._executor_kernels = executor_kernels
+        """Every run's executor's guidance law and command-completion test (the numpy
+        references or their compiled twins)."""
         self._border: Obstacles | None = None
         """While a tick runs with obstacles (other shards' vehicles): them."""
         self.runs: dict[str, FleetRun] = {}
@@ -122,7 +123,7 @@ class FleetController:
             raise ValueError(f"run {run_id}: vehicle(s) {busy} are in another run")
         run = FleetRun(run_id, mission, rows,
                        MissionExecutor(mission, s_max_m_s=self.params.s_max_m_s,
-                                       law=self._guidance),
+                                       kernels=self._executor_kernels),
                        metrics or SeparationTracker(len(self.ids), self.params.d_sep_m,
                                                     radius_m=self.params.gamma_m), go=go)
         self.runs[run_id] = run

@@ -20,7 +20,7 @@ from gcs.core import drca
 from gcs.core.command import DrcaStep
 from gcs.core.params import DrcaParams
 from gcs.mission import executor
-from gcs.mission.executor import GuidanceLaw
+from gcs.mission.executor import ExecutorKernels
 
 log = logging.getLogger(__name__)
 
@@ -52,14 +52,15 @@ def warm_up_tick() -> None:
         kernel.warm_up()
 
 
-def guidance_law_for(params: DrcaParams) -> GuidanceLaw:
-    """The mission executor's guidance law ``params.kernel`` names: the numpy reference, or
-    (numba) gcs/kernels/guidance_numba.py, compiled and ready to tick."""
+def executor_kernels_for(params: DrcaParams) -> ExecutorKernels:
+    """The mission executor's guidance law and command-completion test ``params.kernel``
+    names: the numpy references, or (numba) gcs/kernels/guidance_numba.py's, compiled and
+    ready to tick."""
     if params.kernel == "numpy":
-        return executor.guidance_law
+        return executor.NUMPY_KERNELS
     from gcs.kernels import guidance_numba
     guidance_numba.warm_up()
-    return guidance_numba.guidance_law
+    return guidance_numba.KERNELS
 
 
 def drca_step_for(params: DrcaParams) -> DrcaStep:

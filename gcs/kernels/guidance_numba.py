@@ -1,13 +1,16 @@
-"""The mission executor's guidance law compiled with numba: ``gcs.mission.executor.guidance_law``
-in one loop over the vehicles.
+"""The mission executor's per-tick array functions compiled with numba: its guidance law
+(``gcs.mission.executor.guidance_law``) and command-completion test (``command_done``), each in
+one loop over the vehicles.
 
-The numpy function is the reference (tests/property/test_guidance_kernel.py: the same v_d and
-carrot, to the bit, on random executor states); at 100 vehicles in the daemon's tick its
-30-odd numpy calls were 0.08-0.10 ms (docs/daemon.md). Each row depends on its own row only,
-so the loop does per row what the reference does per column, with the same float operations in
-the same order (numpy's hypot, sign, minimum and clip are libm's hypot, a sign, and NaN-keeping
-comparisons here). The fleet controller hands it to every run's executor where the DRCA kernel
-is numba (``drca.kernel``); compiled code is cached in ``$NUMBA_CACHE_DIR``
+The numpy functions are the references (tests/property/test_guidance_kernel.py: the same v_d
+and carrot, to the bit, and the same done and late, on random executor states); at 100
+vehicles in the daemon's tick the guidance law's 30-odd numpy calls were 0.08-0.10 ms, and the
+completion test's 15 a third of the sequencing's 0.085 ms (docs/daemon.md). Each row depends
+on its own row only, so a loop does per row what the reference does per column, with the same
+float operations in the same order (numpy's hypot, sign, minimum and clip are libm's hypot, a
+sign, and NaN-keeping comparisons here; a row's norm is the same three squares summed left to
+right). The fleet controller hands :data:`KERNELS` to every run's executor where the DRCA
+kernel is numba (``drca.kernel``); compiled code is cached in ``$NUMBA_CACHE_DIR``
 (gcs/kernels/__init__.py).
 """
 
@@ -20,7 +23,8 @@ import numpy as np
 
 from gcs.mission import executor
 
-_TAKEOFF, _GOTO, _LAND = executor._TAKEOFF, executor._GOTO, executor._LAND
+_TAKEOFF, _GOTO, _ARRIVE, _HOLD, _LAND = (executor._TAKEOFF, executor._GOTO, executor._ARRIVE,
+                                          executor._HOLD, executor._LAND)
 
 
 @numba.njit(cache=True)
@@ -82,8 +86,52 @@ def guidance_law(t_s: float, law: np.ndarray, air: np.ndarray, speed: np.ndarray
     return vel, carrot
 
 
+@numba.njit(cache=True)
+def _done(t_s, law, pos, ground, t_start_s, speed, length_m, carrot, radius_m, target_d_m,
+          duration_s, timeout_s, tol_m, eps_s, done, late):
+    for i in range(law.shape[0]):
+        elapsed_s = t_s - t_start_s[i]
+        d0, d1, d2 = pos[i, 0] - carrot[i, 0], pos[i, 1] - carrot[i, 1], pos[i, 2] - carrot[i, 2]
+        arrived = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) <= radius_m[i]
+        code = law[i]
+        if code == _TAKEOFF:
+            done[i] = not ground[i] and abs(pos[i, 2] - target_d_m[i]) <= tol_m
+        elif code == _GOTO:
+            done[i] = speed[i] * elapsed_s >= length_m[i] - speed[i] * eps_s
+        elif code == _ARRIVE:
+            done[i] = arrived
+        elif code == _HOLD:
+            done[i] = elapsed_s >= duration_s[i] - eps_s
+        elif code == _LAND:
+            done[i] = ground[i]
+        else:
+            done[i] = False
+        late[i] = code == _ARRIVE and not arrived and elapsed_s > timeout_s[i] + eps_s
+
+
+def command_done(t_s: float, law: np.ndarray, pos: np.ndarray, ground: np.ndarray,
+                 t_start_s: np.ndarray, speed: np.ndarray, length_m: np.ndarray,
+                 carrot: np.ndarray, radius_m: np.ndarray, target_d_m: np.ndarray,
+                 duration_s: np.ndarray, timeout_s: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`gcs.mission.executor.command_done`, compiled (same arguments, same results)."""
+    n = len(law)
+    done, late = np.empty(n, np.bool_), np.empty(n, np.bool_)
+    f64, c = np.float64, np.ascontiguousarray
+    _done(float(t_s), c(law, np.int64), c(pos, f64), c(ground, np.bool_), c(t_start_s, f64),
+          c(speed, f64), c(length_m, f64), c(carrot, f64), c(radius_m, f64),
+          c(target_d_m, f64), c(duration_s, f64), c(timeout_s, f64),
+          executor.TAKEOFF_ALT_TOL_M, executor._TIME_EPS_S, done, late)
+    return done, late
+
+
+KERNELS = executor.ExecutorKernels(guidance_law, command_done)
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) before the first tick."""
     one, three = np.zeros(1), np.zeros((1, 3))
     guidance_law(0.0, np.zeros(1, np.int64), np.ones(1, bool), one, one, three, three, one,
                  three, one, three, 1.0, 1.0, 0.5)
+    command_done(0.0, np.zeros(1, np.int64), three, np.ones(1, bool), one, one, one, three,
+                 one, one, one, one)

@@ -24,13 +24,15 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from gcs.errors import MissionParseError, MissionRuntimeError
 from gcs.mission import model as m
 
-__all__ = ["TAKEOFF_ALT_TOL_M", "Guidance", "GuidanceLaw", "MissionExecutor", "guidance_law"]
+__all__ = ["NUMPY_KERNELS", "TAKEOFF_ALT_TOL_M", "ExecutorKernels", "Guidance", "MissionExecutor",
+           "command_done", "guidance_law"]
 
 TAKEOFF_ALT_TOL_M = 0.05
 """A takeoff completes once the vehicle is airborne and within this of its target altitude [m]."""
@@ -74,10 +76,16 @@ _PHASES = ("idle", "takeoff", "goto", "goto", "hover", "land", "ground", "hover"
 _P_GROUND, _P_HOVER = 6, 7
 
 
-GuidanceLaw = Callable[..., tuple[np.ndarray, np.ndarray]]
-"""(t_s, law, airborne, speed, t_start, start, direction, length, carrot, target_d, pos, k_p,
-s_max, climb) -> (v_d (N, 3), carrot (N, 3)): :func:`guidance_law` or its compiled twin
-(gcs/kernels/guidance_numba.py)."""
+class ExecutorKernels(NamedTuple):
+    """The per-tick array functions of a :class:`MissionExecutor`: these numpy references
+    (:data:`NUMPY_KERNELS`) or their compiled twins (gcs/kernels/guidance_numba.py)."""
+
+    guidance: Callable[..., tuple[np.ndarray, np.ndarray]]
+    """(t_s, law, airborne, speed, t_start, start, direction, length, carrot, target_d, pos,
+    k_p, s_max, climb) -> (v_d (N, 3), carrot (N, 3)): :func:`guidance_law`."""
+    command_done: Callable[..., tuple[np.ndarray, np.ndarray]]
+    """(t_s, law, pos, ground, t_start, speed, length, carrot, radius, target_d, duration,
+    timeout) -> (done, late) (N,) bool: :func:`command_done`."""
 
 
 def guidance_law(t_s: float, law: np.ndarray, air: np.ndarray, speed: np.ndarray,
@@ -110,6 +118,29 @@ def guidance_law(t_s: float, law: np.ndarray, air: np.ndarray, speed: np.ndarray
     return vel, carrot
 
 
+def command_done(t_s: float, law: np.ndarray, pos: np.ndarray, ground: np.ndarray,
+                 t_start_s: np.ndarray, speed: np.ndarray, length_m: np.ndarray,
+                 carrot: np.ndarray, radius_m: np.ndarray, target_d_m: np.ndarray,
+                 duration_s: np.ndarray, timeout_s: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """(done, late), (N,) bool: each row's command is done at ``t_s``; its arrive timed out
+    (the mission fails). From each row's law code and the state its command set."""
+    elapsed_s = t_s - t_start_s
+    arrived = np.linalg.norm(pos - carrot, axis=1) <= radius_m
+    by_law = np.stack([                       # rows in the order of the law codes
+        np.zeros(len(ground), bool),                                          # none
+        ~ground & (np.abs(pos[:, 2] - target_d_m) <= TAKEOFF_ALT_TOL_M),      # takeoff
+        speed * elapsed_s >= length_m - speed * _TIME_EPS_S,                  # goto
+        arrived,                                                              # arrive
+        elapsed_s >= duration_s - _TIME_EPS_S,                                # hover, wait
+        ground])                                                              # land
+    late = (law == _ARRIVE) & ~arrived & (elapsed_s > timeout_s + _TIME_EPS_S)
+    return by_law[law, np.arange(len(law))], late
+
+
+NUMPY_KERNELS = ExecutorKernels(guidance_law, command_done)
+
+
 class _ArriveTimeout(Exception):
     def __init__(self, index: int, message: str) -> None:
         self.index, self.message = index, message
@@ -120,7 +151,7 @@ class MissionExecutor:
 
     def __init__(self, mission: m.Mission, *, s_max_m_s: float, arrive_radius_m: float = 0.3,
                  k_p_1_s: float = 1.0, climb_speed_m_s: float = 0.5,
-                 law: GuidanceLaw = guidance_law) -> None:
+                 kernels: ExecutorKernels = NUMPY_KERNELS) -> None:
         for name, value in (("s_max_m_s", s_max_m_s), ("arrive_radius_m", arrive_radius_m),
                             ("k_p_1_s", k_p_1_s), ("climb_speed_m_s", climb_speed_m_s)):
             if not (np.isfinite(value) and value > 0.0):
@@ -134,7 +165,7 @@ class MissionExecutor:
                         f"goto: speed {goto.speed_m_s:g} m/s exceeds s_max_m_s {s_max_m_s:g} m/s "
                         "(the carrot would outrun the vehicle)")
         self.mission = mission
-        self._law_fn = law
+        self._kernels = kernels
         self.sys_ids = mission.sys_ids
         self.drca_enabled = np.array([v.drca for v in mission.vehicles], dtype=bool)
         self.s_max_m_s, self.arrive_radius_m = float(s_max_m_s), float(arrive_radius_m)
@@ -159,7 +190,6 @@ class MissionExecutor:
         """arrive: radius [m] and timeout [s]."""
         self._target_d_m = np.zeros(n)
         """takeoff: the altitude climbed to [m; down]."""
-        self._rows = np.arange(n)
         self._queued = np.zeros(n, np.int64)
         """(N,) commands waiting in each vehicle's queue."""
         self._phase_codes = np.full(n, -1)
@@ -322,17 +352,10 @@ class MissionExecutor:
                    ) -> tuple[np.ndarray, np.ndarray]:
         """(done, late), (N,) bool: each vehicle's command is done at ``t_s``; its arrive timed
         out (the mission fails)."""
-        elapsed_s, speed = t_s - self._t_start_s, self._speed_m_s
-        arrived = np.linalg.norm(pos - self._carrot_ned_m, axis=1) <= self._radius_m
-        by_law = np.stack([                       # rows in the order of the law codes
-            np.zeros(len(ground), bool),                                          # none
-            ~ground & (np.abs(pos[:, 2] - self._target_d_m) <= TAKEOFF_ALT_TOL_M),  # takeoff
-            speed * elapsed_s >= self._length_m - speed * _TIME_EPS_S,            # goto
-            arrived,                                                              # arrive
-            elapsed_s >= self._duration_s - _TIME_EPS_S,                          # hover, wait
-            ground])                                                              # land
-        late = (self._law == _ARRIVE) & ~arrived & (elapsed_s > self._timeout_s + _TIME_EPS_S)
-        return by_law[self._law, self._rows], late
+        return self._kernels.command_done(
+            t_s, self._law, pos, ground, self._t_start_s, self._speed_m_s, self._length_m,
+            self._carrot_ned_m, self._radius_m, self._target_d_m, self._duration_s,
+            self._timeout_s)
 
     def _arrive_timeout(self, i: int, p: np.ndarray) -> _ArriveTimeout:
         cmd = self._tracks[i].cmd
@@ -371,7 +394,7 @@ class MissionExecutor:
     # -- guidance law ---------------------------------------------------------------------------
     def _guidance(self, t_s: float, pos: np.ndarray, actions: list[tuple[int, str]]) -> Guidance:
         law, air = self._law, self._airborne
-        vel, carrot = self._law_fn(t_s, law, air, self._speed_m_s, self._t_start_s,
+        vel, carrot = self._kernels.guidance(t_s, law, air, self._speed_m_s, self._t_start_s,
                                    self._start_ned_m, self._dir_ned, self._length_m,
                                    self._carrot_ned_m, self._target_d_m, pos, self.k_p_1_s,
                                    self.s_max_m_s, self.climb_speed_m_s)

@@ -37,7 +37,7 @@ from gcs.control.summary import run_summary
 from gcs.control.tick import Snapshot
 from gcs.core.command import CommandOutput, DrcaStep, apply_geofence, run_path
 from gcs.core.params import DrcaParams
-from gcs.kernels import drca_step_for, guidance_law_for
+from gcs.kernels import drca_step_for, executor_kernels_for
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import params_record, tick_record
 from gcs.mission.model import Mission
@@ -169,7 +169,7 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
                       drca_step)
 
     controller = Controller(mission, params, command_path=options.path, avoid=avoid,
-                            guidance=guidance_law_for(params))
+                            executor_kernels=executor_kernels_for(params))
     controller.start()
     delay_ticks = round(options.command_delay_s / tick_s)
     pending: list[Command] = []

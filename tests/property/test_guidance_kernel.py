@@ -1,7 +1,8 @@
-"""The compiled guidance law (gcs/kernels/guidance_numba.py) is the mission executor's numpy
-law (gcs.mission.executor.guidance_law), to the bit, on random executor states: every law code
-airborne or not, gotos before, at and past their end, landings at the ground, takeoffs above,
-below and at their altitude, saturated and unsaturated horizontal speeds and climbs."""
+"""The compiled guidance law and command-completion test (gcs/kernels/guidance_numba.py) are the
+mission executor's numpy ones (gcs.mission.executor.guidance_law, command_done), to the bit, on
+random executor states: every law code airborne or not, gotos before, at and past their end,
+landings at the ground, takeoffs above, below and at their altitude, saturated and unsaturated
+horizontal speeds and climbs, arrives inside, on and outside their radius."""
 
 from __future__ import annotations
 
@@ -10,7 +11,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from gcs.kernels.guidance_numba import command_done as compiled_done
 from gcs.kernels.guidance_numba import guidance_law as compiled
+from gcs.mission.executor import TAKEOFF_ALT_TOL_M
+from gcs.mission.executor import command_done as reference_done
 from gcs.mission.executor import guidance_law as reference
 
 #: Values on a 0.25 lattice (so a goto ends exactly, a takeoff is exactly at its altitude, a
@@ -45,6 +49,41 @@ def test_compiled_guidance_is_the_reference_to_the_bit(state):
     vel, carrot = compiled(*copies)
     np.testing.assert_array_equal(vel, vel_ref)
     np.testing.assert_array_equal(carrot, carrot_ref)
+    for before, after in zip(state, copies, strict=True):     # the executor's state untouched
+        if isinstance(before, np.ndarray):
+            np.testing.assert_array_equal(after, before)
+
+
+@st.composite
+def finishing_states(draw):
+    """An executor's arrays as command_done reads them: every law code, on the ground or
+    not, arrives inside, on and outside their radius and before, at and after their timeout,
+    gotos and holds before, at and past their end."""
+    n = draw(st.integers(1, 12))
+    def vec(shape, elements=VALUES):
+        return draw(arrays(float, shape, elements=elements))
+    timeout = np.where(draw(arrays(bool, n)), np.inf, np.abs(vec(n)))
+    duration = np.where(draw(arrays(bool, n)), np.inf, np.abs(vec(n)))
+    pos, carrot = vec((n, 3)), vec((n, 3))
+    on_radius = np.linalg.norm(pos - carrot, axis=1)             # exactly on the radius
+    radius = np.where(draw(arrays(bool, n)), on_radius, np.abs(vec(n)))
+    at_tolerance = pos[:, 2] + draw(st.sampled_from([-1.0, 1.0])) * TAKEOFF_ALT_TOL_M
+    target = np.where(draw(arrays(bool, n)), at_tolerance, vec(n))
+    return (draw(st.sampled_from([0.0, 0.5, 3.0, 10.0])),                    # t_s
+            draw(arrays(np.int64, n, elements=st.integers(0, 5))),          # law code
+            pos, draw(arrays(bool, n)),                                     # pos, ground
+            np.abs(vec(n)), np.abs(vec(n)), np.abs(vec(n)),                 # t_start, speed, len
+            carrot, radius, target, duration, timeout)
+
+
+@settings(max_examples=500, deadline=None)
+@given(finishing_states())
+def test_compiled_command_done_is_the_reference(state):
+    copies = [a.copy() if isinstance(a, np.ndarray) else a for a in state]
+    done_ref, late_ref = reference_done(*state)
+    done, late = compiled_done(*copies)
+    np.testing.assert_array_equal(done, done_ref)
+    np.testing.assert_array_equal(late, late_ref)
     for before, after in zip(state, copies, strict=True):     # the executor's state untouched
         if isinstance(before, np.ndarray):
             np.testing.assert_array_equal(after, before)
