@@ -501,8 +501,8 @@ class ControlLoop:
                 continue
             # transitions only: a heartbeat sent between the mode switch and the arming (PX4
             # reports them up to 1 s late) is neither a disarm nor a mode change; a disarm
-            # and a re-arm between two watches are a disarm all the same
-            if was_armed and (not tel.armed or changes >= 2):
+            # and a re-arm between two watches are the mission's (only a takeoff re-arms)
+            if was_armed and not tel.armed:
                 self._autopilot_failed(t_s, i, "unexpected_disarm",
                                        "disarmed by its autopilot while flying the mission")
             elif ap.in_offboard(was_mode) and not ap.in_offboard(tel.custom_mode):

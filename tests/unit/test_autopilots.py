@@ -278,17 +278,19 @@ def test_disarm_while_flying_is_unexpected_but_a_commanded_landing_is_not():
 
 def test_a_disarm_and_the_next_arming_between_two_watches_are_both_events():
     """Touch and go on a loaded machine: the disarm's heartbeat and the re-arming's can both
-    arrive between two ticks. Both are events; while flying, the disarm fails the vehicle."""
+    arrive between two ticks, the second after the takeoff made the vehicle flying again.
+    Both are events, and neither fails it (only the mission's takeoff re-arms)."""
     links = [WatchedLink(1), WatchedLink(2)]
     loop, events = _loop(links)
     loop._watch_autopilots(0.0)
-    loop.flying.update({1})                  # 2 landed and takes off again
+    loop.flying.update({1})                  # 1 has taken off again, 2 not yet
     for link in links:
         link.telemetry.arming_changes += 2   # disarmed, then armed: the flag reads the same
     loop._watch_autopilots(1.0)
     arming = [(k, f["vehicle"]) for k, f in events if k in ("armed", "disarmed")]
     assert arming == [("disarmed", 1), ("armed", 1), ("disarmed", 2), ("armed", 2)]
-    assert [f["vehicle"] for k, f in events if k == "unexpected_disarm"] == [1]
+    assert "unexpected_disarm" not in [k for k, _ in events]
+    assert not loop.state.autopilot_failures
     loop._watch_autopilots(2.0)              # nothing new: no more events
     assert len([k for k, _ in events if k in ("armed", "disarmed")]) == 4
 
