@@ -16,8 +16,8 @@ transport instead (asyncio's path, which queues or reports the error); 0: not se
 the caller's to send.
 
 Compiled code is cached like the DRCA kernels' (gcs/kernels/__init__.py sets
-``$NUMBA_CACHE_DIR``; ``python -m gcs.kernels`` fills it). gcs.io.mavlink.link's
-``send_velocities`` is its caller.
+``$NUMBA_CACHE_DIR``; ``python -m gcs.kernels`` fills it). gcs.io.mavlink.setpoints'
+``SetpointSender`` is its caller.
 """
 
 from __future__ import annotations

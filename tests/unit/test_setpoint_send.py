@@ -1,7 +1,7 @@
-"""The fleet's setpoint send path (gcs.io.mavlink.setpoints.send_velocities) over real loopback
-sockets: udpout frames written by the compiled kernel, a udpin vehicle's through its transport
-to its locked peer, a refused write falling back to asyncio's path, a signed link through
-pymavlink; each frame once on the wire and once in the .tlog, with its codec's sequence."""
+"""The fleet's setpoint send path (gcs.io.mavlink.setpoints) over real loopback sockets: udpout
+frames written by the compiled kernel, a udpin vehicle's through its transport to its locked
+peer, a refused write falling back to asyncio's path, a signed link through pymavlink; each
+frame once on the wire and once in the .tlog, with its codec's sequence."""
 
 from __future__ import annotations
 
