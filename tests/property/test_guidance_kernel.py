@@ -41,17 +41,20 @@ def states(draw):
             draw(st.sampled_from([0.25, 0.5])))                             # k_p, s_max, climb
 
 
+def _assert_twins(reference_fn, compiled_fn, state):
+    """Both outputs equal, element for element, and the executor's state untouched."""
+    copies = [a.copy() if isinstance(a, np.ndarray) else a for a in state]
+    for got, want in zip(compiled_fn(*copies), reference_fn(*state), strict=True):
+        np.testing.assert_array_equal(got, want)
+    for before, after in zip(state, copies, strict=True):
+        if isinstance(before, np.ndarray):
+            np.testing.assert_array_equal(after, before)
+
+
 @settings(max_examples=500, deadline=None)
 @given(states())
 def test_compiled_guidance_is_the_reference_to_the_bit(state):
-    copies = [a.copy() if isinstance(a, np.ndarray) else a for a in state]
-    vel_ref, carrot_ref = reference(*state)
-    vel, carrot = compiled(*copies)
-    np.testing.assert_array_equal(vel, vel_ref)
-    np.testing.assert_array_equal(carrot, carrot_ref)
-    for before, after in zip(state, copies, strict=True):     # the executor's state untouched
-        if isinstance(before, np.ndarray):
-            np.testing.assert_array_equal(after, before)
+    _assert_twins(reference, compiled, state)
 
 
 @st.composite
@@ -79,11 +82,4 @@ def finishing_states(draw):
 @settings(max_examples=500, deadline=None)
 @given(finishing_states())
 def test_compiled_command_done_is_the_reference(state):
-    copies = [a.copy() if isinstance(a, np.ndarray) else a for a in state]
-    done_ref, late_ref = reference_done(*state)
-    done, late = compiled_done(*copies)
-    np.testing.assert_array_equal(done, done_ref)
-    np.testing.assert_array_equal(late, late_ref)
-    for before, after in zip(state, copies, strict=True):     # the executor's state untouched
-        if isinstance(before, np.ndarray):
-            np.testing.assert_array_equal(after, before)
+    _assert_twins(reference_done, compiled_done, state)
