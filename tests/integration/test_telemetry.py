@@ -60,12 +60,14 @@ def _measured_rate_hz(arrivals: list[float]) -> float:
 
 async def test_head_on_mission_publishes_state_events_status(tmp_path):
     mission = load_mission(HEAD_ON)
-    daemon_ep = endpoint()
-    settings = daemon_zenoh(listen=daemon_ep, rate_hz=RATE_HZ)
-    daemon = asyncio.create_task(run_networked(mission, log_path=tmp_path / "r.mcap",
-                                               zenoh=settings, sitl_args=FAST_READY))
-    await asyncio.sleep(0.5)               # the daemon's session listens before sitl-mock is up
-    with listener("peer", connect=daemon_ep) as (session, rec):
+    listen_ep = endpoint()
+    # the listener first, the daemon connecting to it: its subscription is there before the
+    # daemon's first event (listening after the daemon came up, it missed events 1-2 once
+    # on a loaded clean-clone CI)
+    with listener("peer", listen=listen_ep) as (session, rec):
+        settings = daemon_zenoh(connect=listen_ep, rate_hz=RATE_HZ)
+        daemon = asyncio.create_task(run_networked(mission, log_path=tmp_path / "r.mcap",
+                                                   zenoh=settings, sitl_args=FAST_READY))
         await _wait_for(lambda: rec.alive(KEYS.daemon_token), 15, "the daemon's token")
         await _wait_for(lambda: len(rec.of(KEYS.state(1))) > 40, 20, "state samples")
         statuses = await asyncio.to_thread(query_status, session)
