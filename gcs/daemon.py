@@ -182,7 +182,7 @@ class ControlLoop:
         count, one row each (the links' receive handlers write it; the snapshot and the
         autopilot watch read it as arrays)."""
         self._link_timeout_s = np.array([link.link_timeout_s for link in links], float)
-        self.sender = SetpointSender(links)
+        self.sender = SetpointSender(links, now_s=self.clock.now_s)
         """The tick's velocity setpoints, all in one compiled call."""
         if controller is None:
             assert mission is not None
@@ -339,8 +339,7 @@ class ControlLoop:
             t_s, snap.pos_ned_m, snap.vel_ned_m_s, on_ground, fresh=snap.fresh & self.link_up,
             d_sep_m=snap.d_sep_m, excluded=self._excluded(), obstacles=obstacles))
         out = self.last_output = tick.command
-        self._send_setpoints(tick)
-        self.sent_s = self.clock.now_s()
+        self.sent_s = self._send_setpoints(tick)
         # what does not change this tick's setpoints comes after them: an alarm or a refusal
         # acts from the next tick on (the excluded set is taken before the step)
         for index, action in tick.actions:
@@ -393,24 +392,23 @@ class ControlLoop:
                     | self.state.autopilot_failures)
         return np.isin(self.ids, list(excluded)) if excluded else np.zeros(len(self.ids), bool)
 
-    def _send_setpoints(self, tick: TickOutput) -> None:
+    def _send_setpoints(self, tick: TickOutput) -> float:
+        """This tick's setpoints to the vehicles it may command; when the last one left [s;
+        loop clock]."""
         out, usable, sane = tick.command, tick.send, tick.sane
         for i in np.flatnonzero(usable & ~sane):
             self.rejected["setpoints"] += 1
             self._event_limited(self.state.t_s, "setpoint_refused", vehicle=self.ids[i],
                                 reason="non-finite or absurd: zero-velocity hold sent")
-        vel, acc = out.setpoint_vel_ned_m_s, out.setpoint_acc_ned_m_s2
-        if not self.frames_identity:     # fleet frame -> each vehicle's own (rotation only)
-            back = np.swapaxes(self.frame_rot_ne, 1, 2)
-            vel, acc = vel.copy(), acc.copy()
-            vel[:, :2] = np.einsum("nij,nj->ni", back, vel[:, :2])
-            acc[:, :2] = np.einsum("nij,nj->ni", back, acc[:, :2])
         rows = np.flatnonzero(usable)
         errors: list[tuple[int, Exception]] = []
         if out.path == "velocity":          # an insane row holds: a zero velocity
+            vel = self._in_vehicle_frames(out.setpoint_vel_ned_m_s)
             batch = np.where(sane[rows, None], vel[rows], 0.0)
             errors = [(int(rows[k]), exc) for k, exc in self.sender.send(rows, batch)]
+            sent_s = self.sender.sent_s
         else:
+            acc, vel = self._in_vehicle_frames(out.setpoint_acc_ned_m_s2), out.setpoint_vel_ned_m_s
             for i in rows:
                 try:
                     if sane[i]:
@@ -419,10 +417,20 @@ class ControlLoop:
                         self.links[i].send_velocity(np.zeros(3))
                 except Exception as exc:   # one vehicle's link never stops the others' setpoints
                     errors.append((int(i), exc))
+            sent_s = self.clock.now_s()
         for i, exc in errors:
             self.rejected["send_errors"] += 1
             self._event_limited(self.state.t_s, "send_failed", vehicle=self.ids[i],
                                 error=f"{type(exc).__name__}: {exc}")
+        return sent_s
+
+    def _in_vehicle_frames(self, fleet_ned: np.ndarray) -> np.ndarray:
+        """(N, 3) vectors in the fleet frame -> each in its vehicle's own (rotation only)."""
+        if self.frames_identity:
+            return fleet_ned
+        own = fleet_ned.copy()
+        own[:, :2] = np.einsum("nij,nj->ni", np.swapaxes(self.frame_rot_ne, 1, 2), own[:, :2])
+        return own
 
     def _hold_everyone(self) -> None:
         """Zero-velocity setpoints to every vehicle with a link (after a failed tick)."""

@@ -13,11 +13,13 @@ row has a socket (a connected ``udpout``: Transport.direct_fd), libc's
 ``send(fd, frame, 65, MSG_DONTWAIT)``. What a row's ``send`` returns is reported as is: 65 sent;
 -1 failed (EAGAIN, a pending ICMP error, ...), and the caller sends that frame through its
 transport instead (asyncio's path, which queues or reports the error); 0: not sent (no socket),
-the caller's to send.
+the caller's to send. :func:`encode_send_rows` is the same call for rows of per-link arrays:
+it gathers each row's socket, ids and sequence counter itself (and advances the counter), where
+numpy's gathers before the call cost a tick as much as the encoding.
 
 Compiled code is cached like the DRCA kernels' (gcs/kernels/__init__.py sets
 ``$NUMBA_CACHE_DIR``; ``python -m gcs.kernels`` fills it). gcs.io.mavlink.setpoints'
-``SetpointSender`` is its caller.
+``SetpointSender`` calls :func:`encode_send_rows`.
 """
 
 from __future__ import annotations
@@ -67,25 +69,59 @@ def _crc(frame: np.ndarray) -> int:
 
 
 @numba.njit(cache=True)
-def _encode_send(fds: np.ndarray, seq: np.ndarray, src: np.ndarray, comp: np.ndarray,
-                 target: np.ndarray, vel: np.ndarray, frames: np.ndarray,
-                 sent: np.ndarray) -> None:
+def _encode_send(rows: np.ndarray, fds: np.ndarray, seq: np.ndarray, seq_at: np.ndarray,
+                 src: np.ndarray, comp: np.ndarray, target: np.ndarray, vel: np.ndarray,
+                 frames: np.ndarray, sent: np.ndarray) -> None:
+    """Frame k for link ``rows[k]`` (i): the sequence number ``seq[seq_at[i]]``, taken and
+    advanced in place (links sharing a counter get successive ones), ids ``src[i]``,
+    ``comp[i]``, ``target[i]``, velocity ``vel[k]``; sent on ``fds[i]`` where it is >= 0."""
     base = frames.ctypes.data
     vel32 = np.empty(3, np.float32)
     vel_bytes = vel32.view(np.uint8)       # little-endian, as the wire wants (x86, ARM)
-    for k in range(fds.shape[0]):
+    for k in range(rows.shape[0]):
+        i = rows[k]
+        counter = seq_at[i]
         frame = frames[k]
         frame[:] = TEMPLATE
-        frame[SEQ] = seq[k]
-        frame[SYSID] = src[k]
-        frame[COMPID] = comp[k]
-        frame[TARGET] = target[k]
+        frame[SEQ] = seq[counter]
+        seq[counter] = (seq[counter] + 1) & 0xFF
+        frame[SYSID] = src[i]
+        frame[COMPID] = comp[i]
+        frame[TARGET] = target[i]
         vel32[0], vel32[1], vel32[2] = vel[k, 0], vel[k, 1], vel[k, 2]
         frame[VX:VX + 12] = vel_bytes
         crc = _crc(frame)
         frame[CRC] = crc & 0xFF
         frame[CRC + 1] = crc >> 8
-        sent[k] = _send(fds[k], base + k * SIZE, SIZE, MSG_DONTWAIT) if fds[k] >= 0 else 0
+        sent[k] = _send(fds[i], base + k * SIZE, SIZE, MSG_DONTWAIT) if fds[i] >= 0 else 0
+
+
+def _ints(a: np.ndarray) -> np.ndarray:
+    """The one signature (C-layout int64) the warm-up compiled: no compile in a tick."""
+    return np.ascontiguousarray(a, np.int64)
+
+
+def encode_send_rows(rows: np.ndarray, fds: np.ndarray, seq: np.ndarray, seq_at: np.ndarray,
+                     src_system: np.ndarray, src_component: np.ndarray,
+                     target_system: np.ndarray, vel_ned_m_s: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """One frame each for the K links ``rows`` names, in that order, gathered from per-link
+    arrays in the compiled call (a tick's numpy gathers cost about as much as the encoding).
+
+    rows: (K,) indices into the per-link arrays fds, seq_at, src_system, src_component,
+    target_system (C-layout int64, as gcs.io.mavlink.setpoints keeps them); seq: the counters
+    ``seq_at`` points into (int64, C layout, advanced in place: it must be the caller's own
+    array, not a converted copy); vel_ned_m_s: (K, 3) [m/s; NED]. Returns what
+    :func:`encode_send` does."""
+    k = len(rows)
+    frames = np.empty((k, SIZE), np.uint8)
+    sent = np.empty(k, np.int64)
+    if seq.dtype != np.int64 or not seq.flags.c_contiguous:
+        raise TypeError("encode_send_rows: seq must be C-layout int64 (it is advanced in place)")
+    _encode_send(_ints(rows), _ints(fds), seq, _ints(seq_at), _ints(src_system),
+                 _ints(src_component), _ints(target_system),
+                 np.ascontiguousarray(vel_ned_m_s, np.float64), frames, sent)
+    return frames, sent
 
 
 def encode_send(fds: np.ndarray, seq: np.ndarray, src_system: np.ndarray,
@@ -97,13 +133,9 @@ def encode_send(fds: np.ndarray, seq: np.ndarray, src_system: np.ndarray,
     Returns (frames (K, 65) uint8, sent (K,) int64: 65 sent, -1 ``send`` failed, 0 no socket).
     fds, seq, src_system, src_component, target_system: (K,) integers, the last four in
     [0, 255]; vel_ned_m_s: (K, 3) [m/s; NED] (float32 on the wire)."""
-    k = len(fds)
-    frames = np.empty((k, SIZE), np.uint8)
-    sent = np.empty(k, np.int64)
-    ints = (np.ascontiguousarray(a, np.int64)     # one signature (C layout), the warm-up's:
-            for a in (fds, seq, src_system, src_component, target_system))   # no compile later
-    _encode_send(*ints, np.ascontiguousarray(vel_ned_m_s, np.float64), frames, sent)
-    return frames, sent
+    rows = np.arange(len(fds), dtype=np.int64)
+    return encode_send_rows(rows, fds, np.array(seq, np.int64), rows, src_system,
+                            src_component, target_system, vel_ned_m_s)
 
 
 def warm_up() -> None:

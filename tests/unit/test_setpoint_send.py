@@ -19,6 +19,7 @@ from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mavlink.setpoints import SetpointSender, send_velocities
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mavlink.transport import Transports
+from gcs.kernels.setpoint_numba import SEQ, TARGET
 from gcs.settings import VehicleSettings
 
 pytestmark = pytest.mark.asyncio
@@ -156,3 +157,27 @@ async def test_a_tick_takes_every_codecs_sequence_number_at_once_in_step_with_it
             await link.__aexit__()
     for sock in socks:
         sock.close()
+
+
+async def test_vehicles_behind_one_udpout_share_its_sequence_in_row_order():
+    """Two vehicles behind one endpoint (a router) share its codec: the kernel takes their
+    frames' sequence numbers one after the other from the one counter, as pymavlink would."""
+    sock = _udp()
+    endpoint = f"udpout:127.0.0.1:{sock.getsockname()[1]}"
+    async with Transports(255, None, None) as pool:
+        links = [VehicleLink(VehicleSettings(sys_id, endpoint), await pool.get(endpoint, "v"),
+                             now_s=time.monotonic) for sys_id in (1, 2)]
+        for link in links:
+            await link.__aenter__()
+        assert links[0].transport is links[1].transport
+        sender = SetpointSender(links, now_s=iter([4.5, 4.75]).__next__)
+        assert sender.send(np.array([1, 0]), np.zeros((2, 3))) == []
+        assert sender.sent_s == 4.5                  # on the loop's clock, once per send
+        assert sender.send(np.array([0, 1]), np.zeros((2, 3))) == []
+        assert sender.sent_s == 4.75
+        frames = [sock.recv(300) for _ in range(4)]
+        assert [(f[SEQ], f[TARGET]) for f in frames] == [(0, 2), (1, 1), (2, 1), (3, 2)]
+        assert links[0].transport.codec.mav.seq == 4
+        for link in links:
+            await link.__aexit__()
+    sock.close()

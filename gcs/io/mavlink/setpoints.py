@@ -17,7 +17,8 @@ through pymavlink. A direct frame may overtake frames asyncio has queued on the 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -25,7 +26,7 @@ import numpy as np
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mavlink.transport import layout_version
 from gcs.kernels.setpoint_numba import SIZE as FRAME_SIZE
-from gcs.kernels.setpoint_numba import encode_send
+from gcs.kernels.setpoint_numba import encode_send_rows
 
 if TYPE_CHECKING:
     from gcs.io.mavlink.link import VehicleLink
@@ -35,11 +36,18 @@ Errors = list[tuple[int, Exception]]
 
 
 class SetpointSender:
-    """Velocity setpoints to rows of ``links``, one frame each per :meth:`send`."""
+    """Velocity setpoints to rows of ``links``, one frame each per :meth:`send`.
 
-    def __init__(self, links: Sequence[VehicleLink]) -> None:
+    now_s: the clock :attr:`sent_s` is read on (the control loop's)."""
+
+    def __init__(self, links: Sequence[VehicleLink],
+                 now_s: Callable[[], float] = time.monotonic) -> None:
         self.links = list(links)
+        self._now_s = now_s
         self._version = -1
+        self.sent_s = float("nan")
+        """When the last :meth:`send`'s last frame left [s; ``now_s``]: before its counters
+        and .tlog records, which delay no setpoint."""
 
     def _refresh(self) -> None:
         """Rebuild the per-link arrays if a socket or a route changed since the last send
@@ -61,10 +69,10 @@ class SetpointSender:
         entered = [r for r, t in zip(seq_rows, transports, strict=True) if t is not None]
         tables = {id(r[0]): r[0] for r in entered if r is not None}
         self._seq: np.ndarray | None = None
-        """The links' codecs' sequence numbers, when they are rows of one table, one per
-        link (the usual case: one Transports, a udpout each); else taken codec by codec."""
-        if None not in entered and len(tables) == 1 \
-                and len({r[1] for r in entered if r is not None}) == len(entered):
+        """The links' codecs' sequence numbers, when they are rows of one table (the usual
+        case: one Transports); else taken codec by codec. The kernel advances them in place,
+        in row order, so links that share a codec get successive numbers."""
+        if None not in entered and len(tables) == 1:
             self._seq = next(iter(tables.values())).seq
             self._seq_at = np.array([0 if r is None else r[1] for r in seq_rows], np.int64)
         self._stats = [link.stats for link in links]
@@ -79,48 +87,54 @@ class SetpointSender:
         self._refresh()
         rows = np.asarray(rows, np.int64)
         stats, errors = self._stats, Errors()
-        direct = self._direct[rows]
-        usual = bool(direct.all())                  # every udpout open: the usual tick
+        usual = bool(self._direct[rows].all())      # every udpout open: the usual tick
         if usual:
-            at, picked = np.arange(len(rows)), rows
+            at, picked = None, rows
         else:
             for i in rows.tolist():
                 stats[i].setpoints += 1
-            at = np.flatnonzero(direct | self._through_transport(rows, vel_ned_m_s, errors))
+            at = np.flatnonzero(self._direct[rows]
+                                | self._through_transport(rows, vel_ned_m_s, errors))
             picked = rows[at]
             if not len(at):
+                self.sent_s = self._now_s()
                 return errors
         if self._seq is not None:
-            at_seq = self._seq_at[picked]
-            seq = self._seq[at_seq]
-            self._seq[at_seq] = (seq + 1) % 256
+            seq, seq_at = self._seq, self._seq_at
         else:
             take_seq = self._take_seq
             seq = np.array([take_seq[i]() for i in picked.tolist()], np.int64)
-        frames, written = encode_send(self._plan_fds[picked], seq, self._src[picked],
-                                      self._comp[picked], self._target[picked],
-                                      np.ascontiguousarray(vel_ned_m_s[at], np.float64))
+            seq_at = np.zeros(len(self.links), np.int64)
+            seq_at[picked] = np.arange(len(picked))
+        frames, written = encode_send_rows(picked, self._plan_fds, seq, seq_at, self._src,
+                                           self._comp, self._target,
+                                           vel_ned_m_s if at is None else vel_ned_m_s[at])
         left = written == FRAME_SIZE
         if usual and left.all():
+            self.sent_s = self._now_s()
             for i in rows.tolist():
                 counters = stats[i]
                 counters.setpoints += 1
                 counters.sent += 1
-        else:
-            if usual:
-                for i in rows.tolist():
-                    stats[i].setpoints += 1
-            for j, i in enumerate(picked.tolist()):
-                if left[j]:
+            self._log(picked, frames)
+            return errors
+        if usual:
+            at = np.arange(len(rows))
+            for i in rows.tolist():
+                stats[i].setpoints += 1
+        assert at is not None
+        for j, i in enumerate(picked.tolist()):
+            if left[j]:
+                stats[i].sent += 1
+                continue
+            link = self.links[i]                    # no socket, or its write failed
+            try:
+                assert link._route is not None
+                if link.transport.send_frame(link._route, frames[j].tobytes()):
                     stats[i].sent += 1
-                    continue
-                link = self.links[i]                # no socket, or its write failed
-                try:
-                    assert link._route is not None
-                    if link.transport.send_frame(link._route, frames[j].tobytes()):
-                        stats[i].sent += 1
-                except Exception as exc:
-                    errors.append((int(at[j]), exc))
+            except Exception as exc:
+                errors.append((int(at[j]), exc))
+        self.sent_s = self._now_s()
         self._log(picked[left], frames[left])
         return errors
 
