@@ -25,7 +25,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.control.tick import Avoider, Event, RunOutcome, Snapshot, TickOutput, separation_events
+from gcs.control.tick import (Avoider, ConflictEvents, Event, RunOutcome, Snapshot, TickOutput,
+                              separation_events)
 from gcs.core import drca
 from gcs.core.command import CommandOutput, DrcaStep, head_rows, run_path, setpoints_sane
 from gcs.core.fleet_state import airborne
@@ -107,7 +108,7 @@ class FleetController:
         self.hold_all = False
         """Shutdown: no run is guided, every airborne vehicle holds its position."""
         self.max_speed_m_s = 0.0
-        self._conflict = np.zeros(n, bool)
+        self._conflicts = ConflictEvents(n)
         self.last: TickOutput | None = None
 
     # ---- runs ----------------------------------------------------------------------------
@@ -253,8 +254,8 @@ class FleetController:
             if run.metrics is not self.metrics:
                 run.metrics.update(pos_ne_m, present, res.in_bound, res.conflict)
         pairs = self.metrics.update(pos_ne_m, present, res.in_bound, res.conflict)
-        events = separation_events(self.ids, pairs, res.conflict, self._conflict)
-        self._conflict = np.asarray(res.conflict, bool).copy()
+        events = separation_events(self.ids, pairs,
+                                   *self._conflicts.update(tick.t_s, res.conflict))
         speed = float(np.linalg.norm(tick.vel_ned_m_s[:, :2], axis=1).max(initial=0.0))
         self.max_speed_m_s = max(self.max_speed_m_s, speed)
         return tuple(events)

@@ -81,14 +81,42 @@ class RunOutcome:
     """sys_id -> why the mission gave up on it (link lost, velocity alarm, autopilot)."""
 
 
-def separation_events(ids: list[int], pairs: Iterable[tuple[int, int]], conflict: np.ndarray,
-                      previous: np.ndarray) -> list[Event]:
+#: How long [s] a vehicle must have been out of conflict before ``conflict_left`` is reported:
+#: one at the edge of another's cone, hovering or passing, goes in and out of conflict at the
+#: tick rate (at 100 hovering vehicles 3 m apart, 10 entries and 10 leaves a tick, 1,000
+#: events a second on the log and Zenoh). The tick's own conflict flags are in the drca samples.
+CONFLICT_CLEAR_S = 0.5
+
+
+class ConflictEvents:
+    """Each vehicle's conflict as reported in events: entered at the first tick in conflict,
+    left once out of it for CONFLICT_CLEAR_S; in between, in again is no new event."""
+
+    def __init__(self, n: int) -> None:
+        self.reported = np.zeros(n, bool)
+        """(N,) in conflict as the last event said."""
+        self._clear_since_s = np.full(n, np.nan)
+        """(N,) when the vehicle's conflict last ended [s]; NaN while in conflict."""
+
+    def update(self, t_s: float, conflict: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One tick's (N,) conflict flags -> (entered, left): (N,) bool, the events due now."""
+        conflict = np.asarray(conflict, bool)
+        since = self._clear_since_s
+        self._clear_since_s = np.where(conflict, np.nan, np.where(np.isnan(since), t_s, since))
+        entered = conflict & ~self.reported
+        held = t_s - self._clear_since_s >= CONFLICT_CLEAR_S - 1e-9    # ticks: k period
+        left = ~conflict & self.reported & held
+        self.reported = (self.reported | entered) & ~left
+        return entered, left
+
+
+def separation_events(ids: list[int], pairs: Iterable[tuple[int, int]], entered: np.ndarray,
+                      left: np.ndarray) -> list[Event]:
     """The events of one tick's separation check: each pair newly below d_sep, and each vehicle
-    entering or leaving conflict since ``previous`` (rows -> system ids by ``ids``)."""
+    entering or leaving conflict (ConflictEvents; rows -> system ids by ``ids``)."""
     events: list[Event] = [("separation_below_d_sep", {"vehicles": [ids[i], ids[j]]})
                            for i, j in pairs]
-    conflict = np.asarray(conflict, bool)
-    for row in np.flatnonzero(conflict != previous):
-        events.append(("conflict_entered" if conflict[row] else "conflict_left",
+    for row in np.flatnonzero(entered | left):
+        events.append(("conflict_entered" if entered[row] else "conflict_left",
                        {"vehicle": ids[row]}))
     return events
