@@ -109,6 +109,8 @@ class FleetController:
         """Shutdown: no run is guided, every airborne vehicle holds its position."""
         self.max_speed_m_s = 0.0
         self._conflicts = ConflictEvents(n)
+        self._stepped: list[FleetRun] = []
+        """The runs the last step guided (their speeds go into their metrics)."""
         self.last: TickOutput | None = None
 
     # ---- runs ----------------------------------------------------------------------------
@@ -232,7 +234,8 @@ class FleetController:
         actions: list[tuple[int, str]] = []
         events: list[Event] = []
         guided = np.zeros(n, bool)
-        for run in [r for r in self.runs.values() if r.go and not self.hold_all]:
+        self._stepped = [r for r in self.runs.values() if r.go and not self.hold_all]
+        for run in self._stepped:
             guided |= self._step_run(run, snap.t_s, pos, vel, ground, v_d, phase, actions,
                                      events)
         actions += self._step_idle(~guided & known, pos, ground, v_d, phase)
@@ -256,8 +259,11 @@ class FleetController:
         pairs = self.metrics.update(pos_ne_m, present, res.in_bound, res.conflict)
         events = separation_events(self.ids, pairs,
                                    *self._conflicts.update(tick.t_s, res.conflict))
-        speed = float(np.linalg.norm(tick.vel_ned_m_s[:, :2], axis=1).max(initial=0.0))
-        self.max_speed_m_s = max(self.max_speed_m_s, speed)
+        speed_m_s = np.linalg.norm(tick.vel_ned_m_s[:, :2], axis=1)
+        for run in self._stepped:
+            run.max_speed_m_s = max(run.max_speed_m_s,
+                                    float(speed_m_s[run.rows].max(initial=0.0)))
+        self.max_speed_m_s = max(self.max_speed_m_s, float(speed_m_s.max(initial=0.0)))
         return tuple(events)
 
     def _step_run(self, run: FleetRun, t_s: float, pos: np.ndarray, vel: np.ndarray,
@@ -283,8 +289,6 @@ class FleetController:
         for k, action in g.actions:
             actions.append((int(rows[k]), action))
             events.append((action, {"vehicle": self.ids[rows[k]], "run": run.run_id}))
-        run.max_speed_m_s = max(run.max_speed_m_s, float(
-            np.linalg.norm(vel[rows, :2], axis=1).max(initial=0.0)))
         if (g.completed or g.failed) and not run.outcome.done:
             run.outcome.done = True
             run.outcome.failure = g.failed
