@@ -26,24 +26,29 @@ from gcs.core.fleet_state import SOURCES, TELEMETRY_AGREE_M, FleetSnapshot, Stat
 
 
 @numba.njit(cache=True)
-def _gate(p: np.ndarray, v: np.ndarray, last: np.ndarray, dt_s: float,
+def _gate(p: np.ndarray, v: np.ndarray, last: np.ndarray, i: int, dt_s: float,
           limits: np.ndarray) -> bool:
-    """Plausibility.sample_ok & jump_ok for one sample."""
-    horizontal_m, up_min_m, up_max_m, max_speed_m_s, slack_m = limits
-    p_finite = math.isfinite(p[0]) and math.isfinite(p[1]) and math.isfinite(p[2])
-    inside = (abs(p[0]) <= horizontal_m and abs(p[1]) <= horizontal_m
-              and -p[2] >= up_min_m and -p[2] <= up_max_m)
-    v_finite = math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
+    """Plausibility.sample_ok & jump_ok for row i's sample (elements, not row views: a view
+    per row and array cost more than the row's arithmetic)."""
+    horizontal_m, up_min_m, up_max_m, max_speed_m_s, slack_m = (
+        limits[0], limits[1], limits[2], limits[3], limits[4])
+    p0, p1, p2 = p[i, 0], p[i, 1], p[i, 2]
+    v0, v1, v2 = v[i, 0], v[i, 1], v[i, 2]
+    p_finite = math.isfinite(p0) and math.isfinite(p1) and math.isfinite(p2)
+    inside = (abs(p0) <= horizontal_m and abs(p1) <= horizontal_m
+              and -p2 >= up_min_m and -p2 <= up_max_m)
+    v_finite = math.isfinite(v0) and math.isfinite(v1) and math.isfinite(v2)
     speed_ok = False
     if v_finite:
-        speed_ok = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) <= max_speed_m_s
+        speed_ok = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2) <= max_speed_m_s
     if not (p_finite and inside and speed_ok):
         return False
-    known = (math.isfinite(last[0]) and math.isfinite(last[1]) and math.isfinite(last[2])
+    l0, l1, l2 = last[i, 0], last[i, 1], last[i, 2]
+    known = (math.isfinite(l0) and math.isfinite(l1) and math.isfinite(l2)
              and math.isfinite(dt_s))
     if not known:
         return True
-    d0, d1, d2 = p[0] - last[0], p[1] - last[1], p[2] - last[2]
+    d0, d1, d2 = p0 - l0, p1 - l1, p2 - l2
     return math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) <= max_speed_m_s * abs(dt_s) + slack_m
 
 
@@ -54,10 +59,10 @@ def _fuse(now_s, m_pos, m_vel, m_age, m_timeout, t_pos, t_vel, t_age, t_timeout,
     for i in range(m_pos.shape[0]):
         dt_s = now_s - last_fresh_t[i]
         mocap_fresh = m_age[i] <= m_timeout
-        mocap_ok = _gate(m_pos[i], m_vel[i], last_pos[i], dt_s, limits)
+        mocap_ok = _gate(m_pos, m_vel, last_pos, i, dt_s, limits)
         use_mocap = mocap_fresh and mocap_ok
         tel_current = t_age[i] <= t_timeout and link_up[i]
-        tel_ok = _gate(t_pos[i], t_vel[i], last_pos[i], dt_s, limits)
+        tel_ok = _gate(t_pos, t_vel, last_pos, i, dt_s, limits)
         if use_mocap and tel_current and tel_ok:
             e0, e1 = t_pos[i, 0] - m_pos[i, 0], t_pos[i, 1] - m_pos[i, 1]
             tel_agrees[i] = math.sqrt(e0 * e0 + e1 * e1) <= TELEMETRY_AGREE_M + tel_err_m
@@ -67,22 +72,25 @@ def _fuse(now_s, m_pos, m_vel, m_age, m_timeout, t_pos, t_vel, t_age, t_timeout,
         use_tel = tel_fresh and tel_ok
         rej_mocap[i] += mocap_fresh and not mocap_ok
         rej_tel[i] += tel_fresh and not tel_ok
-        fresh[i] = use_mocap or use_tel
-        src_pos, src_vel = (m_pos[i], m_vel[i]) if use_mocap else (t_pos[i], t_vel[i])
-        if fresh[i]:
-            last_pos[i] = src_pos
-            last_speed[i] = math.sqrt(src_vel[0] * src_vel[0] + src_vel[1] * src_vel[1])
+        is_fresh = use_mocap or use_tel
+        fresh[i] = is_fresh
+        if is_fresh:
+            for j in range(3):
+                p_j = m_pos[i, j] if use_mocap else t_pos[i, j]
+                last_pos[i, j] = p_j
+                pos[i, j] = p_j
+                vel[i, j] = m_vel[i, j] if use_mocap else t_vel[i, j]
+            last_speed[i] = math.sqrt(vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1])
             last_fresh_t[i] = now_s
-            pos[i] = src_pos
-            vel[i] = src_vel
             age[i] = m_age[i] if use_mocap else t_age[i]
         known = (math.isfinite(last_pos[i, 0]) and math.isfinite(last_pos[i, 1])
                  and math.isfinite(last_pos[i, 2]))
-        stale = not fresh[i] and known
+        stale = not is_fresh and known
         unseen_s = now_s - last_fresh_t[i] if known else 0.0
-        if not fresh[i]:
-            pos[i] = last_pos[i]
-            vel[i] = 0.0
+        if not is_fresh:
+            for j in range(3):
+                pos[i, j] = last_pos[i, j]
+                vel[i, j] = 0.0
             age[i] = unseen_s if known else np.inf
         growth = 0.0
         if stale:

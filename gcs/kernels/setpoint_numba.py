@@ -56,16 +56,24 @@ _send = numba.types.ExternalFunction(
                              numba.types.int32))
 
 
+def _crc_table() -> np.ndarray:
+    """MAVLink's ``crc_accumulate`` one byte at a time: crc -> (crc >> 8) ^ T[(byte ^ crc) & 0xFF]
+    (the update depends on the low byte of crc ^ byte only, besides the shift)."""
+    t = np.arange(256, dtype=np.int64)
+    t = (t ^ (t << 4)) & 0xFF
+    return ((t << 8) ^ (t << 3) ^ (t >> 4)) & 0xFFFF
+
+
+CRC_TABLE = _crc_table()
+
+
 @numba.njit(cache=True)
-def _crc(frame: np.ndarray) -> int:
-    """X.25 over the bytes after the start byte up to the checksum, then CRC_EXTRA."""
+def _crc(frames: np.ndarray, k: int) -> int:
+    """X.25 over frame k's bytes after the start byte up to the checksum, then CRC_EXTRA."""
     crc = 0xFFFF
-    for p in range(1, CRC + 1):
-        byte = frame[p] if p < CRC else CRC_EXTRA
-        tmp = (byte ^ crc) & 0xFF
-        tmp = (tmp ^ (tmp << 4)) & 0xFF
-        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
-    return crc
+    for p in range(1, CRC):
+        crc = (crc >> 8) ^ CRC_TABLE[(frames[k, p] ^ crc) & 0xFF]
+    return (crc >> 8) ^ CRC_TABLE[(CRC_EXTRA ^ crc) & 0xFF]
 
 
 @numba.njit(cache=True)
@@ -74,25 +82,27 @@ def _encode_send(rows: np.ndarray, fds: np.ndarray, seq: np.ndarray, seq_at: np.
                  frames: np.ndarray, sent: np.ndarray) -> None:
     """Frame k for link ``rows[k]`` (i): the sequence number ``seq[seq_at[i]]``, taken and
     advanced in place (links sharing a counter get successive ones), ids ``src[i]``,
-    ``comp[i]``, ``target[i]``, velocity ``vel[k]``; sent on ``fds[i]`` where it is >= 0."""
+    ``comp[i]``, ``target[i]``, velocity ``vel[k]``; sent on ``fds[i]`` where it is >= 0.
+    Bytes are written one by one: a view per frame cost more than its encoding."""
     base = frames.ctypes.data
     vel32 = np.empty(3, np.float32)
     vel_bytes = vel32.view(np.uint8)       # little-endian, as the wire wants (x86, ARM)
     for k in range(rows.shape[0]):
         i = rows[k]
         counter = seq_at[i]
-        frame = frames[k]
-        frame[:] = TEMPLATE
-        frame[SEQ] = seq[counter]
+        for p in range(SIZE):
+            frames[k, p] = TEMPLATE[p]
+        frames[k, SEQ] = seq[counter]
         seq[counter] = (seq[counter] + 1) & 0xFF
-        frame[SYSID] = src[i]
-        frame[COMPID] = comp[i]
-        frame[TARGET] = target[i]
+        frames[k, SYSID] = src[i]
+        frames[k, COMPID] = comp[i]
+        frames[k, TARGET] = target[i]
         vel32[0], vel32[1], vel32[2] = vel[k, 0], vel[k, 1], vel[k, 2]
-        frame[VX:VX + 12] = vel_bytes
-        crc = _crc(frame)
-        frame[CRC] = crc & 0xFF
-        frame[CRC + 1] = crc >> 8
+        for p in range(12):
+            frames[k, VX + p] = vel_bytes[p]
+        crc = _crc(frames, k)
+        frames[k, CRC] = crc & 0xFF
+        frames[k, CRC + 1] = crc >> 8
         sent[k] = _send(fds[i], base + k * SIZE, SIZE, MSG_DONTWAIT) if fds[i] >= 0 else 0
 
 
