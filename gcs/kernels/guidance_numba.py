@@ -36,24 +36,24 @@ def _nan_min(a: float, b: float) -> float:
 @numba.njit(cache=True)
 def _law(t_s, law, air, speed, t_start_s, start, direction, length_m, carrot_state, target_d_m,
          pos, k_p, s_max, climb, vel, carrot):
-    for i in range(law.shape[0]):
-        elapsed_s = t_s - t_start_s[i]
+    for i in range(law.shape[0]):       # scalars, no per-row array: an allocation or a view
+        elapsed_s = t_s - t_start_s[i]  # per vehicle cost more than its arithmetic
         goto = air[i] and law[i] == _GOTO
         travelled_m = _nan_min(speed[i] * elapsed_s, length_m[i])
         moving = goto and travelled_m < length_m[i]
-        v_carrot = np.zeros(3)
         for k in range(3):
             carrot[i, k] = (start[i, k] + direction[i, k] * travelled_m if goto
                             else carrot_state[i, k])
-            if moving:
-                v_carrot[k] = direction[i, k] * speed[i]
+        v_carrot_n = direction[i, 0] * speed[i] if moving else 0.0
+        v_carrot_e = direction[i, 1] * speed[i] if moving else 0.0
+        v_carrot_d = direction[i, 2] * speed[i] if moving else 0.0
         if air[i] and law[i] == _LAND:
             carrot[i, 2] = _nan_min(start[i, 2] + speed[i] * elapsed_s, 0.0)
         if not air[i]:
-            vel[i, :] = 0.0
+            vel[i, 0] = vel[i, 1] = vel[i, 2] = 0.0
             continue
-        vel[i, 0] = v_carrot[0] + k_p * (carrot[i, 0] - pos[i, 0])
-        vel[i, 1] = v_carrot[1] + k_p * (carrot[i, 1] - pos[i, 1])
+        vel[i, 0] = v_carrot_n + k_p * (carrot[i, 0] - pos[i, 0])
+        vel[i, 1] = v_carrot_e + k_p * (carrot[i, 1] - pos[i, 1])
         speed_h = math.hypot(vel[i, 0], vel[i, 1])
         scale = s_max / speed_h if speed_h > s_max else 1.0
         vel[i, 0] *= scale
@@ -67,7 +67,7 @@ def _law(t_s, law, air, speed, t_start_s, start, direction, length_m, carrot_sta
         else:
             hold_d = k_p * (carrot[i, 2] - pos[i, 2])
             hold_d = min(max(hold_d, -climb), climb) if hold_d == hold_d else hold_d
-            vel[i, 2] = v_carrot[2] + hold_d
+            vel[i, 2] = v_carrot_d + hold_d
 
 
 def guidance_law(t_s: float, law: np.ndarray, air: np.ndarray, speed: np.ndarray,
