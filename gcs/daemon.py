@@ -183,6 +183,7 @@ class ControlLoop:
         autopilot watch read it as arrays)."""
         self._link_timeout_s = np.array([link.link_timeout_s for link in links], float)
         self.sender = SetpointSender(links, now_s=self.clock.now_s)
+        self._every_row = np.arange(len(links))
         """The tick's velocity setpoints, all in one compiled call."""
         if controller is None:
             assert mission is not None
@@ -396,15 +397,18 @@ class ControlLoop:
         """This tick's setpoints to the vehicles it may command; when the last one left [s;
         loop clock]."""
         out, usable, sane = tick.command, tick.send, tick.sane
-        for i in np.flatnonzero(usable & ~sane):
-            self.rejected["setpoints"] += 1
-            self._event_limited(self.state.t_s, "setpoint_refused", vehicle=self.ids[i],
-                                reason="non-finite or absurd: zero-velocity hold sent")
-        rows = np.flatnonzero(usable)
+        all_sane = bool(sane.all())
+        if not all_sane:
+            for i in np.flatnonzero(usable & ~sane):
+                self.rejected["setpoints"] += 1
+                self._event_limited(self.state.t_s, "setpoint_refused", vehicle=self.ids[i],
+                                    reason="non-finite or absurd: zero-velocity hold sent")
+        every = bool(usable.all())         # the usual tick: every vehicle, every row sane
+        rows = self._every_row if every else np.flatnonzero(usable)
         errors: list[tuple[int, Exception]] = []
         if out.path == "velocity":          # an insane row holds: a zero velocity
             vel = self._in_vehicle_frames(out.setpoint_vel_ned_m_s)
-            batch = np.where(sane[rows, None], vel[rows], 0.0)
+            batch = vel if every and all_sane else np.where(sane[rows, None], vel[rows], 0.0)
             errors = [(int(rows[k]), exc) for k, exc in self.sender.send(rows, batch)]
             sent_s = self.sender.sent_s
         else:

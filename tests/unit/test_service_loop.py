@@ -5,6 +5,7 @@ an operator's hold ending a run. Real ServiceLoop and FleetService on unopened V
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 
 import numpy as np
 import pytest
@@ -207,3 +208,27 @@ def test_a_vehicle_whose_frame_is_not_known_yet_is_not_used():
     assert np.isnan(snap.pos_ned_m[1]).all()     # never "seen" in another vehicle's place
     loop.frame_known[1] = True
     assert loop.take_snapshot().fresh[1]
+
+
+def test_a_setpoint_that_fails_the_gate_leaves_as_a_zero_velocity_hold_and_is_counted(
+        monkeypatch):
+    """The last gate before the radio (setpoints_sane): the vehicle whose setpoint failed it is
+    sent a zero velocity, counted and reported; the others get theirs, in the same send."""
+    service, clock = _service([[0, 0, -1.0], [5, 0, -1.0]])
+    loop, sent, events = service.loop, [], []
+    monkeypatch.setattr(loop.sender, "send", lambda rows, vel: sent.append(
+        (np.array(rows), np.array(vel))) or [])
+    loop.event_sinks.append(lambda t_s, kind, fields: events.append((kind, fields)))
+    step = loop.fleet.step
+    for sane in ([True, True], [True, False]):
+        monkeypatch.setattr(loop.fleet, "step", lambda snap, sane=sane: dataclasses.replace(
+            step(snap), sane=np.array(sane)))
+        _tick(service, clock)
+        rows, vel = sent[-1]
+        assert rows.tolist() == [0, 1]
+        want = loop.last_output.setpoint_vel_ned_m_s.copy()
+        want[~np.array(sane)] = 0.0
+        assert np.array_equal(vel, want)
+    assert np.isfinite(sent[-1][1]).all() and (sent[-1][1][1] == 0).all()
+    assert loop.rejected["setpoints"] == 1
+    assert [f["vehicle"] for k, f in events if k == "setpoint_refused"] == [2]
