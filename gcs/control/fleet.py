@@ -25,8 +25,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gcs.control.tick import (Avoider, ConflictEvents, Event, RunOutcome, Snapshot, TickOutput,
-                              separation_events)
+from gcs.control.tick import (
+    Avoider,
+    ConflictEvents,
+    Event,
+    RunOutcome,
+    Snapshot,
+    TickOutput,
+    separation_events,
+)
 from gcs.core import drca
 from gcs.core.command import CommandOutput, DrcaStep, head_rows, run_path, setpoints_sane
 from gcs.core.fleet_state import airborne

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from gcs.control.tick import CONFLICT_CLEAR_S, ConflictEvents
 
 TICK_S = 0.02
+HOLD_TICKS = round(CONFLICT_CLEAR_S / TICK_S)
 
 
 def _run(flags: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -27,18 +28,16 @@ def test_a_vehicle_flickering_at_the_tick_rate_enters_once_and_leaves_once_after
     entered, left, _ = _run(flags)
     assert np.flatnonzero(entered[:, 0]).tolist() == [0]
     clear_from = 99                                  # the last tick in conflict is 98
-    hold_ticks = int(round(CONFLICT_CLEAR_S / TICK_S))
-    assert np.flatnonzero(left[:, 0]).tolist() == [clear_from + hold_ticks]
+    assert np.flatnonzero(left[:, 0]).tolist() == [clear_from + HOLD_TICKS]
 
 
 def test_a_second_conflict_after_the_hold_is_a_second_pair_of_events():
-    hold_ticks = int(round(CONFLICT_CLEAR_S / TICK_S))
-    flags = np.zeros(3 * hold_ticks + 10, bool)
+    flags = np.zeros(3 * HOLD_TICKS + 10, bool)
     flags[:5] = True
-    flags[5 + hold_ticks + 2:5 + hold_ticks + 4] = True
+    flags[5 + HOLD_TICKS + 2:5 + HOLD_TICKS + 4] = True
     entered, left, _ = _run(flags[:, None])
-    assert np.flatnonzero(entered[:, 0]).tolist() == [0, 5 + hold_ticks + 2]
-    assert np.flatnonzero(left[:, 0]).tolist() == [5 + hold_ticks, 2 * hold_ticks + 9]
+    assert np.flatnonzero(entered[:, 0]).tolist() == [0, 5 + HOLD_TICKS + 2]
+    assert np.flatnonzero(left[:, 0]).tolist() == [5 + HOLD_TICKS, 2 * HOLD_TICKS + 9]
 
 
 @settings(max_examples=200, deadline=None)
@@ -47,7 +46,6 @@ def test_a_second_conflict_after_the_hold_is_a_second_pair_of_events():
 def test_events_alternate_and_a_leave_follows_a_full_hold_out_of_conflict(rows):
     flags = np.array(rows, bool)
     entered, left, reported = _run(flags)
-    hold_ticks = int(round(CONFLICT_CLEAR_S / TICK_S))
     for v in range(flags.shape[1]):
         kinds = [("in" if entered[k, v] else "out") for k in range(len(flags))
                  if entered[k, v] or left[k, v]]
@@ -57,6 +55,6 @@ def test_events_alternate_and_a_leave_follows_a_full_hold_out_of_conflict(rows):
                 assert reported[k, v] and not left[k, v]
             clear_for = next((j for j in range(k + 1) if flags[k - j, v]), None)
             if left[k, v]:                           # the hold just completed
-                assert clear_for == hold_ticks + 1
-            if clear_for is None or clear_for > hold_ticks:
+                assert clear_for == HOLD_TICKS + 1
+            if clear_for is None or clear_for > HOLD_TICKS:
                 assert not reported[k, v]            # clear long enough: no conflict reported
