@@ -50,6 +50,7 @@ HOLD_K_P_1_S, HOLD_CLIMB_M_S = 1.0, 0.5
 LAND_SPEED_M_S = 0.5
 
 IDLE, HOLD, LAND = "idle", "hold", "land"
+_IDLE_GROUND = np.array(["idle", "ground"], dtype=object)
 
 
 @dataclass
@@ -237,7 +238,7 @@ class FleetController:
         pos, vel, known = self.sanitize(snap.pos_ned_m, snap.vel_ned_m_s)
         ground = np.asarray(snap.on_ground, bool)
         v_d = np.zeros_like(pos)
-        phase = ["ground" if g else "idle" for g in ground.tolist()]
+        phase = _IDLE_GROUND[ground.astype(np.intp)]       # (N,) names, set row-wise below
         actions: list[tuple[int, str]] = []
         events: list[Event] = []
         guided = np.zeros(n, bool)
@@ -274,7 +275,7 @@ class FleetController:
         return tuple(events)
 
     def _step_run(self, run: FleetRun, t_s: float, pos: np.ndarray, vel: np.ndarray,
-                  ground: np.ndarray, v_d: np.ndarray, phase: list[str],
+                  ground: np.ndarray, v_d: np.ndarray, phase: np.ndarray,
                   actions: list[tuple[int, str]], events: list[Event]) -> np.ndarray:
         """One tick of one run's executor; returns (N,) the rows it guided (not abandoned).
         After a failure it still guides (landing vehicles land, the rest hover) until the
@@ -287,9 +288,7 @@ class FleetController:
         flies = run.flies
         mine = rows[flies]
         v_d[mine] = g.vel_des_ned_m_s[flies]
-        for r, fly, p in zip(rows.tolist(), flies.tolist(), g.phase, strict=True):
-            if fly:
-                phase[r] = p
+        phase[mine] = np.asarray(g.phase, dtype=object)[flies]
         guided = np.zeros(len(self.ids), bool)
         guided[mine] = True
         run.phase = g.phase
@@ -304,7 +303,7 @@ class FleetController:
         return guided
 
     def _step_idle(self, idle: np.ndarray, pos: np.ndarray, ground: np.ndarray,
-                   v_d: np.ndarray, phase: list[str]) -> list[tuple[int, str]]:
+                   v_d: np.ndarray, phase: np.ndarray) -> list[tuple[int, str]]:
         """Guidance of the rows no run guides (and known): hold, land, or nothing on the
         ground."""
         actions: list[tuple[int, str]] = []
