@@ -293,16 +293,17 @@ class ControlLoop:
             m_pos, m_vel, m_age = np.zeros((n, 3)), np.zeros((n, 3)), np.full(n, np.inf)
         tel = self.telemetry
         self.link_up = now - tel.heartbeat_t_s <= self._link_timeout_s   # VehicleLink.link_up
-        tel_pos, self.tel_vel_ned_m_s = tel.pos_ned_m.copy(), tel.vel_ned_m_s.copy()
-        if not self.frames_identity:
+        if self.frames_identity:        # copies: the table's rows change between ticks
+            tel_pos, self.tel_vel_ned_m_s = tel.pos_ned_m.copy(), tel.vel_ned_m_s.copy()
+        else:
             tel_pos, self.tel_vel_ned_m_s = to_fleet(self.frame_off_ne_m, self.frame_rot_ne,
-                                                     self.frame_ground_d_m, tel_pos,
-                                                     self.tel_vel_ned_m_s)
+                                                     self.frame_ground_d_m, tel.pos_ned_m,
+                                                     tel.vel_ned_m_s)
         self.tel_age_s = np.where(self.frame_known, now - tel.position_t_s, np.inf)
         self._landed = np.where(now - tel.landed_state_t_s <= LANDED_STATE_FRESH_S,
                                 tel.landed_state, NO_LANDED_STATE)
         snap = self.fusion.fuse(
-            now, mocap_pos=m_pos.copy(), mocap_vel=m_vel.copy(), mocap_age_s=m_age,
+            now, mocap_pos=m_pos, mocap_vel=m_vel, mocap_age_s=m_age,   # read, not kept
             mocap_timeout_s=self.settings.mocap.timeout_s,
             tel_pos=tel_pos, tel_vel=self.tel_vel_ned_m_s,
             tel_age_s=self.tel_age_s, tel_timeout_s=self.settings.telemetry_timeout_s,
