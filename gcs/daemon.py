@@ -183,8 +183,8 @@ class ControlLoop:
         autopilot watch read it as arrays)."""
         self._link_timeout_s = np.array([link.link_timeout_s for link in links], float)
         self.sender = SetpointSender(links, now_s=self.clock.now_s)
-        self._every_row = np.arange(len(links))
         """The tick's velocity setpoints, all in one compiled call."""
+        self._every_row = np.arange(len(links))
         if controller is None:
             assert mission is not None
             controller = Controller(mission, params, command_path=settings.command_path,
@@ -404,12 +404,13 @@ class ControlLoop:
                 self.rejected["setpoints"] += 1
                 self._event_limited(self.state.t_s, "setpoint_refused", vehicle=self.ids[i],
                                     reason="non-finite or absurd: zero-velocity hold sent")
-        every = bool(usable.all())         # the usual tick: every vehicle, every row sane
+        every = bool(usable.all())         # the usual tick: every vehicle is sent one
         rows = self._every_row if every else np.flatnonzero(usable)
         errors: list[tuple[int, Exception]] = []
         if out.path == "velocity":          # an insane row holds: a zero velocity
             vel = self._in_vehicle_frames(out.setpoint_vel_ned_m_s)
-            batch = vel if every and all_sane else np.where(sane[rows, None], vel[rows], 0.0)
+            batch = (vel if every and all_sane     # else: each insane row a zero velocity
+                     else np.where(sane[rows, None], vel[rows], 0.0))
             errors = [(int(rows[k]), exc) for k, exc in self.sender.send(rows, batch)]
             sent_s = self.sender.sent_s
         else:
