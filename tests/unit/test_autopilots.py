@@ -295,6 +295,33 @@ def test_a_disarm_and_the_next_arming_between_two_watches_are_both_events():
     assert len([k for k, _ in events if k in ("armed", "disarmed")]) == 4
 
 
+def test_the_landings_disarm_seen_only_after_the_next_takeoff_does_not_fail_the_vehicle():
+    """Touch and go: the watch last looked while the vehicle was still armed from its landing;
+    the disarm's heartbeat, and the next takeoff's accepted arming (PX4's heartbeat not yet
+    armed), both came before it looked again. That disarm is the landing's; one after the new
+    arming is the autopilot's and fails the vehicle."""
+    links = [WatchedLink(1)]
+    loop, events = _loop(links)
+    tel = links[0].telemetry
+
+    def heartbeat(base_mode: int) -> None:       # what VehicleLink._on_heartbeat records
+        tel.arming_changes += bool(base_mode) != tel.armed
+        tel.base_mode = base_mode
+
+    loop._watch_autopilots(0.0)                  # armed, landing: not flying
+    heartbeat(0)                                 # the landing's disarm
+    loop._start_flying(0)                        # the next takeoff's arming was accepted
+    loop._watch_autopilots(1.0)
+    heartbeat(mav.MAV_MODE_FLAG_SAFETY_ARMED)
+    loop._watch_autopilots(2.0)
+    assert [k for k, _ in events] == ["disarmed", "armed"]
+    assert not loop.state.autopilot_failures
+    heartbeat(0)                                 # disarmed while flying
+    loop._watch_autopilots(3.0)
+    assert [k for k, _ in events][-2:] == ["disarmed", "unexpected_disarm"]
+    assert loop.state.autopilot_failures == {1}
+
+
 # ---- failsafe parameters ------------------------------------------------------------------
 class ParamLink(FakeLink):
     """Answers PARAM_REQUEST_READ / PARAM_SET like the autopilot's parameter store."""
