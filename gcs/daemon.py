@@ -232,8 +232,7 @@ class ControlLoop:
         no heartbeat yet)."""
         self._seen_texts = np.zeros(n, np.int64)
         self._arming_changes_when_flying: dict[int, int] = {}
-        """sys_id -> its count of arming changes when the mission's takeoff made it flying
-        (none: flying by other means, e.g. a test; then the armed flag's last change counts)."""
+        """sys_id -> its count of arming changes when it became flying (:meth:`_start_flying`)."""
         self._last_tick_t_s = 0.0
         self._landed = np.full(n, NO_LANDED_STATE)
         """(N,) fresh landed_state per vehicle, -1 when none (as of the last snapshot)."""
@@ -519,9 +518,8 @@ class ControlLoop:
             # transitions only: a heartbeat sent between the mode switch and the arming (PX4
             # reports them up to 1 s late) is neither a disarm nor a mode change; a disarm
             # and a re-arm between two watches are the mission's (only a takeoff re-arms)
-            since = self._arming_changes_when_flying.get(sys_id)
-            if not tel.armed and (was_armed if since is None
-                                  else int(tab.arming_changes[i]) > since):
+            since = self._arming_changes_when_flying[sys_id]
+            if not tel.armed and int(tab.arming_changes[i]) > since:
                 self._autopilot_failed(t_s, i, "unexpected_disarm",
                                        "disarmed by its autopilot while flying the mission")
             elif ap.in_offboard(was_mode) and not ap.in_offboard(tel.custom_mode):
@@ -530,10 +528,11 @@ class ControlLoop:
                                        f"{ap.mode_name(tel.custom_mode)} on its own")
 
     def _start_flying(self, index: int) -> None:
-        """The mission's takeoff of vehicle ``index`` is under way (its arming was accepted):
-        from now on a disarm is its autopilot's. Only the arming changes from now count: the
-        landing's disarm may reach the watch only now (PX4 acknowledges a command before its
-        heartbeat shows it, and a loaded loop may not look in between)."""
+        """Vehicle ``index`` flies for the daemon (a takeoff's arming was accepted, or it
+        rejoined in the air): from now on a disarm is its autopilot's. Every vehicle becomes
+        flying here. Only the arming changes from now count: the landing's disarm may reach
+        the watch only now (PX4 acknowledges a command before its heartbeat shows it, and a
+        loaded loop may not look in between)."""
         sys_id = self.ids[index]
         self._arming_changes_when_flying[sys_id] = int(self.telemetry.arming_changes[index])
         self.flying.add(sys_id)

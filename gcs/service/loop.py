@@ -175,7 +175,7 @@ class ServiceLoop(ControlLoop):
                 except GcsError:
                     if attempt == REJOIN_TRIES - 1:
                         raise
-            self.flying.add(sys_id)
+            self._start_flying(index)
         self._event(self.state.t_s, "rejoined", vehicle=sys_id, armed=link.telemetry.armed)
         log.warning("vehicle %d: rejoined, holding", sys_id)
 

@@ -223,6 +223,12 @@ class WatchedLink:
                                    custom_mode=ArduPilot.GUIDED,
                                    base_mode=mav.MAV_MODE_FLAG_SAFETY_ARMED)
 
+    def heartbeat(self, base_mode: int) -> None:
+        """What VehicleLink._on_heartbeat records of the armed flag."""
+        tel = self.telemetry
+        tel.arming_changes += bool(base_mode) != tel.armed
+        tel.base_mode = base_mode
+
     @property
     def autopilot(self) -> ArduPilot:
         return ArduPilot()
@@ -250,7 +256,8 @@ def test_unexpected_mode_change_fails_that_vehicle_and_texts_are_events():
     links = [WatchedLink(1), WatchedLink(2)]
     loop, events = _loop(links)
     loop._watch_autopilots(0.0)
-    loop.flying.update({1, 2})
+    loop._start_flying(0)
+    loop._start_flying(1)
     links[1].telemetry.statustext = [(mav.MAV_SEVERITY_WARNING, "EKF variance")]
     links[1].telemetry.statustext_count = 1
     links[1].telemetry.custom_mode = ArduPilot.LAND              # its own failsafe landing
@@ -267,9 +274,9 @@ def test_disarm_while_flying_is_unexpected_but_a_commanded_landing_is_not():
     links = [WatchedLink(1), WatchedLink(2)]
     loop, events = _loop(links)
     loop._watch_autopilots(0.0)
-    loop.flying.update({1})                  # 2 is landing (the mission took it out)
+    loop._start_flying(0)                    # 2 is landing (the mission took it out)
     for link in links:
-        link.telemetry.base_mode = 0
+        link.heartbeat(0)
     loop._watch_autopilots(1.0)
     failures = [f for k, f in events if k == "unexpected_disarm"]
     assert [f["vehicle"] for f in failures] == [1]
@@ -283,9 +290,11 @@ def test_a_disarm_and_the_next_arming_between_two_watches_are_both_events():
     links = [WatchedLink(1), WatchedLink(2)]
     loop, events = _loop(links)
     loop._watch_autopilots(0.0)
-    loop.flying.update({1})                  # 1 has taken off again, 2 not yet
     for link in links:
-        link.telemetry.arming_changes += 2   # disarmed, then armed: the flag reads the same
+        link.heartbeat(0)                    # landed and disarmed
+    loop._start_flying(0)                    # 1 has taken off again, 2 not yet
+    for link in links:
+        link.heartbeat(mav.MAV_MODE_FLAG_SAFETY_ARMED)   # the flag reads as before
     loop._watch_autopilots(1.0)
     arming = [(k, f["vehicle"]) for k, f in events if k in ("armed", "disarmed")]
     assert arming == [("disarmed", 1), ("armed", 1), ("disarmed", 2), ("armed", 2)]
@@ -302,12 +311,7 @@ def test_the_landings_disarm_seen_only_after_the_next_takeoff_does_not_fail_the_
     arming is the autopilot's and fails the vehicle."""
     links = [WatchedLink(1)]
     loop, events = _loop(links)
-    tel = links[0].telemetry
-
-    def heartbeat(base_mode: int) -> None:       # what VehicleLink._on_heartbeat records
-        tel.arming_changes += bool(base_mode) != tel.armed
-        tel.base_mode = base_mode
-
+    heartbeat = links[0].heartbeat
     loop._watch_autopilots(0.0)                  # armed, landing: not flying
     heartbeat(0)                                 # the landing's disarm
     loop._start_flying(0)                        # the next takeoff's arming was accepted
@@ -374,7 +378,7 @@ def test_ardupilot_gcs_failsafe_must_land_and_an_unanswered_parameter_is_named()
 def test_a_loop_stall_longer_than_the_offboard_loss_timeout_fails_the_flying_vehicle():
     links = [WatchedLink(1), WatchedLink(2)]
     loop, events = _loop(links)
-    loop.flying.update({1})
+    loop._start_flying(0)
     loop._watch_setpoint_gap(2.52, 2.5)              # 2.5 s < ArduPilot's GUID_TIMEOUT 3 s
     assert not loop.state.autopilot_failures
     loop._watch_setpoint_gap(6.0, 3.48)              # its own failsafe took over

@@ -144,6 +144,37 @@ def test_a_lost_vehicle_leaves_its_run_and_rejoins_holding_when_heard_again():
     assert loop.fleet.last.send[0] and loop.phase[0] == "hover"
 
 
+def test_a_vehicle_rejoined_in_the_air_flies_again_and_its_disarm_then_fails_it(monkeypatch):
+    """An armed, airborne vehicle that rejoins is back in OFFBOARD and flying for the daemon:
+    its arming change from then on (a disarm) is its autopilot's."""
+    service, clock = _service([[0, 0, -1.0]])
+    loop, link = service.loop, service.links[0]
+    offboard: list[int] = []
+
+    async def set_offboard() -> None:
+        offboard.append(link.sys_id)
+
+    async def no_wait(_s: float) -> None:
+        pass
+
+    events: list[tuple[str, dict[str, object]]] = []
+    loop.event_sinks.append(lambda t, kind, fields: events.append((kind, fields)))
+    monkeypatch.setattr(link, "set_offboard", set_offboard)
+    monkeypatch.setattr(asyncio, "sleep", no_wait)
+    link.telemetry.base_mode = mav.MAV_MODE_FLAG_SAFETY_ARMED
+    link.telemetry.arming_changes = 3
+    _tick(service, clock)
+    asyncio.run(loop.carry_out(0, "rejoin"))
+    assert offboard == [1] and 1 in loop.flying
+    _tick(service, clock)
+    assert "unexpected_disarm" not in [k for k, _ in events]
+    link.telemetry.base_mode, link.telemetry.arming_changes = 0, 4    # disarmed in the air
+    _tick(service, clock)
+    assert ("unexpected_disarm", {"vehicle": 1, "error": "vehicle 1: disarmed by its "
+                                  "autopilot while flying the mission"}) in events
+    assert 1 not in loop.flying
+
+
 def test_an_operator_hold_ends_the_run_failed_and_its_vehicle_holds_where_it_is():
     service, clock = _service([[0, 0, -1.0]])
     loop = service.loop
