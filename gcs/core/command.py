@@ -147,15 +147,14 @@ def setpoints_sane(out: CommandOutput, params: DrcaParams) -> np.ndarray:
     non-finite or absurd setpoint (the daemon sends a zero-velocity hold instead and counts it).
     """
     vel = out.setpoint_vel_ned_m_s
-    with np.errstate(invalid="ignore", over="ignore"):
-        vertical = np.isfinite(vel[:, 2]) & (np.abs(vel[:, 2]) <= SETPOINT_MAX_VERTICAL_M_S)
-        if out.path == "velocity":
-            h = vel[:, :2]
-            limit = SETPOINT_SPEED_FACTOR * (params.s_max_m_s
-                                             + params.u_max_m_s2 * velocity_gain_s(params))
-        else:
-            h = out.setpoint_acc_ned_m_s2[:, :2]
-            limit = SETPOINT_ACCEL_FACTOR * params.u_max_m_s2
-        finite = np.isfinite(h).all(axis=1)
-        norm = np.linalg.norm(np.where(finite[:, None], h, 0.0), axis=1)
-    return np.asarray(vertical & finite & (norm <= limit))
+    if out.path == "velocity":
+        h = vel
+        limit = SETPOINT_SPEED_FACTOR * (params.s_max_m_s
+                                         + params.u_max_m_s2 * velocity_gain_s(params))
+    else:
+        h = out.setpoint_acc_ned_m_s2
+        limit = SETPOINT_ACCEL_FACTOR * params.u_max_m_s2
+    # a NaN fails every comparison and hypot of an infinity is infinite, so a non-finite
+    # component fails its bound (without a warning: nothing here overflows)
+    return np.asarray((np.abs(vel[:, 2]) <= SETPOINT_MAX_VERTICAL_M_S)
+                      & (np.hypot(h[:, 0], h[:, 1]) <= limit))

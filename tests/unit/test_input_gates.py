@@ -6,6 +6,8 @@ stamped an hour ahead, a frozen body) is replayed against the pure parts, in vir
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import example, given, settings
@@ -191,6 +193,34 @@ def test_setpoint_gate_passes_drca_output_and_refuses_absurd_values(path):
     broken[0, 0], broken[1, 1] = np.nan, 1e30
     out.setpoint_vel_ned_m_s[2, 2] = 40.0
     assert setpoints_sane(out, params).tolist() == [False, False, False, True, True, True]
+
+
+_ANY_FLOAT = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                      st.sampled_from([0.0, 3.0, 6.9, 1e300, -1e300]))
+
+
+@settings(max_examples=300, deadline=None)
+@given(path=st.sampled_from(["velocity", "acceleration"]),
+       vel=hnp.arrays(np.float64, (5, 3), elements=_ANY_FLOAT),
+       acc=hnp.arrays(np.float64, (5, 3), elements=_ANY_FLOAT))
+def test_setpoint_gate_is_its_rule_on_any_floats(path, vel, acc):
+    """Row by row: the vertical velocity finite and within SETPOINT_MAX_VERTICAL_M_S, the
+    path's horizontal vector finite and its norm within the path's limit, nothing else."""
+    import math
+
+    from gcs.core import command
+
+    params = DrcaParams()
+    out = run_path(path, np.zeros((5, 3)), np.zeros((5, 3)), np.zeros((5, 3)), params)
+    out = dataclasses.replace(out, setpoint_vel_ned_m_s=vel, setpoint_acc_ned_m_s2=acc)
+    h, limit = ((vel, command.SETPOINT_SPEED_FACTOR * (params.s_max_m_s + params.u_max_m_s2
+                                                       * command.velocity_gain_s(params)))
+                if path == "velocity" else
+                (acc, command.SETPOINT_ACCEL_FACTOR * params.u_max_m_s2))
+    rule = [math.isfinite(v[2]) and abs(v[2]) <= command.SETPOINT_MAX_VERTICAL_M_S
+            and math.isfinite(a[0]) and math.isfinite(a[1]) and math.hypot(a[0], a[1]) <= limit
+            for v, a in zip(vel.tolist(), h.tolist(), strict=True)]
+    assert setpoints_sane(out, params).tolist() == rule
 
 
 def test_a_late_frame_counts_its_lateness_in_the_measurement_age():
