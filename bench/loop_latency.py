@@ -13,10 +13,12 @@ and the daemon's CPU (this process's CPU time over wall time; sitl-mock is not c
 
     .venv/bin/python bench/loop_latency.py [--sizes 4,25,100] [--hover-s 8]
         [--realtime-priority 10] [--tick-sources mocap,clock] [--kernel numba]
-        [--drca thesis,daemon] [--write BENCHMARKS.md] [--section loop_latency_10min]
+        [--drca thesis,daemon] [--cpu-latency-us none,0] [--write BENCHMARKS.md]
+        [--section loop_latency_10min]
 
 ``--drca``: "thesis" flies the thesis's DRCA (all_turn_left), "daemon" what a config without a
 maneuver flies (gcs.settings.DAEMON_DRCA: the barrier); both on ``--kernel``.
+``--cpu-latency-us``: ``gcs.cpu_latency_us`` values ("none": no request; 0: idle CPUs poll).
 """
 
 from __future__ import annotations
@@ -50,7 +52,7 @@ def grid_mission(n: int, spacing_m: float, hover_s: float) -> str:
 
 async def measure(n: int, hover_s: float, tmp: Path, realtime_priority: int = 0,
                   tick_source: str = "mocap", kernel: str = "numba",
-                  drca: str = "thesis") -> dict:
+                  drca: str = "thesis", cpu_latency_us: int | None = None) -> dict:
     path = tmp / f"grid{n}.mission"
     path.write_text(grid_mission(n, 3.0, hover_s))
     mission = load_mission(path)
@@ -71,6 +73,7 @@ async def measure(n: int, hover_s: float, tmp: Path, realtime_priority: int = 0,
                                   overrides={**(DAEMON_DRCA if drca == "daemon" else {}),
                                              "kernel": kernel},
                                   realtime_priority=realtime_priority, tick_source=tick_source,
+                                  cpu_latency_us=cpu_latency_us,
                                   zenoh=ZenohSettings(enabled=False),   # the loop alone
                                   on_loop=on_loop)
     summary["daemon_cpu_share"] = (time.process_time() - cpu0) / (time.perf_counter() - wall0)
@@ -92,47 +95,56 @@ def main() -> None:
     ap.add_argument("--drca", default="thesis",
                     help="thesis (all_turn_left) and/or daemon (DAEMON_DRCA), both on --kernel, "
                          "comma-separated, each flown side by side")
+    ap.add_argument("--cpu-latency-us", default="none",
+                    help="gcs.cpu_latency_us values, comma-separated (none: no request), each "
+                         "size and scheduler flown with each")
     ap.add_argument("--write", type=Path)
     ap.add_argument("--section", default="loop_latency",
                     help="the BENCHMARKS.md section to write (a long run keeps its own)")
     args = ap.parse_args()
     rows = []
+    latencies = [None if v == "none" else int(v) for v in args.cpu_latency_us.split(",")]
     schedulers = [("default", 0)] + ([(f"SCHED_FIFO {args.realtime_priority}",
                                        args.realtime_priority)] if args.realtime_priority else [])
     with tempfile.TemporaryDirectory() as tmp:
         for n in [int(s) for s in args.sizes.split(",")]:
             for label, prio in schedulers:       # side by side in one run
-                for source, drca in itertools.product(args.tick_sources.split(","),
-                                                      args.drca.split(",")):
+                for source, drca, qos in itertools.product(args.tick_sources.split(","),
+                                                           args.drca.split(","), latencies):
                     s = asyncio.run(measure(n, args.hover_s, Path(tmp), prio, source,
-                                            args.kernel, drca))
-                    rows.append((n, drca, label, source, s))
-                    print(n, drca, label, source, {k: s.get(k) for k in (
+                                            args.kernel, drca, qos))
+                    rows.append((n, drca, label, qos, source, s))
+                    print(n, drca, label, qos, source, {k: s.get(k) for k in (
                         "completed", "ticks", "overruns", "tick_p99_ms",
                         "mocap_to_setpoint_p99_ms", "daemon_cpu_share")})
     section = "" if args.section == "loop_latency" else f" --section {args.section}"
+    qos_arg = ("" if args.cpu_latency_us == "none"
+               else f" --cpu-latency-us {args.cpu_latency_us}")
     lines = [
         f"## Daemon loop latency (`bench/loop_latency.py{section}`)",
         "",
         f"Command: `.venv/bin/python bench/loop_latency.py --sizes {args.sizes} "
         f"--hover-s {args.hover_s:g} --realtime-priority {args.realtime_priority} "
-        f"--tick-sources {args.tick_sources} --kernel {args.kernel} --drca {args.drca} "
-        "--write BENCHMARKS.md"
+        f"--tick-sources {args.tick_sources} --kernel {args.kernel} --drca {args.drca}"
+        f"{qos_arg} --write BENCHMARKS.md"
         f"{section}`. "
         "The daemon and sitl-mock "
         "share the 2 cores. Target at 100 vehicles (issue 14): mocap -> setpoint p99 <= 3 ms, "
         "tick p50 <= 1 ms, no overruns at 50 Hz. Each size runs on the default scheduler, "
         "then with `gcs.realtime_priority` (SCHED_FIFO for the daemon's thread); each with "
-        "ticks started by the mocap frame and by the clock (`gcs.tick_source`).",
+        "ticks started by the mocap frame and by the clock (`gcs.tick_source`); CPU latency: "
+        "`gcs.cpu_latency_us` (- none; 0: idle CPUs poll).",
         "",
-        "| N | DRCA | scheduler | tick source | ticks | overruns | jitter p50 / p99 [ms] "
+        "| N | DRCA | scheduler | CPU latency [us] | tick source | ticks | overruns "
+        "| jitter p50 / p99 [ms] "
         "| tick p50 / p99 [ms] | mocap -> setpoint p50 / p99 [ms] | daemon CPU [% of a core] "
         "| mocap frames received [Hz] | completed | true min separation [m] |",
-        "|---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|---:|",
+        "|---:|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---|---:|",
     ]
-    for n, drca, label, source, s in rows:
+    for n, drca, label, qos, source, s in rows:
         lines.append(
-            f"| {n} | {drca} | {label} | {source} | {s['ticks']} | {s['overruns']} | "
+            f"| {n} | {drca} | {label} | {'-' if qos is None else qos} | {source} | "
+            f"{s['ticks']} | {s['overruns']} | "
             f"{s['jitter_p50_ms']} / {s['jitter_p99_ms']} | "
             f"{s['tick_p50_ms']} / {s['tick_p99_ms']} | "
             f"{s['mocap_to_setpoint_p50_ms']} / {s['mocap_to_setpoint_p99_ms']} | "

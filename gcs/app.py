@@ -19,6 +19,7 @@ import gc
 import logging
 import math
 import os
+import struct
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -308,6 +309,50 @@ def realtime(priority: int) -> Iterator[None]:
         os.sched_setscheduler(0, old_policy, old_param)
 
 
+#: Linux's CPU latency QoS request file (Documentation/power/pm_qos_interface.rst): a value
+#: written to it holds while the file stays open.
+CPU_LATENCY_QOS = Path("/dev/cpu_dma_latency")
+
+
+@contextlib.contextmanager
+def cpu_latency(latency_us: int | None, device: Path = CPU_LATENCY_QOS) -> Iterator[None]:
+    """No CPU enters an idle state slower than ``latency_us`` to leave while inside (None: no
+    request). 0 keeps idle CPUs polling, so a tick starts on an awake CPU, for the price of
+    idle CPUs that spin (docs/daemon.md, "Real-time scheduling"). Refused (no device, no
+    right to write it), it is a warning and the loop flies without it."""
+    if latency_us is None:
+        yield
+        return
+    try:
+        fd = os.open(device, os.O_WRONLY)
+    except OSError as exc:
+        log.warning("gcs.cpu_latency_us %d refused (%s): no CPU latency request",
+                    latency_us, exc)
+        yield
+        return
+    try:
+        os.write(fd, struct.pack("=i", latency_us))
+    except OSError as exc:
+        os.close(fd)
+        log.warning("gcs.cpu_latency_us %d refused (%s): no CPU latency request",
+                    latency_us, exc)
+        yield
+        return
+    try:
+        yield
+    finally:
+        os.close(fd)                    # the kernel drops the request with the file
+
+
+@contextlib.contextmanager
+def tuned_for_flight(settings: Settings) -> Iterator[None]:
+    """What the loop runs under while it flies: ``gcs.realtime_priority``,
+    ``gcs.cpu_latency_us`` and the frozen start-up heap. Entered after the adapters are open."""
+    with realtime(settings.realtime_priority), cpu_latency(settings.cpu_latency_us), \
+            frozen_heap():
+        yield
+
+
 @contextlib.contextmanager
 def frozen_heap() -> Iterator[None]:
     """What start-up made (modules, numba's compiled code, Zenoh, the mission, the links) is
@@ -391,8 +436,7 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
         log.info("position of every vehicle known (sources %s)", sorted(set(loop.snapshot.source))
                  if loop.snapshot is not None else "?")
         start_error: MissionStartError | None = None
-        stack.enter_context(realtime(settings.realtime_priority))
-        stack.enter_context(frozen_heap())
+        stack.enter_context(tuned_for_flight(settings))
         async with asyncio.TaskGroup() as group:
             tasks = [group.create_task(heartbeats(links, tlog)),
                      group.create_task(keep_streams(links, clock)),

@@ -338,6 +338,11 @@ class Settings:
     realtime_priority: int = 0
     """Linux SCHED_FIFO priority (1..99) for the daemon's thread; 0 leaves the default
     scheduler. Needs root or CAP_SYS_NICE; refused, it is a warning, not an error."""
+    cpu_latency_us: int | None = None
+    """Linux's CPU latency QoS request held while the daemon flies (``/dev/cpu_dma_latency``):
+    no CPU enters an idle state slower than this to leave [us]; 0 keeps idle CPUs polling, so
+    a tick starts on a CPU that is awake. None: no request. Needs write access to the device
+    (root by default); refused, it is a warning, not an error."""
 
     def __post_init__(self) -> None:
         if not self.vehicles:
@@ -366,6 +371,9 @@ class Settings:
         if not 0 <= self.realtime_priority <= 99:
             raise ConfigError(f"gcs.realtime_priority: must be in 0..99, got "
                               f"{self.realtime_priority}")
+        if self.cpu_latency_us is not None and not 0 <= self.cpu_latency_us <= 1_000_000:
+            raise ConfigError(f"gcs.cpu_latency_us: must be in 0..1000000, got "
+                              f"{self.cpu_latency_us}")
         if self.shard.enabled and not self.zenoh.enabled:
             raise ConfigError("shard.id: a shard talks to the others on Zenoh: needs "
                               "[zenoh] enabled = true")
@@ -396,6 +404,7 @@ RANGES: dict[str, Range] = {
     "gcs.telemetry_timeout_s": Range(0, 3600, lo_open=True),
     "gcs.connect_timeout_s": Range(0, 3600, lo_open=True),
     "gcs.realtime_priority": Range(0, 99),
+    "gcs.cpu_latency_us": Range(0, 1_000_000),
     "gcs.ready_timeout_s": Range(0, 3600, lo_open=True),
     "gcs.log_rotate_s": Range(10, 86400),
     "fleet.start_tolerance_m": Range(0, 1000, lo_open=True),

@@ -23,11 +23,10 @@ from gcs.app import (
     _frames,
     _need_origin,
     _request_streams,
-    frozen_heap,
     heartbeats,
     keep_streams,
     open_adapters,
-    realtime,
+    tuned_for_flight,
 )
 from gcs.clock import Clock, LoopClock
 from gcs.errors import LinkTimeout
@@ -147,8 +146,7 @@ async def run_service(settings: Settings, *, log_path: Path, stop: asyncio.Event
         runs = RunPublisher(telemetry.session, keys, loop)
         if on_service is not None:
             on_service(service, commands)
-        stack.enter_context(realtime(settings.realtime_priority))
-        stack.enter_context(frozen_heap())
+        stack.enter_context(tuned_for_flight(settings))
         log.info("serving %d vehicles on drca/%s/ (log %s)", len(links), keys.fleet, log_path)
         async with asyncio.TaskGroup() as group:
             tasks = [group.create_task(heartbeats(links, tlog)),

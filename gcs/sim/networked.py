@@ -106,7 +106,7 @@ async def run_networked(mission: Mission, *, log_path: Path,
                         sitl_args: Sequence[str] = (),
                         zenoh: ZenohSettings | None = None,
                         stop: asyncio.Event | None = None,
-                        realtime_priority: int = 0,
+                        realtime_priority: int = 0, cpu_latency_us: int | None = None,
                         on_loop: Callable[[Any], None] | None = None,
                         fleet: FleetSettings | None = None,
                         tick_source: str | None = None,
@@ -119,7 +119,7 @@ async def run_networked(mission: Mission, *, log_path: Path,
     ``zenoh``: telemetry settings (default ``ZenohSettings()``: a peer listening on
     tcp/127.0.0.1:7447; tests pass their own endpoints or ``enabled=False``); ``stop``: set it
     to end the run early (the daemon's SIGINT path: hold, then land);
-    ``realtime_priority``, ``tick_source``: gcs.realtime_priority, gcs.tick_source;
+    ``realtime_priority``, ``cpu_latency_us``, ``tick_source``: the [gcs] keys;
     ``shard``: the daemon is that shard (its Zenoh settings must reach the others).
     """
     mocap_port = free_udp_port()
@@ -134,6 +134,7 @@ async def run_networked(mission: Mission, *, log_path: Path,
             command_path=command_path, log_dir=log_path.parent,
             fleet=fleet or sim_fleet(),
             zenoh=zenoh or ZenohSettings(), realtime_priority=realtime_priority,
+            cpu_latency_us=cpu_latency_us,
             tick_source=tick_source, shard=shard or ShardSettings())
         summary = await run_daemon(settings, mission, log_path=log_path, overrides=overrides,
                                    stop=stop, on_loop=on_loop)

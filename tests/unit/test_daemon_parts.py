@@ -241,6 +241,50 @@ def test_realtime_priority_is_scoped_and_restored():
     assert inside == (os.SCHED_FIFO if os.geteuid() == 0 else before)
 
 
+def _cpu_latency_target_us() -> int:
+    """The kernel's current CPU latency QoS target (what reading the device returns)."""
+    import os
+    import struct
+
+    from gcs.app import CPU_LATENCY_QOS
+
+    fd = os.open(CPU_LATENCY_QOS, os.O_RDONLY)
+    try:
+        return int(struct.unpack("=i", os.read(fd, 4))[0])
+    finally:
+        os.close(fd)
+
+
+def test_cpu_latency_request_holds_while_inside_and_is_dropped_after(caplog):
+    import os
+
+    from gcs.app import CPU_LATENCY_QOS, cpu_latency
+
+    if not os.access(CPU_LATENCY_QOS, os.W_OK):   # without the right: a warning, and it flies
+        with cpu_latency(0):
+            pass
+        assert "gcs.cpu_latency_us 0 refused" in caplog.text
+        return
+    before = _cpu_latency_target_us()
+    with cpu_latency(None):
+        assert _cpu_latency_target_us() == before
+    with cpu_latency(0):
+        assert _cpu_latency_target_us() == 0
+    assert _cpu_latency_target_us() == before
+    assert not caplog.text
+
+
+def test_a_refused_cpu_latency_request_is_one_warning_naming_the_key(tmp_path, caplog):
+    from gcs.app import cpu_latency
+
+    ran = []
+    with cpu_latency(5, device=tmp_path / "absent" / "cpu_dma_latency"):
+        ran.append(True)
+    assert ran == [True]
+    (line,) = caplog.messages
+    assert line.startswith("gcs.cpu_latency_us 5 refused (") and "No such file" in line
+
+
 def test_the_start_up_heap_is_out_of_the_collectors_reach_while_the_loop_runs():
     """gc.freeze inside (a full collection then walks only what the run made), given back
     after; an object made inside stays collectable."""
@@ -265,12 +309,18 @@ def test_the_start_up_heap_is_out_of_the_collectors_reach_while_the_loop_runs():
     assert gc.get_freeze_count() == 0
 
 
-def test_realtime_priority_range_is_checked(tmp_path):
+@pytest.mark.parametrize(("line", "error"), [
+    ("realtime_priority = 120", r"gcs.realtime_priority: must be 0..99, got 120"),
+    ("cpu_latency_us = -1", r"gcs.cpu_latency_us: must be 0..1000000, got -1"),
+    ("cpu_latency_us = 0.5", r"gcs.cpu_latency_us: must be an integer")])
+def test_scheduling_keys_ranges_are_checked(tmp_path, line, error):
     path = tmp_path / "c.toml"
-    path.write_text("[gcs]\nrealtime_priority = 120\n[[vehicle]]\nsystem_id = 1\n"
-                    "endpoint = 'udpout:h:1'\n")
-    with pytest.raises(ConfigError, match=r"gcs.realtime_priority: must be 0..99, got 120"):
+    path.write_text(f"[gcs]\n{line}\n[[vehicle]]\nsystem_id = 1\nendpoint = 'udpout:h:1'\n")
+    with pytest.raises(ConfigError, match=error):
         load_settings(path)
+    path.write_text("[gcs]\ncpu_latency_us = 0\n[[vehicle]]\nsystem_id = 1\n"
+                    "endpoint = 'udpout:h:1'\n")
+    assert load_settings(path).cpu_latency_us == 0
 
 
 def test_timing_ring_keeps_the_last_ticks_in_order_in_memory_taken_at_start():
