@@ -325,15 +325,12 @@ def cpu_latency(latency_us: int | None, device: Path = CPU_LATENCY_QOS) -> Itera
         return
     try:
         fd = os.open(device, os.O_WRONLY)
+        try:
+            os.write(fd, struct.pack("=i", latency_us))
+        except OSError:
+            os.close(fd)
+            raise
     except OSError as exc:
-        log.warning("gcs.cpu_latency_us %d refused (%s): no CPU latency request",
-                    latency_us, exc)
-        yield
-        return
-    try:
-        os.write(fd, struct.pack("=i", latency_us))
-    except OSError as exc:
-        os.close(fd)
         log.warning("gcs.cpu_latency_us %d refused (%s): no CPU latency request",
                     latency_us, exc)
         yield
