@@ -274,15 +274,20 @@ def test_cpu_latency_request_holds_while_inside_and_is_dropped_after(caplog):
     assert not caplog.text
 
 
-def test_a_refused_cpu_latency_request_is_one_warning_naming_the_key(tmp_path, caplog):
+@pytest.mark.parametrize(("device", "reason"), [
+    ("absent/cpu_dma_latency", "No such file"),           # the open refused
+    ("/dev/full", "No space left"),                        # the write refused
+])
+def test_a_refused_cpu_latency_request_is_one_warning_naming_the_key(tmp_path, caplog, device,
+                                                                     reason):
     from gcs.app import cpu_latency
 
     ran = []
-    with cpu_latency(5, device=tmp_path / "absent" / "cpu_dma_latency"):
+    with cpu_latency(5, device=tmp_path / device):
         ran.append(True)
     assert ran == [True]
     (line,) = caplog.messages
-    assert line.startswith("gcs.cpu_latency_us 5 refused (") and "No such file" in line
+    assert line.startswith("gcs.cpu_latency_us 5 refused (") and reason in line
 
 
 def test_the_start_up_heap_is_out_of_the_collectors_reach_while_the_loop_runs():
