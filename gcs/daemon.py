@@ -518,7 +518,9 @@ class ControlLoop:
             # transitions only: a heartbeat sent between the mode switch and the arming (PX4
             # reports them up to 1 s late) is neither a disarm nor a mode change; a disarm
             # and a re-arm between two watches are the mission's (only a takeoff re-arms)
-            since = self._arming_changes_when_flying[sys_id]
+            # every way into flying is _start_flying; without its record (a bug) any disarm
+            # counts: failing a disarmed vehicle is the safe side, a KeyError here is not
+            since = self._arming_changes_when_flying.get(sys_id, -1)
             if not tel.armed and int(tab.arming_changes[i]) > since:
                 self._autopilot_failed(t_s, i, "unexpected_disarm",
                                        "disarmed by its autopilot while flying the mission")
