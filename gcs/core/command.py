@@ -155,6 +155,7 @@ def setpoints_sane(out: CommandOutput, params: DrcaParams) -> np.ndarray:
         h = out.setpoint_acc_ned_m_s2
         limit = SETPOINT_ACCEL_FACTOR * params.u_max_m_s2
     # a NaN fails every comparison and hypot of an infinity is infinite, so a non-finite
-    # component fails its bound (without a warning: nothing here overflows)
-    return np.asarray((np.abs(vel[:, 2]) <= SETPOINT_MAX_VERTICAL_M_S)
-                      & (np.hypot(h[:, 0], h[:, 1]) <= limit))
+    # component fails its bound; hypot of two finite values near 1e308 overflows to inf
+    with np.errstate(over="ignore"):
+        return np.asarray((np.abs(vel[:, 2]) <= SETPOINT_MAX_VERTICAL_M_S)
+                          & (np.hypot(h[:, 0], h[:, 1]) <= limit))

@@ -196,10 +196,11 @@ def test_setpoint_gate_passes_drca_output_and_refuses_absurd_values(path):
 
 
 _ANY_FLOAT = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
-                      st.sampled_from([0.0, 3.0, 6.9, 1e300, -1e300]))
+                      st.sampled_from([0.0, 3.0, 6.9, 1e300, -1e300, 1.3e308]))
 
 
 @settings(max_examples=300, deadline=None)
+@example(path="velocity", vel=np.full((5, 3), 1.3e308), acc=np.zeros((5, 3)))   # hypot overflows
 @given(path=st.sampled_from(["velocity", "acceleration"]),
        vel=hnp.arrays(np.float64, (5, 3), elements=_ANY_FLOAT),
        acc=hnp.arrays(np.float64, (5, 3), elements=_ANY_FLOAT))
