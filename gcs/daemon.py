@@ -333,15 +333,15 @@ class ControlLoop:
         else:                           # after a stall the heartbeats it missed wait unread in
             self._watch_links(t_s)      # the socket: links are judged on the next tick
         self._watch_autopilots(t_s)
-        pos, vel, _ = self.controller.sanitize(snap.pos_ned_m, snap.vel_ned_m_s)
+        pos, vel, known = self.controller.sanitize(snap.pos_ned_m, snap.vel_ned_m_s)
         on_ground = self.on_ground = self.ground_now(pos, vel)
         self._check_airborne(pos)
         obstacles = (None if self.shard is None else
                      self.shard.exchange(self.ids, snap, self._cooperating,
                                          self._vel_des_ned_m_s))
         tick = self.controller.step(Snapshot(
-            t_s, snap.pos_ned_m, snap.vel_ned_m_s, on_ground, fresh=snap.fresh & self.link_up,
-            d_sep_m=snap.d_sep_m, excluded=self._excluded(), obstacles=obstacles))
+            t_s, pos, vel, on_ground, fresh=snap.fresh & self.link_up, d_sep_m=snap.d_sep_m,
+            excluded=self._excluded(), obstacles=obstacles, known=known))
         out = self.last_output = tick.command
         self.sent_s = self._send_setpoints(tick)
         # what does not change this tick's setpoints comes after them: an alarm or a refusal

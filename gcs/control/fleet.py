@@ -235,7 +235,10 @@ class FleetController:
 
     def step(self, snap: Snapshot) -> TickOutput:
         n = len(self.ids)
-        pos, vel, known = self.sanitize(snap.pos_ned_m, snap.vel_ned_m_s)
+        if snap.known is None:
+            pos, vel, known = self.sanitize(snap.pos_ned_m, snap.vel_ned_m_s)
+        else:
+            pos, vel, known = snap.pos_ned_m, snap.vel_ned_m_s, snap.known
         ground = np.asarray(snap.on_ground, bool)
         v_d = np.zeros_like(pos)
         phase = _IDLE_GROUND[ground.astype(np.intp)]       # (N,) names, set row-wise below

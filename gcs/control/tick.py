@@ -40,6 +40,9 @@ class Snapshot:
     obstacles: Obstacles | None = None
     """Other shards' vehicles (gcs.core.remote_fleet): avoided, never commanded, in no
     metric of this controller's runs."""
+    known: np.ndarray | None = None
+    """(N,) bool: the caller already ran ``FleetController.sanitize`` (pos and vel are finite
+    everywhere; these rows were measured), so the step does not again; None: it does."""
 
 
 @dataclass(frozen=True, slots=True)

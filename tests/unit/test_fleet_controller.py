@@ -130,3 +130,26 @@ def test_a_drca_0_vehicle_of_a_run_does_not_avoid_while_in_it_and_does_again_aft
     assert fleet.active.tolist() == [False, True]
     fleet.finish_run("a", "aborted")
     assert fleet.active.tolist() == [True, True] and fleet.mode[0] == HOLD
+
+
+def test_a_snapshot_the_caller_sanitized_steps_as_the_raw_one():
+    """The daemon sanitizes once (it needs finite rows before the step) and passes ``known``;
+    the step must then decide exactly what it decides on the raw snapshot, never-seen row
+    included (it stays on its pad, not present, unguided)."""
+    fleets = [FleetController([1, 2, 3], DrcaParams()) for _ in range(2)]
+    for fleet in fleets:
+        fleet.start_run("a", parse_mission(THROUGH, "through.mission"))
+    world = IdealFleet([[-5, 0, 0], [0, 6, -1.0], [np.nan, np.nan, np.nan]])
+    world.vel[2] = np.nan
+    for k in range(150):
+        raw = world.snap(k * DT_S)
+        pos, vel, known = fleets[1].sanitize(raw.pos_ned_m, raw.vel_ned_m_s)
+        assert not known[2] and np.isfinite(pos).all()
+        a = fleets[0].step(raw)
+        b = fleets[1].step(Snapshot(raw.t_s, pos, vel, raw.on_ground, raw.fresh, known=known))
+        np.testing.assert_array_equal(a.command.setpoint_vel_ned_m_s,
+                                      b.command.setpoint_vel_ned_m_s)
+        np.testing.assert_array_equal(a.present, b.present)
+        assert a.phase == b.phase and a.actions == b.actions and not b.present[2]
+        world.apply(a)
+        world.pos[2] = world.vel[2] = np.nan
