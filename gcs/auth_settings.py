@@ -62,11 +62,11 @@ class ZenohAuthSettings:
         if (self.user is None) != (self.password_file is None):
             raise ConfigError(f"{PREFIX}.{'password_file' if self.user else 'user'}: "
                               "user and password_file go together")
-        for i, name in enumerate((self.user, *self.operators)):
-            if name is not None and not _USER_RE.fullmatch(name):
+        for i, who in enumerate((self.user, *self.operators)):
+            if who is not None and not _USER_RE.fullmatch(who):
                 key = "user" if i == 0 else f"operators[{i}]"
                 raise ConfigError(f"{PREFIX}.{key}: letters, digits and _ . @ - only, "
-                                  f"got {name!r}")
+                                  f"got {who!r}")
         if (self.tls_certificate is None) != (self.tls_private_key is None):
             missing = "tls_private_key" if self.tls_certificate else "tls_certificate"
             raise ConfigError(f"{PREFIX}.{missing}: tls_certificate and tls_private_key "

@@ -115,7 +115,9 @@ def check_against_lab(mission: Mission, settings: Settings, *, allow_idle: bool)
         return
     m = fence.margin_m
     for step in mission.plan:
-        cmd = step.command if isinstance(step, Issue) else None
+        if not isinstance(step, Issue):
+            continue
+        cmd = step.command
         if isinstance(cmd, Goto) and not (
                 fence.north_min_m + m <= cmd.north_m <= fence.north_max_m - m
                 and fence.east_min_m + m <= cmd.east_m <= fence.east_max_m - m):

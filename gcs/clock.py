@@ -66,7 +66,9 @@ class ScaledTimeLoop(asyncio.SelectorEventLoop):
         real_select = selector.select
 
         def select(timeout: float | None = None) -> list[tuple[object, int]]:
-            return real_select(None if timeout is None else timeout / self.speedup)
+            ready: list[tuple[object, int]] = real_select(
+                None if timeout is None else timeout / self.speedup)
+            return ready
 
         selector.select = select
 

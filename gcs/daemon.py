@@ -18,7 +18,7 @@ import logging
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -26,7 +26,7 @@ from gcs.clock import Clock
 from gcs.control.controller import Controller
 from gcs.control.fleet import FleetController
 from gcs.control.tick import Snapshot, TickOutput
-from gcs.core.command import DrcaStep
+from gcs.core.command import CommandOutput, DrcaStep
 from gcs.core.drca import MODE_NAMES
 from gcs.core.fleet_state import FleetSnapshot, StateFusion, airborne
 from gcs.core.monitor import VelocityMonitor
@@ -68,7 +68,11 @@ def _rows(arr: np.ndarray) -> list[Any]:
     """(N, ...) array -> N Python values or nested lists, NaN/inf as None (JSON-ready)."""
     arr = np.asarray(arr, dtype=float)
     finite = np.isfinite(arr)
-    return arr.tolist() if finite.all() else np.where(finite, arr, None).tolist()
+    if finite.all():
+        return cast(list[Any], arr.tolist())
+    values = arr.astype(object)
+    values[~finite] = None
+    return cast(list[Any], values.tolist())
 
 
 def _autopilot_view(link: VehicleLink) -> dict[str, Any]:
@@ -248,7 +252,7 @@ class ControlLoop:
         """(N,) age of each vehicle's last LOCAL_POSITION_NED, as of the last snapshot [s]."""
         """(N,) heartbeat within link_timeout_s, as of the last snapshot."""
         self.snapshot: FleetSnapshot | None = None
-        self.last_output = None
+        self.last_output: CommandOutput | None = None
         self.event_sinks: list[Callable[[float, str, dict[str, object]], None]] = []
         """Called with (t_s, kind, fields) for every event, after the flight log."""
         self.sent_s = np.nan
@@ -281,6 +285,7 @@ class ControlLoop:
 
     def start(self) -> None:
         """The mission flies from the next tick (every vehicle is armed and ready)."""
+        assert isinstance(self.controller, Controller), "a mission's loop starts; a service's runs"
         self.state.started = True
         self.controller.start()
 
@@ -321,7 +326,8 @@ class ControlLoop:
         (PX4 and ArduPilot do, 1-5 s after touchdown), else the height rule."""
         height_rule = (-pos[:, 2] < GROUND_ALT_M) & (np.abs(vel[:, 2]) < GROUND_VD_M_S)
         reported = (self._landed > 0)
-        return np.where(reported, self._landed == ON_GROUND, height_rule)
+        ground: np.ndarray = np.where(reported, self._landed == ON_GROUND, height_rule)
+        return ground
 
     # ---- one tick ------------------------------------------------------------------------
     def tick(self, t_s: float) -> None:
@@ -350,7 +356,7 @@ class ControlLoop:
             self._enqueue(index, action)
         self._check_done()
         self._check_velocity(snap, out.setpoint_vel_ned_m_s[:, :2])
-        for i in np.flatnonzero(self.fusion.telemetry_refused):
+        for i in np.flatnonzero(self.fusion.telemetry_refused).tolist():
             self._event_limited(t_s, "telemetry_refused", vehicle=self.ids[i],
                                 reason="non-finite, outside the volume, too fast, or too far "
                                        "from the fused position (another frame?)")
@@ -402,7 +408,7 @@ class ControlLoop:
         out, usable, sane = tick.command, tick.send, tick.sane
         all_sane = bool(sane.all())
         if not all_sane:
-            for i in np.flatnonzero(usable & ~sane):
+            for i in np.flatnonzero(usable & ~sane).tolist():
                 self.rejected["setpoints"] += 1
                 self._event_limited(self.state.t_s, "setpoint_refused", vehicle=self.ids[i],
                                     reason="non-finite or absurd: zero-velocity hold sent")
@@ -417,19 +423,19 @@ class ControlLoop:
             sent_s = self.sender.sent_s
         else:
             acc, vel = self._in_vehicle_frames(out.setpoint_acc_ned_m_s2), out.setpoint_vel_ned_m_s
-            for i in rows:
+            for i in rows.tolist():
                 try:
                     if sane[i]:
                         self.links[i].send_accel(acc[i, :2], vel[i, 2])
                     else:
                         self.links[i].send_velocity(np.zeros(3))
                 except Exception as exc:   # one vehicle's link never stops the others' setpoints
-                    errors.append((int(i), exc))
+                    errors.append((i, exc))
             sent_s = self.clock.now_s()
-        for i, exc in errors:
+        for row, error in errors:
             self.rejected["send_errors"] += 1
-            self._event_limited(self.state.t_s, "send_failed", vehicle=self.ids[i],
-                                error=f"{type(exc).__name__}: {exc}")
+            self._event_limited(self.state.t_s, "send_failed", vehicle=self.ids[row],
+                                error=f"{type(error).__name__}: {error}")
         return sent_s
 
     def _in_vehicle_frames(self, fleet_ned: np.ndarray) -> np.ndarray:
@@ -580,7 +586,7 @@ class ControlLoop:
         raised = self.monitor.update(reported, snap.vel_ned_m_s[:, :2], valid,
                                      self.params.tick_s, commanded_vel_ne_m_s=commanded_ne_m_s,
                                      slack_m_s=slack)
-        for i in np.flatnonzero(raised):
+        for i in np.flatnonzero(raised).tolist():
             sys_id = self.ids[i]
             self.state.alarms.add(sys_id)
             self.controller.abandon(sys_id, "velocity monitor alarm")
@@ -603,7 +609,7 @@ class ControlLoop:
         self._limited[key] = (t_s, 0)
         self._event(t_s, kind, **fields, suppressed=skipped)
 
-    def _event(self, t_s: float, kind: str, **fields: object) -> None:
+    def _event(self, t_s: float, kind: str, **fields: Any) -> None:
         if self.writer is not None:
             if kind == "statustext":      # a foxglove.Log line in the vehicle's own name
                 self.writer.statustext(t_s, int(fields["vehicle"]), fields.get("severity"),

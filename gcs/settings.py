@@ -524,7 +524,8 @@ def _build(data: dict[str, Any], base_dir: Path) -> Settings:
         settings_kw["drca"] = DrcaParams(**{**base, **drca})
     except ParamError as exc:
         raise ConfigError(f"drca.{exc}") from exc
-    return _construct(Settings, "gcs", "gcs", vehicles=vehicles, **settings_kw)
+    settings: Settings = _construct(Settings, "gcs", "gcs", vehicles=vehicles, **settings_kw)
+    return settings
 
 
 def _gcs_kwargs(gcs: dict[str, Any], base_dir: Path) -> dict[str, Any]:

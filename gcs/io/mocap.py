@@ -89,7 +89,8 @@ class MocapTracker:
 
     def to_ned(self, pos_mocap_m: np.ndarray) -> np.ndarray:
         """(K, 3) mocap-frame positions -> NED [m]."""
-        return pos_mocap_m @ self.rotation.T + self.offset_m
+        pos_ned_m: np.ndarray = pos_mocap_m @ self.rotation.T + self.offset_m
+        return pos_ned_m
 
     def _clock_ok(self, rx_s: float, frame_t_s: float) -> bool:
         """Whether a frame's timestamp fits the sender's clock; learns and relearns that clock."""
@@ -157,12 +158,14 @@ class MocapTracker:
 
     def age_s(self) -> np.ndarray:
         """(N,) seconds since each body's last frame arrived (inf: never)."""
-        return self._now_s() - self.rx_t_s
+        age_s: np.ndarray = self._now_s() - self.rx_t_s
+        return age_s
 
     def measurement_age_s(self) -> np.ndarray:
         """(N,) seconds since each body's last frame was measured: its arrival age plus how
         late it arrived (inf: never)."""
-        return self.age_s() + self.late_s
+        age_s: np.ndarray = self.age_s() + self.late_s
+        return age_s
 
 
 class _Protocol(asyncio.DatagramProtocol):

@@ -58,7 +58,8 @@ def matrix_to_quat(r: np.ndarray) -> np.ndarray:
 
 def ned_frd(q_mocap_flu: np.ndarray, mocap_to_ned: np.ndarray) -> np.ndarray:
     """(N, 4) mocap attitudes -> (N, 3, 3) body FRD -> NED rotations."""
-    return mocap_to_ned @ quat_to_matrix(q_mocap_flu) @ FRD_TO_FLU
+    frd_to_ned: np.ndarray = mocap_to_ned @ quat_to_matrix(q_mocap_flu) @ FRD_TO_FLU
+    return frd_to_ned
 
 
 def euler_zyx(r: np.ndarray) -> np.ndarray:

@@ -134,11 +134,10 @@ class ShardLink:
         self._sub = session.declare_subscriber(states_key(fleet, "*"), self._on_sample)
 
     def close(self) -> None:
-        for entity in (self._sub, self._pub):
-            try:
-                entity.undeclare()
-            except zenoh.ZError:          # the session is already closed
-                pass
+        with contextlib.suppress(zenoh.ZError):   # the session is already closed
+            self._sub.undeclare()
+        with contextlib.suppress(zenoh.ZError):
+            self._pub.undeclare()
 
     # ---- Zenoh's thread ------------------------------------------------------------------
     def _on_sample(self, sample: zenoh.Sample) -> None:

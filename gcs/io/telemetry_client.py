@@ -256,7 +256,8 @@ def query_json(session: zenoh.Session, key: str, body: dict[str, Any] | None,
     for reply in session.get(key, payload=payload, encoding=zenoh.Encoding.APPLICATION_JSON,
                              timeout=timeout_s):
         if reply.ok is None:
-            return True, {"ok": False, "error": f"{key}: {reply.err.payload.to_string()}"}
+            why = "no reply" if reply.err is None else reply.err.payload.to_string()
+            return True, {"ok": False, "error": f"{key}: {why}"}
         try:
             answer = json.loads(reply.ok.payload.to_bytes())
         except ValueError:

@@ -32,7 +32,7 @@ from typing import IO, Any
 
 import numpy as np
 from mcap.exceptions import McapError
-from mcap.reader import StreamReader
+from mcap.stream_reader import StreamReader
 from mcap.records import Channel, Message
 from mcap.writer import CompressionType, Writer
 

@@ -102,6 +102,15 @@ Authorize = Callable[[str, zenoh.Query], str | None]
 """(command, query) -> None to accept, or the one-line reason to refuse."""
 
 
+Arrival = tuple[str, zenoh.Query, float]
+"""(command, query, when it arrived [s; Unix]): what a queryable hands the event loop."""
+
+
+def _to_bridge(bridge: ThreadBridge[Arrival], command: str) -> Callable[[zenoh.Query], None]:
+    """The queryable callback of one command (it runs on Zenoh's thread)."""
+    return lambda query: bridge.push((command, query, time.time()))
+
+
 class CommandServer:
     """The ``cmd/*`` queryables of one service; see the module docstring."""
 
@@ -111,7 +120,7 @@ class CommandServer:
         """Hook for access control (engineer ops): refuse before parsing."""
         self.handled: dict[str, int] = dict.fromkeys(COMMANDS, 0)
         self.refused = 0
-        self._bridge: ThreadBridge[tuple[str, zenoh.Query, float]] | None = None
+        self._bridge: ThreadBridge[Arrival] | None = None
         self._queryables: list[Any] = []
 
     def key(self, command: str) -> str:
@@ -124,7 +133,7 @@ class CommandServer:
         try:
             for command in COMMANDS:
                 self._queryables.append(self.session.declare_queryable(
-                    self.key(command), lambda q, c=command: bridge.push((c, q, time.time()))))
+                    self.key(command), _to_bridge(bridge, command)))
             async with asyncio.TaskGroup() as group:
                 while True:
                     for command, query, rx_unix_s in await bridge.batch():

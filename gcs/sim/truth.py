@@ -44,4 +44,4 @@ def belief_agrees(summary: dict[str, Any]) -> bool:
     believed, true = summary["min_separation_m"], summary["true_min_separation_m"]
     if believed is None or true is None:
         return believed is None and true is None
-    return abs(believed - true) <= TRUTH_TOLERANCE_M
+    return bool(abs(believed - true) <= TRUTH_TOLERANCE_M)

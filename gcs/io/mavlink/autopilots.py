@@ -49,7 +49,7 @@ ON_GROUND_WAIT_S = 10.0
 def unhealthy_bits(t: Telemetry) -> int:
     """The sensors SYS_STATUS reports present, enabled and unhealthy, the pre-arm bit aside
     (MAV_SYS_STATUS_SENSOR bits; 0: none)."""
-    return t.sensors_present & t.sensors_enabled & ~t.sensors_health & ~PREARM
+    return int(t.sensors_present & t.sensors_enabled & ~t.sensors_health & ~PREARM)
 
 
 def unhealthy_sensors(t: Telemetry) -> str:

@@ -24,7 +24,7 @@ from pymavlink.dialects.v20 import common as mav
 from gcs.errors import CommandRejected, LinkTimeout
 from gcs.io.mavlink.autopilots import Autopilot, adapter_for, unhealthy_bits
 from gcs.io.mavlink.setpoints import send_velocities
-from gcs.io.mavlink.telemetry_table import SAFETY_ARMED, Column
+from gcs.io.mavlink.telemetry_table import SAFETY_ARMED, Column, TelemetryTable
 from gcs.io.mavlink.transport import LinkStats, Route, Transport, layout_changed
 from gcs.settings import VehicleSettings, parse_peer
 
@@ -91,6 +91,8 @@ class Telemetry:
     params: dict[str, tuple[float, int]] = field(default_factory=dict)
     """PARAM_VALUEs received, by name: (param_value as sent, MAV_PARAM_TYPE). Integers are
     encoded per autopilot (PX4 bytewise, ArduPilot as float): the adapter decodes them."""
+    table_row: tuple[TelemetryTable, int] = field(init=False, repr=False, compare=False)
+    """Where the Column fields live (set by the first one written, or TelemetryTable.bind)."""
 
     @property
     def armed(self) -> bool:
@@ -226,7 +228,7 @@ class VehicleLink:
     # ---- state ---------------------------------------------------------------------------
     def link_up(self) -> bool:
         """A heartbeat from the autopilot arrived within link_timeout_s."""
-        return self._now_s() - self.telemetry.heartbeat_t_s <= self.link_timeout_s
+        return bool(self._now_s() - self.telemetry.heartbeat_t_s <= self.link_timeout_s)
 
     async def wait_heartbeat(self, timeout_s: float) -> None:
         """Return at the first heartbeat, or raise LinkTimeout naming the vehicle."""

@@ -44,7 +44,8 @@ class TelemetryTable:
     @property
     def armed(self) -> np.ndarray:
         """(N,) the SAFETY_ARMED flag of each row's last heartbeat."""
-        return (self.base_mode & SAFETY_ARMED) != 0
+        armed: np.ndarray = (self.base_mode & SAFETY_ARMED) != 0
+        return armed
 
     COLUMNS = ("heartbeat_t_s", "position_t_s", "pos_ned_m", "vel_ned_m_s", "landed_state",
                "landed_state_t_s", "base_mode", "custom_mode", "statustext_count",
