@@ -18,6 +18,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 from gcs.log.flightlog import FlightLog
 
@@ -55,7 +56,7 @@ def _colors(n: int) -> list[tuple[float, ...]]:
     return [cmap(i % 10) for i in range(n)]
 
 
-def _trajectories(logs: list[tuple[FlightLog, str | None]], styles: tuple[str, ...]):
+def _trajectories(logs: list[tuple[FlightLog, str | None]], styles: tuple[str, ...]) -> Figure:
     fig, ax = plt.subplots(figsize=(7, 6))
     for (log, name), style in zip(logs, styles, strict=False):
         pos = log.fields["pos_ned_m"]
@@ -76,7 +77,7 @@ def _trajectories(logs: list[tuple[FlightLog, str | None]], styles: tuple[str, .
     return fig
 
 
-def _performance(logs: list[tuple[FlightLog, str | None]], styles: tuple[str, ...]):
+def _performance(logs: list[tuple[FlightLog, str | None]], styles: tuple[str, ...]) -> Figure:
     base = logs[0][0]
     n = len(base.vehicle_ids)
     fig, axes = plt.subplots(n, 2, figsize=(10, 2.2 * n + 0.6), squeeze=False, sharex=True)
@@ -103,7 +104,7 @@ def _performance(logs: list[tuple[FlightLog, str | None]], styles: tuple[str, ..
     return fig
 
 
-def _separation(logs: list[tuple[FlightLog, str | None]], styles: tuple[str, ...]):
+def _separation(logs: list[tuple[FlightLog, str | None]], styles: tuple[str, ...]) -> Figure:
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for (log, name), style in zip(logs, styles, strict=False):
         pos = log.fields["pos_ned_m"][..., :2]
@@ -125,7 +126,7 @@ def _separation(logs: list[tuple[FlightLog, str | None]], styles: tuple[str, ...
     return fig
 
 
-def _speed(logs: list[tuple[FlightLog, str | None]], styles: tuple[str, ...]):
+def _speed(logs: list[tuple[FlightLog, str | None]], styles: tuple[str, ...]) -> Figure:
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for (log, name), style in zip(logs, styles, strict=False):
         speed = np.linalg.norm(log.fields["vel_ned_m_s"][..., :2], axis=2)

@@ -49,7 +49,8 @@ class PreflightOptions:
 
 
 async def _stream(link: VehicleLink, vel_ned: np.ndarray, duration_s: float,
-                  rate_hz: float, until=None, each=None) -> None:
+                  rate_hz: float, until: Callable[[], bool] | None = None,
+                  each: Callable[[], None] | None = None) -> None:
     """Send a velocity setpoint at rate_hz for duration_s, or until ``until()`` is true;
     ``each()`` is called once per setpoint."""
     loop = asyncio.get_running_loop()

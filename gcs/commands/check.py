@@ -14,7 +14,7 @@ drca-gcs check missions/scenario4_four_vehicle.mission --config config/lab.toml
 """
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = add_command(sub, "check", "validate a mission and its parameters", EXAMPLES,
                          "Parses and elaborates the mission, builds its DRCA parameters "
                          "(the defaults, or --config's [drca]; the mission's param lines; then "

@@ -20,13 +20,13 @@ EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 ALIAS_NAMES = ("eps", "dt", "gamma", "d_sep", "s_max", "u_max")
 
 
-def add_command(sub: argparse._SubParsersAction, name: str, summary: str,
-                examples: str, details: str = "") -> argparse.ArgumentParser:
+def add_command(sub: argparse._SubParsersAction[argparse.ArgumentParser], name: str,
+                summary: str, examples: str, details: str = "") -> argparse.ArgumentParser:
     """A subcommand parser with help, a description, examples (epilog) and -v/-q."""
-    parser = sub.add_parser(name, help=summary, description=f"{summary}. {details}".strip(),
-                            epilog="examples:\n" + "".join(
-                                f"  {line}\n" for line in examples.strip().splitlines()),
-                            formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser: argparse.ArgumentParser = sub.add_parser(
+        name, help=summary, description=f"{summary}. {details}".strip(),
+        epilog="examples:\n" + "".join(f"  {line}\n" for line in examples.strip().splitlines()),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     add_verbosity(parser, default=argparse.SUPPRESS)
     return parser
 
@@ -48,7 +48,7 @@ def add_verbosity(parser: argparse.ArgumentParser, default: object) -> None:
                              "time, level, logger, message, extra fields; implies -q)")
 
 
-class Override(tuple):
+class Override(tuple[str, object]):
     """``(name, value)`` of one ``--param``, remembering the text typed (for error messages)."""
 
     text: str

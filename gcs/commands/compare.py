@@ -24,7 +24,7 @@ drca-gcs compare --methods drca,drca_acc,orca,none --out docs/figures --write BE
 """
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = add_command(sub, "compare", "compare DRCA, ORCA and no avoidance on encounter sets",
                          EXAMPLES, "Lockstep runs; writes compare.md, compare.csv and PNGs into "
                          f"--out (default {DEFAULT_OUT}); exit 0 whatever the scores.")

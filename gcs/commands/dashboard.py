@@ -5,10 +5,14 @@ from __future__ import annotations
 import argparse
 import asyncio
 import signal
+from typing import TYPE_CHECKING
 
 from gcs.commands.common import EXIT_OK, add_command
 from gcs.commands.telemetry_args import add_zenoh_flags, zenoh_from_args
 from gcs.errors import GcsError
+
+if TYPE_CHECKING:
+    from gcs.dashboard.server import Dashboard
 
 EXAMPLES = """\
 drca-gcs dashboard --port 8080                       # the daemon or sim on tcp/127.0.0.1:7447
@@ -16,7 +20,7 @@ drca-gcs dashboard --zenoh-connect tcp/192.168.1.10:7447 --host 0.0.0.0
 """
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = add_command(sub, "dashboard", "live web dashboard of a fleet's telemetry", EXAMPLES,
                          "Reads Zenoh (docs/telemetry.md), sends hold/land as Zenoh queries; "
                          "prints 'dashboard URL fleet F'.")
@@ -46,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-async def _serve(dashboard) -> None:
+async def _serve(dashboard: Dashboard) -> None:
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):

@@ -13,10 +13,13 @@ import asyncio
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from gcs.commands.common import EXIT_BAD_INPUT, EXIT_OK, EXIT_RUN_FAILED, add_command
 from gcs.commands.telemetry_args import check_endpoint
+
+if TYPE_CHECKING:
+    from gcs.settings import ZenohSettings
 
 #: fly: a service that has said nothing about the run for this long is asked for its status [s].
 FLY_SILENCE_S = 5.0
@@ -33,7 +36,7 @@ def _client_flags(parser: argparse.ArgumentParser, timeout_s: float = 5.0) -> No
                         help=f"wait this long for the service's reply (default {timeout_s:g})")
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p = add_command(sub, "fly", "submit a mission to the fleet service and follow it",
                     "drca-gcs fly missions/scenario1_head_on.mission --config config/lab.toml",
                     "Exit 0 completed, 1 failed, 2 refused.")
@@ -64,7 +67,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=estop)
 
 
-def _settings(args: argparse.Namespace):
+def _settings(args: argparse.Namespace) -> ZenohSettings:
     from gcs.service.client import client_settings
     from gcs.settings import load_settings
 

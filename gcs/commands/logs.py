@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from gcs.commands.common import EXIT_OK, add_command
+
+if TYPE_CHECKING:
+    from gcs.log.flightlog import FlightLog
 
 EXPORT_EXAMPLES = """\
 drca-gcs export logs/scenario1_head_on_lockstep.mcap --csv out/scenario1.csv
@@ -17,7 +21,7 @@ drca-gcs plot logs/scenario1_head_on_networked.mcap \\
 """
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     export = add_command(sub, "export", "flight log to CSV", EXPORT_EXAMPLES,
                          "One row per vehicle per tick, every field of the tick "
                          "(columns in docs/flight_log.md).")
@@ -35,7 +39,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     plot.set_defaults(func=run_plot)
 
 
-def _read(path: Path):
+def _read(path: Path) -> FlightLog:
     from gcs.log.flightlog import read_log
 
     if not path.is_file():

@@ -9,9 +9,14 @@ import json
 import sys
 from dataclasses import asdict
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from gcs.commands.common import EXIT_OK, EXIT_RUN_FAILED, add_command, run_log_path
 from gcs.errors import ConfigError, GcsError, LinkTimeout
+
+if TYPE_CHECKING:
+    from gcs.preflight import LegResult
+    from gcs.settings import Settings, VehicleSettings
 
 EXAMPLES = """\
 drca-gcs preflight --config config/lab.toml
@@ -19,7 +24,7 @@ drca-gcs preflight --config config/lab.toml --vehicle 2 --json
 """
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = add_command(sub, "preflight", "check each vehicle's frames with a small motion",
                          EXAMPLES, "Each vehicle in turn flies 0.45 m north and 0.45 m east; "
                          "mocap must see it move that way and agree with its reported "
@@ -56,16 +61,17 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK if all(r.ok for r in results) else EXIT_RUN_FAILED
 
 
-async def _run(settings, vehicles):
+async def _run(settings: Settings, vehicles: list[VehicleSettings]) -> list[LegResult]:
     from gcs.app import heartbeats, open_adapters
     from gcs.clock import MonotonicClock
     from gcs.preflight import PreflightOptions, check_vehicle
 
     clock = MonotonicClock()
-    results = []
+    results: list[LegResult] = []
     async with contextlib.AsyncExitStack() as stack:
         tlog_path = run_log_path(settings.log_dir, "preflight", "check").with_suffix(".tlog")
         links, tracker, tlog = await open_adapters(stack, settings, vehicles, clock, tlog_path)
+        assert tracker is not None          # run() refused a config without a mocap source
         for link in links:      # outside the task group: a timeout is one line, not a group
             try:
                 await link.wait_heartbeat(settings.connect_timeout_s)

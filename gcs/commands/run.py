@@ -13,6 +13,7 @@ import signal
 import sys
 from collections.abc import AsyncIterator
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from gcs.commands.common import (
     EXIT_INTERRUPTED,
@@ -24,13 +25,17 @@ from gcs.commands.common import (
 )
 from gcs.errors import ConfigError
 
+if TYPE_CHECKING:
+    from gcs.mission import Mission
+    from gcs.settings import Settings
+
 EXAMPLES = """\
 drca-gcs run --config config/lab.toml -v
 drca-gcs run --config config/lab.toml --mission missions/scenario1_head_on.mission --json
 """
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = add_command(sub, "run", "run the ground-station daemon on the configured vehicles",
                          EXAMPLES, "Start: heartbeat, position, offboard and arm for every "
                          "vehicle, or nothing flies; Ctrl-C holds, lands, exits 130.")
@@ -87,7 +92,8 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK if summary["completed"] and summary["collisions"] == 0 else EXIT_RUN_FAILED
 
 
-async def _run(settings, mission, log_path: Path, quiet: bool) -> tuple[dict, bool]:
+async def _run(settings: Settings, mission: Mission, log_path: Path, quiet: bool
+               ) -> tuple[dict[str, Any], bool]:
     from gcs.app import run_daemon
     from gcs.commands.progress import enabled, watch_flight
 

@@ -12,10 +12,14 @@ import asyncio
 import functools
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from gcs.clock import ScaledTimeLoop
 from gcs.commands.common import EXIT_OK, add_command, run_log_path
 from gcs.errors import ConfigError
+
+if TYPE_CHECKING:
+    from gcs.settings import Settings
 
 EXAMPLES = """\
 drca-gcs serve --config config/lab.toml -v
@@ -23,7 +27,7 @@ drca-gcs fly missions/scenario1_head_on.mission --config config/lab.toml   # fro
 """
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = add_command(sub, "serve", "run the fleet service: missions and commands over Zenoh",
                          EXAMPLES, "Stays up; vehicles connect as they appear and rejoin "
                          "holding after a lost link; Ctrl-C lands every airborne vehicle.")
@@ -53,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-async def _serve(settings, log_path: Path) -> dict:
+async def _serve(settings: Settings, log_path: Path) -> dict[str, Any]:
     from gcs.commands.run import stop_on_signals
     from gcs.service.app import run_service
 

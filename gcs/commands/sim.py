@@ -12,6 +12,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from gcs.commands.common import (
     EXIT_INTERRUPTED,
@@ -27,6 +28,9 @@ from gcs.commands.telemetry_args import add_publisher_flags, publisher_zenoh_fro
 from gcs.errors import ConfigError, GcsError
 from gcs.settings import ShardSettings
 
+if TYPE_CHECKING:
+    from gcs.mission import Mission
+
 EXAMPLES = """\
 drca-gcs sim missions/scenario1_head_on.mission --lockstep --json
 drca-gcs sim missions/scenario1_head_on.mission --lockstep --param eps=0.5 --method orca
@@ -38,7 +42,7 @@ drca-gcs sim missions/shard_east.mission --shard east --zenoh-listen tcp/127.0.0
 """
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = add_command(sub, "sim", "fly a mission in simulation", EXAMPLES,
                          "Without --lockstep: sitl-mock vehicles and mocap, the real daemon, "
                          "over 127.0.0.1 UDP in real time; Ctrl-C holds, lands, exits 130.")
@@ -107,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK if summary.completed and summary.collisions == 0 else EXIT_RUN_FAILED
 
 
-def _run_networked(args: argparse.Namespace, mission) -> int:
+def _run_networked(args: argparse.Namespace, mission: Mission) -> int:
     """sitl-mock + mocap emulator + the daemon, in real time, over loopback UDP."""
     import asyncio
     import functools
@@ -126,7 +130,7 @@ def _run_networked(args: argparse.Namespace, mission) -> int:
     sitl_args = [] if args.speedup == 1.0 else ["--speedup", f"{args.speedup:g}"]
     log_path = args.log or run_log_path(args.log_dir, mission.name, "networked")
 
-    async def fly() -> tuple[dict, bool]:
+    async def fly() -> tuple[dict[str, Any], bool]:
         async with stop_on_signals() as stop, watch_flight(enabled(args.quiet)) as on_loop:
             summary = await run_networked(mission, log_path=log_path,
                                           overrides=dict(args.param), command_path=args.path,

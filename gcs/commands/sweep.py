@@ -13,10 +13,15 @@ import argparse
 import csv
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from gcs.commands.common import EXIT_OK, add_command
 from gcs.errors import GcsError
 from gcs.mission.model import Mission
+
+if TYPE_CHECKING:
+    from gcs.studies.compare import Run
+    from gcs.studies.sweep import Axis
 
 COLUMNS_MD = (("status", "status"), ("collisions", "collisions"),
               ("min_separation_m", "min sep [m]"), ("time_ratio", "time / T"),
@@ -33,7 +38,7 @@ drca-gcs sweep circle_10 --method orca --param orca_tau=1:12:1 --csv out/orca_ta
 """
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = add_command(sub, "sweep", "parameter sensitivity and command-delay sweeps",
                          EXAMPLES, "One CSV row per point (rejected points carry the broken "
                          "rule); figures into --out (default: the CSV's directory).")
@@ -106,7 +111,8 @@ def _mission(path: Path) -> Mission:
     raise FileNotFoundError(f"{path}: no such mission file or encounter name")
 
 
-def _section(args: argparse.Namespace, stem: str, axes: list, results: list,
+def _section(args: argparse.Namespace, stem: str, axes: list[Axis],
+             results: list[tuple[dict[str, Any], Run | None]],
              figures: list[Path]) -> str:
     flags = " ".join(f"--param {p}" for p in args.param)
     if args.delay:

@@ -6,9 +6,15 @@ import argparse
 import asyncio
 import signal
 import time
+from typing import TYPE_CHECKING
 
 from gcs.commands.common import EXIT_OK, EXIT_RUN_FAILED, add_command
 from gcs.commands.telemetry_args import add_zenoh_flags, zenoh_from_args
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from gcs.io.telemetry_client import FleetView, TelemetryClient
 
 EXAMPLES = """\
 drca-gcs watch
@@ -16,7 +22,7 @@ drca-gcs watch --zenoh-connect tcp/10.0.0.5:7447 --once --timeout-s 3
 """
 
 
-def add_parser(sub: argparse._SubParsersAction) -> None:
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     parser = add_command(sub, "watch", "terminal view of a fleet's telemetry", EXAMPLES,
                          "The dashboard's data as a rich table, from Zenoh only.")
     add_zenoh_flags(parser)
@@ -62,7 +68,8 @@ async def _watch(args: argparse.Namespace) -> int:
             loop.remove_signal_handler(sig)
 
 
-async def _once(client, timeout_s: float, render_text) -> int:
+async def _once(client: TelemetryClient, timeout_s: float,
+                render_text: Callable[[FleetView, float], str]) -> int:
     deadline = time.monotonic() + timeout_s
     view = client.view
     while time.monotonic() < deadline:

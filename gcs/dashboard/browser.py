@@ -66,7 +66,8 @@ async def drawn_vehicles(page: Any) -> dict[int, dict[str, Any]]:
 
 
 async def wait_until_moving(page: Any, ids: set[int], min_move_m: float = 0.3,
-                            timeout_s: float = 30.0) -> tuple[dict, dict]:
+                            timeout_s: float = 30.0
+                            ) -> tuple[dict[int, dict[str, Any]], dict[int, dict[str, Any]]]:
     """Wait until every vehicle in ``ids`` is drawn and has moved ``min_move_m`` horizontally
     on the map since first drawn; returns the first and the last drawn positions."""
     first: dict[int, dict[str, Any]] = {}

@@ -55,7 +55,7 @@ def frame(view: FleetView, now_s: float, events_since: int = 0, *,
     vehicle's ``trail_ne_m`` if ``trails``)."""
     status = None if view.status is None else \
         {k: v for k, v in view.status.items() if k != "vehicles"}
-    vehicles = {}
+    vehicles: dict[str, dict[str, Any]] = {}
     for sys_id, v in sorted(view.vehicles.items()):
         vehicles[str(sys_id)] = {"id": sys_id, "alive": v.alive, "rx_age_s": v.rx_age_s(now_s),
                                  "stale": v.stale(now_s), "state": v.state, "drca": v.drca}
@@ -152,8 +152,8 @@ class Dashboard:
                 await self._respond(writer, 200, "application/json", body.encode())
             elif path == "/" or path.removeprefix("/static/") in STATIC:
                 name = "index.html" if path == "/" else path.removeprefix("/static/")
-                body = (self._static / name).read_bytes()
-                await self._respond(writer, 200, STATIC[name], body)
+                page = (self._static / name).read_bytes()
+                await self._respond(writer, 200, STATIC[name], page)
             else:
                 await self._respond(writer, 404, "text/plain", b"not found\n")
         except (asyncio.IncompleteReadError, asyncio.LimitOverrunError, TimeoutError,

@@ -6,6 +6,7 @@ frame to a string.
 
 from __future__ import annotations
 
+import io
 import math
 from typing import Any
 
@@ -105,14 +106,6 @@ def render(view: FleetView, now_s: float) -> Group:
 
 def render_text(view: FleetView, now_s: float, width: int = 160) -> str:
     """One frame as plain text (tests, ``watch --once``)."""
-    console = Console(width=width, record=True, file=_Null(), color_system=None)
+    console = Console(width=width, record=True, file=io.StringIO(), color_system=None)
     console.print(render(view, now_s))
     return console.export_text()
-
-
-class _Null:
-    def write(self, _text: str) -> int:
-        return 0
-
-    def flush(self) -> None:
-        pass

@@ -32,8 +32,8 @@ from typing import IO, Any
 
 import numpy as np
 from mcap.exceptions import McapError
-from mcap.stream_reader import StreamReader
 from mcap.records import Channel, Message
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from gcs.errors import LogFormatError

@@ -225,15 +225,22 @@ def _generators(seed: int) -> dict[str, tuple[str, Callable[[], list[Mover]]]]:
     def rng(tag: str) -> np.random.Generator:
         return encounter_rng(seed, tag)
 
+    def circle_of(n: int, tag: str, spacing_m: float = DENSE_CIRCLE_M
+                  ) -> Callable[[], list[Mover]]:
+        return lambda: circle(n, rng(tag), spacing_m)
+
+    def random_of(n: int, tag: str) -> Callable[[], list[Mover]]:
+        return lambda: random_pairs(n, rng(tag))
+
     gens: dict[str, tuple[str, Callable[[], list[Mover]]]] = {}
     for n in CIRCLE_SIZES:
-        gens[f"circle_{n}"] = ("circle", lambda n=n: circle(n, rng(f"c{n}")))
+        gens[f"circle_{n}"] = ("circle", circle_of(n, f"c{n}"))
     gens["flows_2x9"] = ("flows", lambda: flows(rng("flows")))
     for n in RANDOM_SIZES:
-        gens[f"random_{n}"] = ("random", lambda n=n: random_pairs(n, rng(f"r{n}")))
+        gens[f"random_{n}"] = ("random", random_of(n, f"r{n}"))
     gens["obstacles_flow"] = ("obstacles", lambda: obstacles(rng("obstacles")))
     for n in SPACED_CIRCLE_SIZES:
-        gens[f"circle_spaced_{n}"] = ("spaced", lambda n=n: circle(n, rng(f"cs{n}"), SPACED_M))
+        gens[f"circle_spaced_{n}"] = ("spaced", circle_of(n, f"cs{n}", SPACED_M))
     gens["flows_spaced"] = ("spaced", lambda: flows(rng("flows_spaced"), SPACED_FLOW))
     gens["random_spaced_20"] = ("spaced", lambda: random_pairs(
         20, rng("rs20"), min_dist_m=SPACED_M, side_per_root_n_m=8.0))

@@ -66,7 +66,8 @@ class Goals:
 
     @property
     def has_goal(self) -> np.ndarray:
-        return np.isfinite(self.speed_m_s)
+        has: np.ndarray = np.isfinite(self.speed_m_s)
+        return has
 
 
 def goals_of(mission: Mission) -> Goals:
@@ -181,7 +182,8 @@ class StudyRecorder:
     def straight_line_times_s(self) -> np.ndarray:
         """(N,) T_i from the recorded goto starts [s]; NaN for vehicles without a goal."""
         dist = np.linalg.norm(self.goals.goal_ne_m - self.start_ne_m, axis=1)
-        return dist / self.goals.speed_m_s
+        times_s: np.ndarray = dist / self.goals.speed_m_s
+        return times_s
 
     def result(self) -> dict[str, float]:
         """The metrics of METRIC_NAMES (NaN where undefined, e.g. nobody arrived)."""
