@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from gcs.core.params import GRAVITY_M_S2
+from gcs.core.params import GRAVITY_M_S2 as GRAVITY_M_S2  # re-exported
 
 
 @dataclass(frozen=True, slots=True)

@@ -205,7 +205,8 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _start_positions(args: argparse.Namespace) -> tuple[list[int], list[tuple[float, ...]]]:
+def _start_positions(args: argparse.Namespace
+                     ) -> tuple[list[int], list[tuple[float, float, float]]]:
     if args.mission and args.start:
         _fail("argument --start: not allowed with --mission")
     if args.mission:
@@ -262,7 +263,7 @@ def config_from_args(args: argparse.Namespace) -> ServerConfig:
                 _fail(f"argument --param: unknown {args.autopilot} parameter {name!r} "
                       f"(known: {', '.join(sorted(known))})")
         vehicles.append(VehicleConfig(
-            sys_id=sys_id, flavour=args.autopilot, start_ned_m=tuple(start), faults=faults,
+            sys_id=sys_id, flavour=args.autopilot, start_ned_m=start, faults=faults,
             velocity_bug=_pick(args.velocity_bug, sys_id, "--velocity-bug", ids, None),
             sensor_fault=_pick(args.sensor_fault, sys_id, "--sensor-fault", ids, None),
             params=overrides, ideal=args.ideal, ekf_warmup_s=args.ekf_warmup_s))

@@ -63,7 +63,7 @@ class FaultyLink:
         handle: asyncio.TimerHandle | None = None
 
         def fire() -> None:
-            self._pending.discard(handle)  # type: ignore[arg-type]
+            self._pending.discard(handle)
             sink(data, addr)
 
         handle = self._loop.call_later(delay_s, fire)

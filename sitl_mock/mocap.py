@@ -176,7 +176,7 @@ class MocapPublisher:
         handle: asyncio.TimerHandle | None = None
 
         def fire() -> None:
-            self._pending.discard(handle)  # type: ignore[arg-type]
+            self._pending.discard(handle)
             self._send(data)
 
         handle = loop.call_later(self.cfg.latency_s, fire)

@@ -15,6 +15,7 @@ import logging
 import socket
 import time
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import replace
 from typing import BinaryIO
 
@@ -100,6 +101,11 @@ class VehicleEndpoint(asyncio.DatagramProtocol):
             self.tx_datagrams += 1
 
 
+def _returning(ep: VehicleEndpoint) -> Callable[[], VehicleEndpoint]:
+    """The protocol factory of one vehicle's socket."""
+    return lambda: ep
+
+
 class SitlServer:
     """Async context manager: binds every vehicle, runs the tick loop (and mocap) until exit."""
 
@@ -154,7 +160,7 @@ class SitlServer:
             ep = VehicleEndpoint(self, vehicle, codec, link,
                                  None if gcs is None else resolve(*gcs))
             transport, _ = await loop.create_datagram_endpoint(
-                lambda ep=ep: ep, local_addr=(cfg.host, cfg.vehicle_port(vc.sys_id)))
+                _returning(ep), local_addr=(cfg.host, cfg.vehicle_port(vc.sys_id)))
             self._stack.callback(transport.close)
             self._stack.callback(link.close)
             self.endpoints.append(ep)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeAlias
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
@@ -23,7 +24,8 @@ from sitl_mock.flight import Flight
 from sitl_mock.params import REAL32, ParamTable
 from sitl_mock.real_flight import RealFlight
 
-Msg = mav.MAVLink_message
+Msg: TypeAlias = mav.MAVLink_message
+"""A decoded message (pymavlink has no stubs: its fields are read unchecked)."""
 UNSUPPORTED = mav.MAV_RESULT_UNSUPPORTED
 ACCEPTED = mav.MAV_RESULT_ACCEPTED
 FORCE_MAGIC = 21196
