@@ -38,6 +38,10 @@ def _rate_hz(arrivals: list[float]) -> float:
     return (len(t) - 1) / (t[-1] - t[0])
 
 
+# alone: a rate measured in real time. The publisher skips the cycles it is late for (it never
+# catches up), so beside the parallel suite a starved sim measured 15.9 Hz of 20 (a clean-clone
+# CI run, 2026-12-25), while alone it holds the rate.
+@pytest.mark.alone
 async def test_sim_publishes_all_four_vehicles_at_the_documented_rate(tmp_path):
     listen = f"tcp/127.0.0.1:{free_tcp_port()}"
     proc = await _sim(str(SCENARIO4), "--zenoh-listen", listen, "--log-dir", str(tmp_path))
