@@ -32,7 +32,7 @@ from gcs.core.fleet_state import FleetSnapshot, StateFusion, airborne
 from gcs.core.monitor import VelocityMonitor
 from gcs.core.params import DrcaParams
 from gcs.errors import GcsError
-from gcs.io.geo import to_fleet
+from gcs.io import geo
 from gcs.io.mavlink.autopilots import IN_AIR, ON_GROUND
 from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mavlink.setpoints import SetpointSender
@@ -40,7 +40,7 @@ from gcs.io.mavlink.telemetry_table import NO_LANDED_STATE, TelemetryTable
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
 from gcs.io.shard import ShardLink
-from gcs.kernels import drca_step_for, executor_kernels_for, fusion_numba
+from gcs.kernels import drca_step_for, executor_kernels_for, frames_numba, fusion_numba
 from gcs.log.background import BackgroundFlightLog
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import tick_record
@@ -201,12 +201,16 @@ class ControlLoop:
         controller over every configured vehicle (``Controller`` is that class with one
         mission's run)."""
         self.metrics = self.controller.metrics
-        fusion = StateFusion
+        fusion: type[StateFusion] = StateFusion
+        frames: Any = geo
         if params.kernel == "numba":
-            fusion = fusion_numba.CompiledStateFusion
+            fusion, frames = fusion_numba.CompiledStateFusion, frames_numba
         self.fusion = fusion(n, params.d_sep_m, telemetry_error_m=settings.fleet.telemetry_error_m)
         """Which state each vehicle flies on (gcs.core.fleet_state); compiled with the DRCA
         kernel (``drca.kernel``, gcs/kernels/fusion_numba.py)."""
+        self._to_fleet, self._into_vehicles = frames.to_fleet, frames.into_vehicles
+        """The vehicles' frames <-> the fleet frame (gcs.io.geo), compiled with the DRCA kernel
+        (gcs/kernels/frames_numba.py)."""
         self.monitor = VelocityMonitor(n)
         self.stats = LoopStats()
         self.state = RunState()
@@ -303,9 +307,9 @@ class ControlLoop:
         if self.frames_identity:        # copies: the table's rows change between ticks
             tel_pos, self.tel_vel_ned_m_s = tel.pos_ned_m.copy(), tel.vel_ned_m_s.copy()
         else:
-            tel_pos, self.tel_vel_ned_m_s = to_fleet(self.frame_off_ne_m, self.frame_rot_ne,
-                                                     self.frame_ground_d_m, tel.pos_ned_m,
-                                                     tel.vel_ned_m_s)
+            tel_pos, self.tel_vel_ned_m_s = self._to_fleet(
+                self.frame_off_ne_m, self.frame_rot_ne, self.frame_ground_d_m, tel.pos_ned_m,
+                tel.vel_ned_m_s)
         self.tel_age_s = np.where(self.frame_known, now - tel.position_t_s, np.inf)
         self._landed = np.where(now - tel.landed_state_t_s <= LANDED_STATE_FRESH_S,
                                 tel.landed_state, NO_LANDED_STATE)
@@ -442,9 +446,7 @@ class ControlLoop:
         """(N, 3) vectors in the fleet frame -> each in its vehicle's own (rotation only)."""
         if self.frames_identity:
             return fleet_ned
-        own = fleet_ned.copy()
-        own[:, :2] = np.einsum("nij,nj->ni", np.swapaxes(self.frame_rot_ne, 1, 2), own[:, :2])
-        return own
+        return cast(np.ndarray, self._into_vehicles(self.frame_rot_ne, fleet_ned))
 
     def _hold_everyone(self) -> None:
         """Zero-velocity setpoints to every vehicle with a link (after a failed tick)."""

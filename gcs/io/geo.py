@@ -75,3 +75,12 @@ def to_fleet(frames_off: np.ndarray, frames_rot: np.ndarray, ground_down_m: np.n
     pos[:, 2] -= ground_down_m
     vel[:, :2] = np.einsum("nij,nj->ni", frames_rot, vel_ned_m_s[:, :2])
     return pos, vel
+
+
+def into_vehicles(frames_rot: np.ndarray, fleet_ned: np.ndarray) -> np.ndarray:
+    """Vectorized: (N, 2, 2) rotations (vehicle -> fleet, as :func:`to_fleet`'s) and (N, 3)
+    vectors in the fleet frame -> each in its vehicle's own frame (rotation only: velocities,
+    accelerations); down passes through."""
+    own = fleet_ned.copy()
+    own[:, :2] = np.einsum("nij,nj->ni", np.swapaxes(frames_rot, 1, 2), fleet_ned[:, :2])
+    return own
