@@ -28,6 +28,7 @@ from gcs.control.fleet import FleetController
 from gcs.control.tick import Snapshot, TickOutput
 from gcs.core.command import CommandOutput, DrcaStep
 from gcs.core.drca import MODE_NAMES
+from gcs.core.estimation import VelocityBias
 from gcs.core.fleet_state import FleetSnapshot, StateFusion, airborne
 from gcs.core.monitor import VelocityMonitor
 from gcs.core.params import DrcaParams
@@ -254,6 +255,11 @@ class ControlLoop:
         """(N, 3) each vehicle's own reported velocity, as of the last snapshot [m/s; NED]."""
         self.tel_age_s = np.full(n, np.inf)
         """(N,) age of each vehicle's last LOCAL_POSITION_NED, as of the last snapshot [s]."""
+        tau_s = settings.fleet.velocity_bias_tau_s
+        self.velocity_bias = VelocityBias(n, tau_s=tau_s) if tau_s > 0 else None
+        """Each vehicle's reported velocity against the rate of its own reported position
+        (``fleet.velocity_bias_tau_s``): DRCA flies on reported + bias, the setpoints go out in
+        the autopilot's own terms, setpoint - bias (gcs.core.estimation.VelocityBias)."""
         """(N,) heartbeat within link_timeout_s, as of the last snapshot."""
         self.snapshot: FleetSnapshot | None = None
         self.last_output: CommandOutput | None = None
@@ -310,13 +316,18 @@ class ControlLoop:
             tel_pos, self.tel_vel_ned_m_s = self._to_fleet(
                 self.frame_off_ne_m, self.frame_rot_ne, self.frame_ground_d_m, tel.pos_ned_m,
                 tel.vel_ned_m_s)
+        tel_vel = self.tel_vel_ned_m_s
+        if self.velocity_bias is not None:
+            bias = self.velocity_bias.update(tel.position_boot_s, tel_pos[:, :2], tel_vel[:, :2])
+            tel_vel = tel_vel.copy()
+            tel_vel[:, :2] += bias
         self.tel_age_s = np.where(self.frame_known, now - tel.position_t_s, np.inf)
         self._landed = np.where(now - tel.landed_state_t_s <= LANDED_STATE_FRESH_S,
                                 tel.landed_state, NO_LANDED_STATE)
         snap = self.fusion.fuse(
             now, mocap_pos=m_pos, mocap_vel=m_vel, mocap_age_s=m_age,   # read, not kept
             mocap_timeout_s=self.settings.mocap.timeout_s,
-            tel_pos=tel_pos, tel_vel=self.tel_vel_ned_m_s,
+            tel_pos=tel_pos, tel_vel=tel_vel,
             tel_age_s=self.tel_age_s, tel_timeout_s=self.settings.telemetry_timeout_s,
             link_up=self.link_up)
         self.snapshot = snap
@@ -420,7 +431,7 @@ class ControlLoop:
         rows = self._every_row if every else np.flatnonzero(usable)
         errors: list[tuple[int, Exception]] = []
         if out.path == "velocity":          # an insane row holds: a zero velocity
-            vel = self._in_vehicle_frames(out.setpoint_vel_ned_m_s)
+            vel = self._in_vehicle_frames(self._in_estimates(out.setpoint_vel_ned_m_s))
             batch = (vel if every and all_sane     # else: each insane row a zero velocity
                      else np.where(sane[rows, None], vel[rows], 0.0))
             errors = [(int(rows[k]), exc) for k, exc in self.sender.send(rows, batch)]
@@ -441,6 +452,15 @@ class ControlLoop:
             self._event_limited(self.state.t_s, "send_failed", vehicle=self.ids[row],
                                 error=f"{type(error).__name__}: {error}")
         return sent_s
+
+    def _in_estimates(self, vel_ned_m_s: np.ndarray) -> np.ndarray:
+        """(N, 3) fleet velocities -> what each autopilot must be asked for to fly them: less
+        its velocity bias (its estimate's velocity is the reported one)."""
+        if self.velocity_bias is None:
+            return vel_ned_m_s
+        own = vel_ned_m_s.copy()
+        own[:, :2] -= self.velocity_bias.applied_ne_m_s
+        return own
 
     def _in_vehicle_frames(self, fleet_ned: np.ndarray) -> np.ndarray:
         """(N, 3) vectors in the fleet frame -> each in its vehicle's own (rotation only)."""

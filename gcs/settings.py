@@ -278,6 +278,10 @@ class FleetSettings:
     """How far a position from a vehicle's own telemetry (its GPS/EKF estimate, not mocap) may
     be from the truth [m]. DRCA keeps each pair apart by d_sep plus both vehicles' errors, so
     the *true* separation stays >= d_sep (docs/autopilots.md: 0.25 for PX4 SITL on GPS)."""
+    velocity_bias_tau_s: float = 1.0
+    """Time constant [s] of each vehicle's velocity bias: how far its reported velocity is from
+    the rate of its own reported position (gcs.core.estimation.VelocityBias). DRCA flies on
+    reported + bias, setpoints go out as setpoint - bias. 0: the reported velocity as it is."""
 
     def __post_init__(self) -> None:
         if self.origin is not None:
@@ -409,6 +413,7 @@ RANGES: dict[str, Range] = {
     "gcs.log_rotate_s": Range(10, 86400),
     "fleet.start_tolerance_m": Range(0, 1000, lo_open=True),
     "fleet.telemetry_error_m": Range(0, 10),
+    "fleet.velocity_bias_tau_s": Range(0, 60),
     "vehicle.system_id": Range(1, 254),
     "vehicle.mocap_id": Range(1, 65535),
     "mocap.body_names": Range(1, 65535),

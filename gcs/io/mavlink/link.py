@@ -63,6 +63,8 @@ class Telemetry:
     custom_mode: Column = Column("int")
     system_status: int = 0
     position_t_s: Column = Column("time")
+    position_boot_s: Column = Column("time")
+    """LOCAL_POSITION_NED's own sample time (time_boot_ms) [s; the autopilot's clock]."""
     pos_ned_m: Column = Column("vec3")
     vel_ned_m_s: Column = Column("vec3")
     landed_state: Column = Column("landed")
@@ -181,6 +183,7 @@ class VehicleLink:
     def _on_local_position(self, msg: mav.MAVLink_local_position_ned_message) -> None:
         t = self.telemetry
         t.position_t_s = self._now_s()
+        t.position_boot_s = msg.time_boot_ms * 1e-3
         t.pos_ned_m = (msg.x, msg.y, msg.z)
         t.vel_ned_m_s = (msg.vx, msg.vy, msg.vz)
 

@@ -29,6 +29,7 @@ class TelemetryTable:
     def __init__(self, n: int) -> None:
         self.heartbeat_t_s = np.full(n, -np.inf)
         self.position_t_s = np.full(n, -np.inf)
+        self.position_boot_s = np.full(n, -np.inf)
         self.pos_ned_m = np.full((n, 3), np.nan)
         self.vel_ned_m_s = np.full((n, 3), np.nan)
         self.landed_state = np.full(n, NO_LANDED_STATE, np.int64)
@@ -47,9 +48,9 @@ class TelemetryTable:
         armed: np.ndarray = (self.base_mode & SAFETY_ARMED) != 0
         return armed
 
-    COLUMNS = ("heartbeat_t_s", "position_t_s", "pos_ned_m", "vel_ned_m_s", "landed_state",
-               "landed_state_t_s", "base_mode", "custom_mode", "statustext_count",
-               "arming_changes")
+    COLUMNS = ("heartbeat_t_s", "position_t_s", "position_boot_s", "pos_ned_m", "vel_ned_m_s",
+               "landed_state", "landed_state_t_s", "base_mode", "custom_mode",
+               "statustext_count", "arming_changes")
 
     @classmethod
     def bind(cls, telemetries: Sequence[_Bindable]) -> TelemetryTable:
