@@ -41,7 +41,7 @@ from gcs.io.mavlink.telemetry_table import NO_LANDED_STATE, TelemetryTable
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
 from gcs.io.shard import ShardLink
-from gcs.kernels import drca_step_for, executor_kernels_for, frames_numba, fusion_numba
+from gcs.kernels import bias_numba, drca_step_for, executor_kernels_for, frames_numba, fusion_numba
 from gcs.log.background import BackgroundFlightLog
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import tick_record
@@ -256,10 +256,12 @@ class ControlLoop:
         self.tel_age_s = np.full(n, np.inf)
         """(N,) age of each vehicle's last LOCAL_POSITION_NED, as of the last snapshot [s]."""
         tau_s = settings.fleet.velocity_bias_tau_s
-        self.velocity_bias = VelocityBias(n, tau_s=tau_s) if tau_s > 0 else None
+        bias = bias_numba.CompiledVelocityBias if params.kernel == "numba" else VelocityBias
+        self.velocity_bias = bias(n, tau_s=tau_s) if tau_s > 0 else None
         """Each vehicle's reported velocity against the rate of its own reported position
         (``fleet.velocity_bias_tau_s``): DRCA flies on reported + bias, the setpoints go out in
-        the autopilot's own terms, setpoint - bias (gcs.core.estimation.VelocityBias)."""
+        the autopilot's own terms, setpoint - bias (gcs.core.estimation.VelocityBias; compiled
+        with the DRCA kernel, gcs/kernels/bias_numba.py)."""
         """(N,) heartbeat within link_timeout_s, as of the last snapshot."""
         self.snapshot: FleetSnapshot | None = None
         self.last_output: CommandOutput | None = None

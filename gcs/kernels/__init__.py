@@ -45,10 +45,11 @@ def unsupported_fields(params: DrcaParams, implemented: frozenset[str]) -> tuple
 
 def warm_up_tick() -> None:
     """Compile (or load) the kernels of the daemon's tick besides DRCA's (the setpoint sends,
-    and the fusion, frame transforms and guidance that ``kernel = "numba"`` selects): before
-    any link is open (gcs.app.open_adapters), as ``drca_step_for`` compiles DRCA's."""
-    from gcs.kernels import frames_numba, fusion_numba, guidance_numba, setpoint_numba
-    for kernel in (setpoint_numba, fusion_numba, frames_numba, guidance_numba):
+    and the fusion, frame transforms, velocity bias and guidance that ``kernel = "numba"``
+    selects): before any link is open (gcs.app.open_adapters), as ``drca_step_for`` compiles
+    DRCA's."""
+    from gcs.kernels import bias_numba, frames_numba, fusion_numba, guidance_numba, setpoint_numba
+    for kernel in (setpoint_numba, fusion_numba, frames_numba, bias_numba, guidance_numba):
         kernel.warm_up()
 
 
