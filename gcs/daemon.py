@@ -251,6 +251,7 @@ class ControlLoop:
         """Each vehicle's mission phase as of the last tick (progress display)."""
         self._was_up = np.ones(n, bool)
         self.link_up = np.zeros(n, bool)
+        """(N,) heartbeat within link_timeout_s, as of the last snapshot."""
         self.tel_vel_ned_m_s = np.full((n, 3), np.nan)
         """(N, 3) each vehicle's own reported velocity, as of the last snapshot [m/s; NED]."""
         self.tel_age_s = np.full(n, np.inf)
@@ -262,7 +263,6 @@ class ControlLoop:
         (``fleet.velocity_bias_tau_s``): DRCA flies on reported + bias, the setpoints go out in
         the autopilot's own terms, setpoint - bias (gcs.core.estimation.VelocityBias; compiled
         with the DRCA kernel, gcs/kernels/bias_numba.py)."""
-        """(N,) heartbeat within link_timeout_s, as of the last snapshot."""
         self.snapshot: FleetSnapshot | None = None
         self.last_output: CommandOutput | None = None
         self.event_sinks: list[Callable[[float, str, dict[str, object]], None]] = []

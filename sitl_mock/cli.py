@@ -172,6 +172,9 @@ def build_parser() -> argparse.ArgumentParser:
     a("--velocity-bug", type=per_vehicle(_choice(VELOCITY_BUGS)), action="append",
       default=[], metavar="SYSID:MODE", help=f"corrupt reported velocity: "
       f"{', '.join(VELOCITY_BUGS)}")
+    a("--heading-error", type=per_vehicle(_number(-180, 180)), action="append", default=[],
+      metavar="[SYSID:]DEG", help="the estimator's heading is off by DEG (clockwise): reported "
+      "velocity turned by it, setpoints flown in its terms (PX4 SIH on GPS: 20-40)")
     a("--sensor-fault", type=per_vehicle(sensor_fault), action="append", default=[],
       metavar="SYSID:SENSOR[@T]", help=f"fail a sensor at T s ({', '.join(SENSORS)})")
     a("--param", type=per_vehicle(param), action="append", default=[],
@@ -265,6 +268,7 @@ def config_from_args(args: argparse.Namespace) -> ServerConfig:
         vehicles.append(VehicleConfig(
             sys_id=sys_id, flavour=args.autopilot, start_ned_m=start, faults=faults,
             velocity_bug=_pick(args.velocity_bug, sys_id, "--velocity-bug", ids, None),
+            heading_error_deg=_pick(args.heading_error, sys_id, "--heading-error", ids, 0.0),
             sensor_fault=_pick(args.sensor_fault, sys_id, "--sensor-fault", ids, None),
             params=overrides, ideal=args.ideal, ekf_warmup_s=args.ekf_warmup_s))
     _pick(args.param, 0, "--param", ids, None)

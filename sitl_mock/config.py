@@ -68,6 +68,11 @@ class VehicleConfig:
     faults: LinkFaults = field(default_factory=LinkFaults)
     velocity_bug: str | None = None
     """None or one of VELOCITY_BUGS."""
+    heading_error_deg: float = 0.0
+    """The estimator's heading is off by this [deg, positive clockwise seen from above]: the
+    vehicle's estimated (and reported) horizontal velocity is its true one turned by it, and it
+    flies a velocity setpoint in its estimate's terms (true velocity: the setpoint turned
+    back). Its position stays true. PX4 SIH on GPS: 20-40 deg (docs/autopilots.md)."""
     sensor_fault: SensorFault | None = None
     params: tuple[tuple[str, float], ...] = ()
     """Parameter overrides (name, value), applied at boot."""
@@ -88,6 +93,8 @@ class VehicleConfig:
                "start_ned_m", "must be 3 finite numbers", self.start_ned_m)
         _check(self.velocity_bug is None or self.velocity_bug in VELOCITY_BUGS, "velocity_bug",
                f"must be one of {VELOCITY_BUGS}", self.velocity_bug)
+        _check(math.isfinite(self.heading_error_deg) and abs(self.heading_error_deg) <= 180.0,
+               "heading_error_deg", "must be in [-180, 180]", self.heading_error_deg)
 
 
 @dataclass(frozen=True, slots=True)

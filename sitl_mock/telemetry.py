@@ -36,6 +36,25 @@ CAPABILITIES = (S.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | S.MAV_PROTOCOL_CAPABILITY_C
                 | S.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED)
 
 
+def turn_ne(vec: list[float], angle_rad: float) -> list[float]:
+    """A NED vector's horizontal part turned by ``angle_rad`` (north towards east); down as is.
+    With one horizontal axis NaN (a setpoint's masked axis) it is returned as it is."""
+    n, e, d = vec
+    if not (math.isfinite(n) and math.isfinite(e)):
+        return list(vec)
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    return [c * n - s * e, s * n + c * e, d]
+
+
+def reported_velocity(v: Vehicle) -> list[float]:
+    """What the vehicle's estimator reports [m/s; NED]: its true velocity as its heading error
+    turns it, then corrupted by its velocity bug."""
+    vel = v.flight.vel
+    if v.heading_error_rad:
+        vel = turn_ne(vel, v.heading_error_rad)
+    return corrupt_velocity(vel, v.velocity_bug)
+
+
 def corrupt_velocity(vel: list[float], bug: str | None) -> list[float]:
     """The velocity a buggy estimator would report [m/s; NED] (config.VELOCITY_BUGS)."""
     if bug is None:
@@ -106,7 +125,7 @@ def geodetic_to_ned(home_lat_deg: float, home_lon_deg: float, home_alt_amsl_m: f
 
 def local_position_ned(v: Vehicle, t_s: float) -> mav.MAVLink_message:
     p = v.local_ned(v.flight.pos, noisy=True)
-    vn, ve, vd = corrupt_velocity(v.flight.vel, v.velocity_bug)
+    vn, ve, vd = reported_velocity(v)
     return mav.MAVLink_local_position_ned_message(v.boot_ms(t_s), p[0], p[1], p[2], vn, ve, vd)
 
 
@@ -132,7 +151,7 @@ def attitude_quaternion(v: Vehicle, t_s: float) -> mav.MAVLink_message:
 def global_position_int(v: Vehicle, t_s: float) -> mav.MAVLink_message:
     f, h = v.flight, v.home_geo
     lat, lon, alt = ned_to_geodetic(h.lat_deg, h.lon_deg, h.alt_amsl_m, f.pos)
-    vn, ve, vd = corrupt_velocity(f.vel, v.velocity_bug)
+    vn, ve, vd = reported_velocity(v)
     hdg = round(math.degrees(f.yaw_rad) * 100) % 36000
     return mav.MAVLink_global_position_int_message(
         v.boot_ms(t_s), lat, lon, alt, round((f.home_ned[2] - f.pos[2]) * 1000),

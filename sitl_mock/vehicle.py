@@ -93,6 +93,7 @@ class Vehicle:
         self.flight = self._new_flight(cfg.start_ned_m)
         self._sync_params()
         self.velocity_bug = cfg.velocity_bug
+        self.heading_error_rad = math.radians(cfg.heading_error_deg)
         self._pending_fault = cfg.sensor_fault
         self.stats = VehicleStats()
         self.roll_rad = self.pitch_rad = self.yaw_rate_rad_s = 0.0
@@ -373,6 +374,8 @@ class Vehicle:
             return []
         if body:
             vel, acc = self._body_to_ned(vel), self._body_to_ned(acc)
+        if self.heading_error_rad:      # its NED is its estimate's: truly the setpoint turned back
+            vel, acc = (tm.turn_ne(x, -self.heading_error_rad) for x in (vel, acc))
         yaw = msg.yaw if not mask & 1024 and _finite(msg.yaw) else NAN
         yaw_rate = msg.yaw_rate if not mask & 2048 and _finite(msg.yaw_rate) else NAN
         if self.real is None:

@@ -23,6 +23,7 @@ def test_defaults_follow_px4_sitl_ports():
 def test_faults_and_overrides_per_vehicle():
     c = cfg("--vehicles", "3", "--autopilot", "ardupilot", "--loss", "0.1", "--loss", "2:0.5",
             "--latency-ms", "20", "--command-delay-s", "3:2.5", "--velocity-bug", "2:swap-xy",
+            "--heading-error", "3:-35",
             "--sensor-fault", "3:gps@12", "--param", "DISARM_DELAY=2", "--gcs", "none",
             "--signing-key", "00" * 32, "--gcs-mode", "shared")
     v1, v2, v3 = c.vehicles
@@ -30,6 +31,7 @@ def test_faults_and_overrides_per_vehicle():
     assert v1.faults.latency_s == pytest.approx(0.02)
     assert (v1.faults.command_delay_s, v3.faults.command_delay_s) == (0.0, 2.5)
     assert (v1.velocity_bug, v2.velocity_bug) == (None, "swap-xy")
+    assert (v1.heading_error_deg, v3.heading_error_deg) == (0.0, -35.0)
     assert v3.sensor_fault.sensor == "gps" and v3.sensor_fault.at_s == 12
     assert v1.params == (("DISARM_DELAY", 2.0),)
     assert c.gcs is None and c.signing_key == bytes(32)
@@ -58,6 +60,7 @@ def test_mission_start_positions(tmp_path):
     (["--autopilot", "inav"], "--autopilot"),
     (["--vehicles", "2", "--velocity-bug", "5:negate"], "--velocity-bug"),
     (["--velocity-bug", "1:upside-down"], "--velocity-bug"),
+    (["--heading-error", "1:200"], "--heading-error"),
     (["--signing-key", "abcd"], "--signing-key"),
     (["--start", "1,2", "--vehicles", "3"], "--vehicles"),
     (["--vehicles", "60", "--base-port", "14580"], "--gcs"),  # pushes into its own ports

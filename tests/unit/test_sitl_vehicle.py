@@ -358,6 +358,23 @@ def test_velocity_bug_corrupts_reports_not_physics(bug, expected):
     assert lpn.x == pytest.approx(ls.pos()[0], abs=0.05)
 
 
+def test_heading_error_turns_the_estimate_and_the_flight_not_the_position():
+    # the estimator's heading 35 deg counter-clockwise of the truth: the vehicle flies its
+    # estimate's 1 m/s north, which is truly 35 deg east of north, and reports that north
+    ls = px4(heading_error_deg=-35.0)
+    ls.airborne(2.0)
+    ls.run(0.5, stream(ls, 1.0))
+    ls.result(SET_MODE, 129, 6, 0)
+    ls.run(12.0, stream(ls, 1.0))
+    lpn = ls.take("LOCAL_POSITION_NED")[-1]
+    turned = [math.cos(math.radians(35.0)), math.sin(math.radians(35.0))]
+    assert ls.vel()[:2] == pytest.approx(turned, abs=0.03)
+    assert [lpn.vx, lpn.vy] == pytest.approx([1.0, 0.0], abs=0.03)
+    assert [lpn.x, lpn.y] == pytest.approx(ls.pos()[:2], abs=0.05)
+    gpi = ls.take("GLOBAL_POSITION_INT")[-1]
+    assert [gpi.vx, gpi.vy] == pytest.approx([100, 0], abs=3)
+
+
 def test_params_list_read_set():
     ls = px4()
     values = ls.send(mav.MAVLink_param_request_list_message(1, 1))

@@ -99,8 +99,8 @@ def daemon_settings(mission: Mission, log_dir: Path, mocap_port: int | None = No
     mocap = (MocapSettings(source="none") if mocap_port is None
              else MocapSettings(listen=f"127.0.0.1:{mocap_port}"))
     overrides.setdefault("zenoh", NO_ZENOH)    # telemetry is tested elsewhere, never on 7447
-    return Settings(vehicles=vehicles, mocap=mocap, log_dir=log_dir, fleet=sim_fleet(),
-                    **overrides)
+    overrides.setdefault("fleet", sim_fleet())
+    return Settings(vehicles=vehicles, mocap=mocap, log_dir=log_dir, **overrides)
 
 
 @contextlib.asynccontextmanager
