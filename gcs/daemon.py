@@ -55,6 +55,9 @@ TIMING_WINDOW_TICKS = 30_000
 
 #: Rate limit of events that can repeat every tick (setpoint_refused, send_failed, ...) [s].
 EVENT_INTERVAL_S = 1.0
+#: A vehicle whose applied velocity bias is larger than this gets a ``velocity_bias`` event
+#: (rate-limited): its estimate's velocity is that far off its own position's [m/s].
+VELOCITY_BIAS_EVENT_M_S = 0.2
 
 #: Below this height and vertical speed a vehicle counts as on the ground [m], [m/s] (only for
 #: autopilots that report no landed_state).
@@ -377,6 +380,12 @@ class ControlLoop:
             self._event_limited(t_s, "telemetry_refused", vehicle=self.ids[i],
                                 reason="non-finite, outside the volume, too fast, or too far "
                                        "from the fused position (another frame?)")
+        if self.velocity_bias is not None:
+            applied = self.velocity_bias.applied_ne_m_s
+            for i in np.flatnonzero(np.hypot(applied[:, 0], applied[:, 1])
+                                    > VELOCITY_BIAS_EVENT_M_S).tolist():
+                self._event_limited(t_s, "velocity_bias", vehicle=self.ids[i],
+                                    applied_ne_m_s=np.round(applied[i], 3).tolist())
         self._cooperating = tick.send & tick.sane & self.controller.active
         self._vel_des_ned_m_s = out.vel_des_ned_m_s
         if self.shard is not None and obstacles is not None:

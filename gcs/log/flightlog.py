@@ -67,7 +67,8 @@ SCENE_HZ = 10.0
 #: The fleet's scenes are written in this many groups, one group per 1/(SCENE_HZ*SPREAD) s.
 SCENE_SPREAD = 5
 #: foxglove.Log levels of event kinds (others are INFO).
-EVENT_LEVELS = {"separation_below_d_sep": 3, "link_lost": 3, "velocity_monitor_alarm": 4,
+EVENT_LEVELS = {"separation_below_d_sep": 3, "link_lost": 3, "velocity_bias": 3,
+                "velocity_monitor_alarm": 4,
                 "start_failed": 4, "stopped_by_signal": 3}
 _VEHICLE_TOPIC = re.compile(r"^/drca/vehicle/(\d+)$")
 

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from gcs.core.params import DrcaParams
+from gcs.log.flightlog import read_log
 from gcs.settings import DAEMON_DRCA, FleetSettings
 from gcs.sim.networked import SIM_HOME
 from tests.virtual.memory_sitl import MemorySitl
@@ -80,3 +81,11 @@ async def test_a_turned_estimate_is_flown_on_the_velocity_its_position_follows(t
     assert on["min_separation_m"] >= AIM_M - 0.1 and true_on >= D_SEP_M + 0.25, on
     # flown in the estimates' terms, the vehicles still end at the other's start
     np.testing.assert_allclose(ends, [[7.0, 0.0], [-7.0, 0.0]], atol=0.6)
+    # and the operator is told, at most once a second per vehicle
+    events = [e for e in read_log(tmp_path / "on" / "r.mcap").events
+              if e["kind"] == "velocity_bias"]
+    assert {e["vehicle"] for e in events} == {1, 2}
+    assert all(np.hypot(*e["applied_ne_m_s"]) > 0.2 for e in events)
+    for vehicle in (1, 2):
+        times = np.array([e["t_s"] for e in events if e["vehicle"] == vehicle])
+        assert (np.diff(times) >= 1.0 - 1e-9).all(), times
