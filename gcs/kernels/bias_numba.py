@@ -20,7 +20,7 @@ import numpy as np
 from gcs.core.estimation import VelocityBias
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True)
 def _update(t, pos, vel, sc, last_t, last_pos, last_vel, bias, applied):
     tau_s, deadband, limit, max_step, max_dt, min_dt = sc[0], sc[1], sc[2], sc[3], sc[4], sc[5]
     for i in range(t.shape[0]):

@@ -14,7 +14,7 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True)
 def _to_fleet(off, rot, ground_d, pos, vel, out_pos, out_vel):
     for i in range(pos.shape[0]):
         x, y = pos[i, 0], pos[i, 1]
@@ -27,7 +27,7 @@ def _to_fleet(off, rot, ground_d, pos, vel, out_pos, out_vel):
         out_vel[i, 2] = vel[i, 2]
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True)
 def _into_vehicles(rot, vec, out):
     for i in range(vec.shape[0]):
         x, y = vec[i, 0], vec[i, 1]
@@ -39,15 +39,18 @@ def _into_vehicles(rot, vec, out):
 def to_fleet(frames_off: np.ndarray, frames_rot: np.ndarray, ground_down_m: np.ndarray,
              pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`gcs.io.geo.to_fleet`, compiled: the same arguments, new arrays returned."""
-    pos, vel = np.empty_like(pos_ned_m, np.float64), np.empty_like(vel_ned_m_s, np.float64)
-    _to_fleet(frames_off, frames_rot, ground_down_m, pos_ned_m, vel_ned_m_s, pos, vel)
+    f64, c = np.float64, np.ascontiguousarray   # one signature, the warm-up's
+    pos, vel = np.empty(np.shape(pos_ned_m)), np.empty(np.shape(vel_ned_m_s))
+    _to_fleet(c(frames_off, f64), c(frames_rot, f64), c(ground_down_m, f64), c(pos_ned_m, f64),
+              c(vel_ned_m_s, f64), pos, vel)
     return pos, vel
 
 
 def into_vehicles(frames_rot: np.ndarray, fleet_ned: np.ndarray) -> np.ndarray:
     """:func:`gcs.io.geo.into_vehicles`, compiled: the same arguments, a new array returned."""
-    own = np.empty_like(fleet_ned, np.float64)
-    _into_vehicles(frames_rot, fleet_ned, own)
+    own = np.empty(np.shape(fleet_ned))
+    _into_vehicles(np.ascontiguousarray(frames_rot, np.float64),
+                   np.ascontiguousarray(fleet_ned, np.float64), own)
     return own
 
 

@@ -40,3 +40,12 @@ def test_the_compiled_bias_is_the_reference(sequence, tau_s) -> None:
         for name in STATE:
             np.testing.assert_allclose(getattr(out, name), getattr(ref, name), rtol=0,
                                        atol=1e-12, err_msg=name)
+
+
+def test_views_reuse_the_warm_up_signature() -> None:
+    # a new signature would be compiled in the tick that first meets it (seconds)
+    from gcs.kernels import bias_numba
+    bias_numba.warm_up()
+    table = np.zeros((3, 6))                   # the daemon passes columns of (N, 3) arrays
+    CompiledVelocityBias(3).update(np.zeros(3), table[:, :2], table[:, 3:5])
+    assert len(bias_numba._update.signatures) == 1

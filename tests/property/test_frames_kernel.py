@@ -53,3 +53,15 @@ def test_into_vehicles_is_the_reference_and_undoes_to_fleet(args) -> None:
     finite = np.isfinite(vec).all(axis=1) & (np.abs(vec) < 1e100).all(axis=1)
     _, back = geo.to_fleet(np.zeros((len(vec), 2)), rot, np.zeros(len(vec)), vec, ref)
     np.testing.assert_allclose(back[finite], vec[finite], rtol=0, atol=1e-9)
+
+
+def test_views_and_other_dtypes_reuse_the_warm_up_signature() -> None:
+    # a new signature would be compiled in the tick that first meets it (seconds)
+    frames_numba.warm_up()
+    before = (len(frames_numba._to_fleet.signatures), len(frames_numba._into_vehicles.signatures))
+    table = np.arange(24, dtype=np.float32).reshape(4, 6)        # views of a wider table
+    rot = np.tile(np.eye(2), (4, 1, 1))[:, ::-1, ::-1]
+    frames_numba.to_fleet(table[:, :2], rot, table[:, 5], table[:, :3], table[:, 3:])
+    frames_numba.into_vehicles(rot, table[:, 3:])
+    assert (len(frames_numba._to_fleet.signatures),
+            len(frames_numba._into_vehicles.signatures)) == before == (1, 1)
