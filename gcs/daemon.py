@@ -205,10 +205,13 @@ class ControlLoop:
         controller over every configured vehicle (``Controller`` is that class with one
         mission's run)."""
         self.metrics = self.controller.metrics
+        # the tick's compiled kernels where DRCA's is (``drca.kernel``), else their references
         fusion: type[StateFusion] = StateFusion
         frames: Any = geo
+        bias: type[VelocityBias] = VelocityBias
         if params.kernel == "numba":
             fusion, frames = fusion_numba.CompiledStateFusion, frames_numba
+            bias = bias_numba.CompiledVelocityBias
         self.fusion = fusion(n, params.d_sep_m, telemetry_error_m=settings.fleet.telemetry_error_m)
         """Which state each vehicle flies on (gcs.core.fleet_state); compiled with the DRCA
         kernel (``drca.kernel``, gcs/kernels/fusion_numba.py)."""
@@ -260,7 +263,6 @@ class ControlLoop:
         self.tel_age_s = np.full(n, np.inf)
         """(N,) age of each vehicle's last LOCAL_POSITION_NED, as of the last snapshot [s]."""
         tau_s = settings.fleet.velocity_bias_tau_s
-        bias = bias_numba.CompiledVelocityBias if params.kernel == "numba" else VelocityBias
         self.velocity_bias = bias(n, tau_s=tau_s) if tau_s > 0 else None
         """Each vehicle's reported velocity against the rate of its own reported position
         (``fleet.velocity_bias_tau_s``): DRCA flies on reported + bias, the setpoints go out in
