@@ -37,7 +37,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from gcs.sim.networked import free_udp_ports
+from gcs.io.ports import free_udp_ports
 
 PREARM = mav.MAV_SYS_STATUS_PREARM_CHECK
 VEL_ONLY = 3527   # SET_POSITION_TARGET_LOCAL_NED type_mask: velocity only (the README's probe)

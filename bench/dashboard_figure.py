@@ -19,7 +19,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from gcs.dashboard.browser import chromium_page, dashboard_process, drawn_vehicles
-from gcs.io.zenoh_session import free_tcp_port
+from gcs.io.ports import free_tcp_port
 from gcs.mission import load_mission
 from gcs.settings import ZenohSettings
 from gcs.sim.networked import run_networked

@@ -26,7 +26,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench.report import write_section
-from gcs.io.zenoh_session import free_tcp_port
+from gcs.io.ports import free_tcp_port
 from gcs.settings import DAEMON_DRCA
 from gcs.sim.sharded import grade_border
 

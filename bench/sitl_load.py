@@ -31,7 +31,7 @@ from pymavlink.dialects.v20 import common as mav
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from bench.report import write_section
-from gcs.sim.networked import free_udp_ports
+from gcs.io.ports import free_udp_ports
 
 LOCALHOST = "127.0.0.1"
 LPN_ID = mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED

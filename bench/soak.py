@@ -32,8 +32,8 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.report import write_section
-from gcs.io.zenoh_session import free_tcp_port
-from gcs.sim.networked import SIM_HOME, free_udp_port, sitl_mock
+from gcs.io.ports import free_tcp_port, free_udp_port
+from gcs.sim.networked import SIM_HOME, sitl_mock
 
 GRID_SPACING_M = 4.0
 WARMUP_SIM_S = 600.0

@@ -37,8 +37,9 @@ from gcs.core.params import DrcaParams
 from gcs.daemon import ControlLoop
 from gcs.io.mavlink.autopilots import PX4
 from gcs.io.mavlink.link import VehicleLink
+from gcs.io.ports import free_tcp_port
 from gcs.io.telemetry import CHUNK_VEHICLES, daemon_telemetry
-from gcs.io.zenoh_session import Keys, free_tcp_port
+from gcs.io.zenoh_session import Keys
 from gcs.mission import parse_mission
 from gcs.settings import MocapSettings, Settings, VehicleSettings, ZenohSettings
 

@@ -16,7 +16,6 @@ import collections
 import contextlib
 import json
 import logging
-import socket
 import threading
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
@@ -208,8 +207,3 @@ def dumps(obj: Any) -> str:
     return strict_dumps(obj).decode()
 
 
-def free_tcp_port(host: str = "127.0.0.1") -> int:
-    """A TCP port free right now on ``host`` (for test and bench endpoints)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind((host, 0))
-        return int(sock.getsockname()[1])

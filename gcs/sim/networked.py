@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import random
-import socket
 import sys
 from collections.abc import AsyncIterator, Callable, Sequence
 from pathlib import Path
@@ -20,6 +18,7 @@ from gcs.app import run_daemon
 from gcs.checks import params_for_mission
 from gcs.control.summary import run_summary
 from gcs.errors import GcsError
+from gcs.io.ports import free_udp_port
 from gcs.mission.model import Mission
 from gcs.procs import terminate
 from gcs.settings import (
@@ -43,33 +42,6 @@ def sim_fleet() -> FleetSettings:
     """The fleet frame of a simulation: its origin is sitl-mock's --home. (sitl-mock --ideal
     has one shared frame and no EKF origin: fly it with ``FleetSettings()``.)"""
     return FleetSettings(origin=SIM_HOME)
-
-
-def free_udp_port(host: str = "127.0.0.1") -> int:
-    """A UDP port free right now (the caller binds it soon after; loopback only)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind((host, 0))
-        return int(sock.getsockname()[1])
-
-
-def free_udp_ports(n: int, host: str = "127.0.0.1") -> int:
-    """First of ``n`` consecutive UDP ports free right now (sitl-mock's base port scheme)."""
-    rng = random.Random()
-    for _ in range(500):
-        base = rng.randint(20000, 60000 - n)
-        socks: list[socket.socket] = []
-        try:
-            for port in range(base, base + n):
-                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(sock)
-                sock.bind((host, port))
-            return base
-        except OSError:
-            continue
-        finally:
-            for sock in socks:
-                sock.close()
-    raise OSError(f"no {n} consecutive free UDP ports on {host}")
 
 
 @contextlib.asynccontextmanager

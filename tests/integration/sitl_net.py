@@ -7,7 +7,6 @@ import contextlib
 from collections.abc import AsyncIterator, Callable
 from typing import TypeVar
 
-from gcs.sim.networked import free_udp_ports  # noqa: F401 (re-exported for the tests)
 from sitl_mock.config import ServerConfig
 from sitl_mock.server import SitlServer
 

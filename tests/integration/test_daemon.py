@@ -18,11 +18,12 @@ import pytest
 from gcs.app import MissionStartError, run_daemon
 from gcs.checks import params_for_mission
 from gcs.control.summary import SUMMARY_KEYS
+from gcs.io.ports import free_udp_port
 from gcs.log.flightlog import read_log
 from gcs.mission import load_mission
 from gcs.settings import DAEMON_DRCA, FleetSettings, MocapSettings, Settings, VehicleSettings
 from gcs.sim.lockstep import run_lockstep
-from gcs.sim.networked import free_udp_port, run_networked, sitl_mock
+from gcs.sim.networked import run_networked, sitl_mock
 from tests.integration.sitl_net import FAST_READY
 from tests.integration.zenoh_helpers import NO_ZENOH
 

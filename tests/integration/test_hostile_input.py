@@ -20,10 +20,11 @@ from drca_common.truth_log import read_truth
 from gcs.app import run_daemon
 from gcs.checks import params_for_mission
 from gcs.core.plausibility import Plausibility
+from gcs.io.ports import free_udp_port
 from gcs.log.flightlog import read_log
 from gcs.mission import load_mission
 from gcs.settings import MocapSettings, Settings, VehicleSettings
-from gcs.sim.networked import free_udp_port, sim_fleet, sitl_mock
+from gcs.sim.networked import sim_fleet, sitl_mock
 from gcs.sim.truth import grade_truth
 from tests.integration.fuzz_proxy import MavlinkFuzzProxy, MocapFuzzProxy
 from tests.integration.sitl_net import FAST_READY

@@ -5,8 +5,9 @@ from __future__ import annotations
 import pytest
 
 from gcs.commands.preflight import _run
+from gcs.io.ports import free_udp_port
 from gcs.settings import MocapSettings, Settings, VehicleSettings
-from gcs.sim.networked import free_udp_port, sitl_mock
+from gcs.sim.networked import sitl_mock
 from tests.integration.sitl_net import FAST_READY
 
 pytestmark = [pytest.mark.integration, pytest.mark.asyncio, pytest.mark.timeout(90)]

@@ -31,7 +31,6 @@ import re
 import shlex
 import shutil
 import signal
-import socket
 import struct
 import subprocess
 import sys
@@ -44,8 +43,8 @@ from mcap.reader import make_reader
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
 
+from gcs.io.ports import free_tcp_port, free_udp_port, free_udp_ports
 from gcs.log.flightlog import read_log
-from gcs.sim.networked import free_udp_port, free_udp_ports
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
@@ -112,17 +111,11 @@ def _free_ports_in_lab_config(repo: Path) -> dict[str, int]:
     text = lab.read_text()
     for k in range(4):
         text = text.replace(f"127.0.0.1:{18570 + k}\"", f"127.0.0.1:{ports['udp_base'] + k}\"")
-    text = text.replace("tcp/127.0.0.1:7447", f"tcp/127.0.0.1:{_free_tcp_port()}")
+    text = text.replace("tcp/127.0.0.1:7447", f"tcp/127.0.0.1:{free_tcp_port()}")
     lab.write_text(text.replace("127.0.0.1:25000", f"127.0.0.1:{ports['mocap_port']}"))
     git = ["git", "-c", "user.name=t", "-c", "user.email=t@t"]
     subprocess.run([*git, "commit", "-q", "-am", "free ports"], cwd=repo, check=True)
     return ports
-
-
-def _free_tcp_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
 
 
 def _start(cmd: str, repo: Path, env: dict[str, str]) -> subprocess.Popen:
@@ -176,8 +169,8 @@ def readme_run(tmp_path_factory):
             kind, swaps = PLAN[line]
             cmd = ".venv/bin/" + line if line.startswith(("drca-gcs", "sitl-mock")) else line
             for old, new in swaps.items():
-                cmd = cmd.replace(old, new.format(tcp_port=_free_tcp_port(),
-                                                  zenoh_port=_free_tcp_port(), **ports))
+                cmd = cmd.replace(old, new.format(tcp_port=free_tcp_port(),
+                                                  zenoh_port=free_tcp_port(), **ports))
             t0 = time.monotonic()
             if kind == "not_run":
                 results[line] = (0, "", "", 0.0)

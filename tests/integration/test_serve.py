@@ -21,10 +21,10 @@ import zenoh
 
 from drca_common.truth_log import read_truth
 from gcs.core.params import DrcaParams
-from gcs.io.zenoh_session import free_tcp_port
+from gcs.io.ports import free_tcp_port, free_udp_port
 from gcs.service.app import run_service
 from gcs.settings import FleetSettings, MocapSettings, Settings, VehicleSettings, ZenohSettings
-from gcs.sim.networked import free_udp_port, sitl_mock
+from gcs.sim.networked import sitl_mock
 from gcs.sim.truth import grade_truth
 from tests.integration.udp_proxy import UdpProxy
 from tests.integration.zenoh_helpers import session_config

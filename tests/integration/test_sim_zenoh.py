@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs.io.zenoh_session import Keys, free_tcp_port
+from gcs.io.ports import free_tcp_port
+from gcs.io.zenoh_session import Keys
 from gcs.settings import ZenohSettings
 from tests.integration.zenoh_helpers import listener
 

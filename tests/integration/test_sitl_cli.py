@@ -8,8 +8,9 @@ import sys
 
 import pytest
 
+from gcs.io.ports import free_udp_ports
 from tests.integration import mavutil_client as mc
-from tests.integration.sitl_net import LOCALHOST, free_udp_ports
+from tests.integration.sitl_net import LOCALHOST
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(30)]
 

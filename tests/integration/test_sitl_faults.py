@@ -13,9 +13,10 @@ import pytest
 from pymavlink import mavutil
 
 from drca_common.mocap_wire import decode_frame
+from gcs.io.ports import free_udp_ports
 from sitl_mock.config import LinkFaults, MocapConfig, ServerConfig, VehicleConfig
 from tests.integration import mavutil_client as mc
-from tests.integration.sitl_net import LOCALHOST, free_udp_ports, running
+from tests.integration.sitl_net import LOCALHOST, running
 
 IdealConfig = functools.partial(VehicleConfig, ideal=True)
 """These tests pin the --ideal (instant) vehicle; test_sitl_realism.py the realistic one."""

@@ -11,8 +11,9 @@ from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, VelocityNedYaw
 from mavsdk.asyncio.plugins.telemetry import FlightMode, LandedState, TelemetryAsync
 
+from gcs.io.ports import free_udp_ports
 from sitl_mock.config import ServerConfig, VehicleConfig
-from tests.integration.sitl_net import LOCALHOST, free_udp_ports, running, wait_for
+from tests.integration.sitl_net import LOCALHOST, running, wait_for
 
 IdealConfig = functools.partial(VehicleConfig, ideal=True)
 """These tests pin the --ideal (instant) vehicle; test_sitl_realism.py the realistic one."""

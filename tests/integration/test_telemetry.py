@@ -18,10 +18,11 @@ import numpy as np
 import pytest
 import zenoh
 
+from gcs.io.ports import free_udp_port
 from gcs.io.zenoh_session import Keys
 from gcs.log.flightlog import read_log
 from gcs.mission import load_mission
-from gcs.sim.networked import free_udp_port, run_networked, sitl_mock
+from gcs.sim.networked import run_networked, sitl_mock
 from tests.integration.sitl_net import FAST_READY
 from tests.integration.zenoh_helpers import (
     FLEET,

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import asyncio
 import json
-import socket
 import struct
 import sys
 import time
@@ -20,11 +19,12 @@ from pymavlink import mavutil
 from drca_common.truth_log import read_truth
 from gcs.app import run_daemon
 from gcs.checks import params_for_mission
+from gcs.io.ports import free_tcp_port, free_udp_port
 from gcs.log.flightlog import read_log
 from gcs.mission import load_mission
 from gcs.procs import terminate
 from gcs.settings import MocapSettings, Settings, VehicleSettings
-from gcs.sim.networked import free_udp_port, sim_fleet, sitl_mock
+from gcs.sim.networked import sim_fleet, sitl_mock
 from gcs.sim.truth import grade_truth
 from tests.integration.sitl_net import FAST_READY
 from tests.integration.spoofer import COMMANDS as SPOOFED_COMMANDS
@@ -75,12 +75,6 @@ def _tlog_records(path: Path) -> list[tuple[float, bytes]]:
         k += 8 + size
     assert k == len(raw)
     return out
-
-
-def _free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 async def test_two_vehicles_share_one_tcp_connection_that_drops_and_the_tlog_is_valid(tmp_path):
@@ -207,7 +201,7 @@ async def test_serial_radio_and_tcpin_links_ignore_acks_meant_for_another_gcs(tm
     both buses another ground station's DENIED acks arrive before every real one."""
     path = _mission(tmp_path)
     mocap_port = free_udp_port()
-    tcpin_port = _free_tcp_port()
+    tcpin_port = free_tcp_port()
     async with sitl_mock(path, mocap_port, FAST_READY) as ports, \
             Hub({1: ports[1]}, deny_acks=True) as radio_hub, \
             Hub({2: ports[2]}, deny_acks=True, seed=2) as tcp_hub, \

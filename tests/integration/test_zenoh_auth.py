@@ -20,7 +20,8 @@ import pytest
 import zenoh
 
 from gcs.auth_settings import ZenohAuthSettings
-from gcs.io.zenoh_session import free_tcp_port, zenoh_config
+from gcs.io.ports import free_tcp_port
+from gcs.io.zenoh_session import zenoh_config
 from gcs.settings import ZenohSettings
 
 pytestmark = pytest.mark.integration

@@ -14,7 +14,8 @@ from typing import Any
 
 import zenoh
 
-from gcs.io.zenoh_session import Keys, free_tcp_port
+from gcs.io.ports import free_tcp_port
+from gcs.io.zenoh_session import Keys
 from gcs.settings import ZenohSettings
 
 FLEET = "test"

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import socket
 import subprocess
 import threading
 import time
@@ -24,24 +23,13 @@ import numpy as np
 from pymavlink import mavutil
 
 from gcs.io.geo import fleet_ned_of
+from gcs.io.ports import free_udp_port
 
 REPO = Path(__file__).resolve().parents[2]
 ARDUPILOT_SITL = Path(os.environ.get("ARDUPILOT_SITL",
                                      REPO.parent / "shared/tools/ardupilot/arducopter"))
 TRUTH_SYSID = 250
 MSG_SIM_STATE = 108
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
-
-
-def free_tcp_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
 
 
 @dataclass

@@ -12,8 +12,9 @@ import time
 
 import pytest
 
+from gcs.io.ports import free_tcp_port, free_udp_port
 from gcs.mission import load_mission
-from tests.sitl.ardupilot import REPO, arducopters, free_tcp_port, free_udp_port
+from tests.sitl.ardupilot import REPO, arducopters
 from tests.sitl.head_on import check_head_on, fleet_config, homes_at_starts, run_daemon
 
 pytestmark = [pytest.mark.sitl, pytest.mark.timeout(600)]

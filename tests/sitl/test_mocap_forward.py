@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from gcs.io.geo import fleet_ned_of
-from tests.sitl.ardupilot import ARDUPILOT_SITL, arducopters, free_udp_port
+from gcs.io.ports import free_udp_port
+from tests.sitl.ardupilot import ARDUPILOT_SITL, arducopters
 from tests.sitl.head_on import run_daemon
 from tests.sitl.mocap import MocapFromTruth, forwarding_config, rot_ned_frd_of_euler
 

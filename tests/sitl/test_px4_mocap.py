@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
+from gcs.io.ports import free_udp_port
 from gcs.log.flightlog import read_log
-from tests.sitl.ardupilot import free_udp_port
 from tests.sitl.head_on import run_daemon
 from tests.sitl.mocap import MocapFromTruth, forwarding_config, rot_ned_frd_of_quat
 from tests.sitl.px4 import EV_ONLY, px4s

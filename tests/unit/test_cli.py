@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from gcs.cli import main
+from gcs.io.ports import free_tcp_port, free_udp_port
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 GOOD = """\
@@ -151,12 +152,6 @@ endpoint = "udpout:127.0.0.1:{vehicle_port}"
     return path
 
 
-def _free_port(kind: int = socket.SOCK_DGRAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
-
-
 HEAD_ON = str(MISSIONS / "scenario1_head_on.mission")
 #: (argv, exit code, pattern the one stderr line must match); {tmp} and {port} are filled in.
 MISTAKES = [
@@ -206,7 +201,7 @@ MISTAKES = [
 @pytest.mark.parametrize(("argv", "code", "pattern"), MISTAKES,
                          ids=[" ".join(m[0][:3]) for m in MISTAKES])
 def test_each_mistake_is_one_line_with_its_exit_code(argv, code, pattern, tmp_path, capsys):
-    config = _lab_config(tmp_path, vehicle_port=_free_port(), mocap_port=_free_port())
+    config = _lab_config(tmp_path, vehicle_port=free_udp_port(), mocap_port=free_udp_port())
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as busy:
         busy.bind(("127.0.0.1", 0))
         busy.listen()
@@ -281,8 +276,6 @@ def test_verbose_gives_info_lines(tmp_path, capsys):
 
 
 def test_estop_refuses_without_yes_and_status_says_when_no_service_answers(capsys):
-    from gcs.io.zenoh_session import free_tcp_port
-
     code, out, err = run_cli(capsys, "estop", "2")
     assert code == 2 and out == "" and "add --yes" in err
     nobody = f"tcp/127.0.0.1:{free_tcp_port()}"

@@ -19,6 +19,7 @@ from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mavlink.setpoints import SetpointSender, send_velocities
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mavlink.transport import Transports
+from gcs.io.ports import free_udp_port
 from gcs.kernels.setpoint_numba import SEQ, TARGET
 from gcs.settings import VehicleSettings
 
@@ -30,12 +31,6 @@ def _udp() -> socket.socket:
     s.bind(("127.0.0.1", 0))
     s.settimeout(2.0)
     return s
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
 
 
 def _records(raw: bytes) -> list[bytes]:
@@ -51,7 +46,7 @@ def _records(raw: bytes) -> list[bytes]:
 async def test_udpout_udpin_and_signed_setpoints_each_leave_once_and_are_logged(tmp_path):
     vehicles = [_udp() for _ in range(3)]           # udpout peers: vehicles 1-3
     udpin_vehicle = _udp()                           # vehicle 4 sends to our udpin port
-    udpin_port = _free_port()
+    udpin_port = free_udp_port()
     tlog = TlogWriter(tmp_path / "run.tlog")
     async with Transports(255, None, tlog) as pool, \
             Transports(255, bytes(range(32)), None) as signed_pool:

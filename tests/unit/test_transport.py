@@ -21,6 +21,7 @@ from drca_common.mavlink_codec import Codec
 from gcs.errors import ConfigError
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mavlink.transport import LinkStats, Transports, is_loopback, unsigned_warning
+from gcs.io.ports import free_udp_port
 from gcs.settings import VehicleSettings, parse_endpoint
 
 
@@ -194,9 +195,7 @@ async def _settle(t, datagrams: int, timeout_s: float = 5.0) -> None:
 
 @pytest.mark.asyncio
 async def test_shared_udpin_routes_by_address_and_system_id_and_locks_peers(tmp_path, caplog):
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
+    port = free_udp_port()
     a, b, spoofer = _udp(), _udp(), _udp()
     gcs = ("127.0.0.1", port)
     async with Transports(255, None, None) as pool:
@@ -240,9 +239,7 @@ async def test_shared_udpin_routes_by_address_and_system_id_and_locks_peers(tmp_
 
 @pytest.mark.asyncio
 async def test_a_configured_peer_ignores_an_earlier_heartbeat_from_elsewhere():
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
+    port = free_udp_port()
     real, spoofer = _udp(), _udp()
     gcs = ("127.0.0.1", port)
     async with Transports(255, None, None) as pool:

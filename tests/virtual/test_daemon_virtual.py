@@ -24,9 +24,9 @@ from gcs import app
 from gcs.app import MissionStartError, run_daemon
 from gcs.clock import LoopClock
 from gcs.daemon import ControlLoop
+from gcs.io.ports import free_udp_port
 from gcs.log.flightlog import read_log
 from gcs.mission import load_mission
-from gcs.sim.networked import free_udp_port
 from tests.virtual.memory_sitl import MemorySitl, daemon_settings, endpoint_of, memory_fleet
 from tests.virtual.virtual_loop import VirtualTimeLoop, virtual_time
 

@@ -15,10 +15,10 @@ import pytest
 from gcs.app import run_daemon
 from gcs.checks import params_for_mission
 from gcs.control.summary import EVENT_KINDS, LINK_EVENT_KINDS, SUMMARY_KEYS
+from gcs.io.ports import free_udp_port
 from gcs.log.flightlog import read_log
 from gcs.mission import load_mission
 from gcs.sim.lockstep import run_lockstep
-from gcs.sim.networked import free_udp_port
 from tests.virtual.memory_sitl import daemon_settings, memory_fleet
 from tests.virtual.virtual_loop import virtual_time
 
