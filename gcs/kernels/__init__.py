@@ -4,17 +4,23 @@ gcs.core stays numpy and stdlib only; a DRCA kernel here implements a gcs.core f
 semantics and is chosen by a parameter (``DrcaParams.kernel``), never silently: if it cannot
 run, one warning says why and the reference runs. The setpoint kernel (setpoint_numba: what
 drca_common.setpoint_frames encodes, and the sends) is the daemon's only send path for unsigned
-velocity setpoints. Compiled code is cached in
-``$NUMBA_CACHE_DIR``, by default ``$XDG_CACHE_HOME/drca-gcs/numba`` (``~/.cache/drca-gcs/numba``);
-``python -m gcs.kernels`` fills it.
+velocity setpoints. Compiled code is cached in a directory of its own per version of this
+package's kernel sources (:func:`cache_dir`), under ``$NUMBA_CACHE_DIR`` or by default
+``$XDG_CACHE_HOME/drca-gcs/numba`` (``~/.cache/drca-gcs/numba``); ``python -m gcs.kernels`` fills
+it and removes the other versions'.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import hashlib
 import importlib
 import logging
 import os
+import sys
+from importlib import metadata
+from pathlib import Path
 
 from gcs.core import drca
 from gcs.core.command import DrcaStep
@@ -25,13 +31,49 @@ from gcs.mission.executor import ExecutorKernels
 log = logging.getLogger(__name__)
 
 
-def _default_cache_dir() -> str:
+#: The kernels of the daemon's tick besides DRCA's (gcs/kernels/<name>.py), and DRCA's.
+TICK_KERNELS = ("setpoint_numba", "fusion_numba", "frames_numba", "bias_numba", "guidance_numba")
+DRCA_KERNELS = ("drca_numba", "barrier_numba")
+
+
+def cache_root() -> Path:
+    """Where every version's compiled code lives: ``$NUMBA_CACHE_DIR`` as the environment gave
+    it (a process this one started inherits this version's directory: its parent), else
+    ``$XDG_CACHE_HOME/drca-gcs/numba``."""
+    given = os.environ.get("NUMBA_CACHE_DIR")
+    if given:
+        path = Path(given)
+        return path.parent if path.name == sources_digest() else path
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return os.path.join(base, "drca-gcs", "numba")
+    return Path(base) / "drca-gcs" / "numba"
 
 
-# Before any kernel module imports numba, which reads it once: where compiled code is cached.
-os.environ.setdefault("NUMBA_CACHE_DIR", _default_cache_dir())
+@functools.cache
+def sources_digest(directory: Path = Path(__file__).parent) -> str:
+    """16 hex digits over this package's kernel sources and numba's version. numba revalidates
+    a cached function against its own file only, not the files of the functions it calls
+    (barrier_numba's kernel compiles pairs_numba's search into itself): a cache directory per
+    digest is never stale."""
+    try:
+        version = metadata.version("numba")
+    except metadata.PackageNotFoundError:
+        version = "none"
+    h = hashlib.sha256(version.encode())
+    for src in sorted(directory.glob("*.py")):
+        h.update(src.name.encode() + b"\0" + src.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    """This version's cache: ``cache_root() / sources_digest()``."""
+    return cache_root() / sources_digest()
+
+
+# Before any kernel module compiles (numba reads the variable when it is imported, and its
+# config when a cached function is declared): where compiled code is cached.
+os.environ["NUMBA_CACHE_DIR"] = str(cache_dir())
+if "numba.core.config" in sys.modules:
+    sys.modules["numba.core.config"].CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
 
 
 def unsupported_fields(params: DrcaParams, implemented: frozenset[str]) -> tuple[str, ...]:
@@ -48,9 +90,8 @@ def warm_up_tick() -> None:
     and the fusion, frame transforms, velocity bias and guidance that ``kernel = "numba"``
     selects): before any link is open (gcs.app.open_adapters), as ``drca_step_for`` compiles
     DRCA's."""
-    from gcs.kernels import bias_numba, frames_numba, fusion_numba, guidance_numba, setpoint_numba
-    for kernel in (setpoint_numba, fusion_numba, frames_numba, bias_numba, guidance_numba):
-        kernel.warm_up()
+    for name in TICK_KERNELS:
+        importlib.import_module(f"gcs.kernels.{name}").warm_up()
 
 
 def executor_kernels_for(params: DrcaParams) -> ExecutorKernels:

@@ -80,7 +80,9 @@ def pair_list(pos, present, gamma, dense_max):
     the search's order (not sorted)."""
     idx, win = candidate_windows(pos, present, gamma, dense_max)
     gamma_sq = gamma * gamma
-    cap = 16 * idx.shape[0] + 16
+    cap = 0                 # every candidate may be a pair: the lists never grow in the loop
+    for a in range(idx.shape[0]):
+        cap += win[a, 1] - win[a, 0] + win[a, 3] - win[a, 2]
     lo, hi = np.empty(cap, np.int64), np.empty(cap, np.int64)
     count = 0
     for a in range(idx.shape[0]):
@@ -89,18 +91,7 @@ def pair_list(pos, present, gamma, dense_max):
             for b in range(win[a, 2 * part], win[a, 2 * part + 1]):
                 j = idx[b]
                 dx, dy = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1]
-                if not dx * dx + dy * dy < gamma_sq:
-                    continue
-                if count == cap:
-                    cap *= 2
-                    lo, hi = _grown(lo, count, cap), _grown(hi, count, cap)
-                lo[count], hi[count] = min(i, j), max(i, j)
-                count += 1
+                if dx * dx + dy * dy < gamma_sq:
+                    lo[count], hi[count] = min(i, j), max(i, j)
+                    count += 1
     return lo[:count], hi[:count]
-
-
-@numba.njit(cache=True, nogil=True)
-def _grown(arr, count, cap):
-    out = np.empty(cap, np.int64)
-    out[:count] = arr[:count]
-    return out

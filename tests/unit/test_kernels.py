@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import logging
+import os
+import shutil
+import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from gcs import kernels
 from gcs.core import drca
 from gcs.core.params import DrcaParams, ParamError
 from gcs.kernels import barrier_numba, drca_numba, drca_step_for
@@ -77,3 +82,26 @@ def test_kernel_takes_strided_and_integer_input_and_leaves_it_alone():
     np.testing.assert_array_equal(res.u_ne_m_s2, ref.u_ne_m_s2)
     np.testing.assert_array_equal(vel, before)
     assert list(res.mode) == [drca.MODE_MANEUVER] * 2
+
+
+def test_the_compiled_code_cache_is_one_directory_per_version_of_the_kernel_sources(tmp_path):
+    """numba checks a cached kernel against its own file only; barrier_numba's kernel has
+    pairs_numba's search compiled into it, so an edit there must move the cache."""
+    copy = tmp_path / "src"
+    shutil.copytree(Path(kernels.__file__).parent, copy,
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    before = kernels.sources_digest(copy)
+    assert before == kernels.sources_digest(Path(kernels.__file__).parent)
+    pairs = copy / "pairs_numba.py"
+    pairs.write_text(pairs.read_text() + "\n# edited\n")
+    kernels.sources_digest.cache_clear()
+    assert kernels.sources_digest(copy) != before
+    # a process started with $NUMBA_CACHE_DIR, and one it starts (which inherits this
+    # version's directory), both cache in <root>/<digest>
+    show = ("import os, subprocess, sys, gcs.kernels, numba; print(numba.config.CACHE_DIR); "
+            "print(subprocess.run([sys.executable, '-c', 'import gcs.kernels, numba; "
+            "print(numba.config.CACHE_DIR)'], capture_output=True, text=True).stdout, end='')")
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "root")}
+    out = subprocess.run([sys.executable, "-c", show], env=env, capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == [str(tmp_path / "root" / kernels.sources_digest())] * 2
