@@ -37,6 +37,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from bench.report import stop_children_on_sigterm
 from gcs.io.ports import free_udp_ports
 
 PREARM = mav.MAV_SYS_STATUS_PREARM_CHECK
@@ -385,6 +386,7 @@ def compare(paths: list[Path]) -> str:
 
 
 def main() -> None:
+    stop_children_on_sigterm()
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--target", choices=("px4-sitl", "mock"))
     ap.add_argument("--out", type=Path)

@@ -18,6 +18,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from bench.report import stop_children_on_sigterm
 from gcs.dashboard.browser import chromium_page, dashboard_process, drawn_vehicles
 from gcs.io.ports import free_tcp_port
 from gcs.mission import load_mission
@@ -54,6 +55,7 @@ async def capture(out: Path, wait_s: float) -> None:
 
 
 def main() -> None:
+    stop_children_on_sigterm()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "figures" / "dashboard.png")
     parser.add_argument("--wait-s", type=float, default=40.0)

@@ -34,7 +34,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from bench.report import write_section
+from bench.report import stop_children_on_sigterm, write_section
 from gcs.mission import load_mission
 from gcs.settings import DAEMON_DRCA, ZenohSettings
 from gcs.sim.networked import run_networked
@@ -83,6 +83,7 @@ async def measure(n: int, hover_s: float, tmp: Path, realtime_priority: int = 0,
 
 
 def main() -> None:
+    stop_children_on_sigterm()
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="4,25,100")
     ap.add_argument("--hover-s", type=float, default=8.0)

@@ -5,11 +5,12 @@ can use it too; this module keeps the bench scripts' import path.
 """
 
 import argparse
+import signal
 from pathlib import Path
 
 from gcs.studies.report import HEADER, write_section
 
-__all__ = ["HEADER", "publish", "sizes_and_write", "write_section"]
+__all__ = ["HEADER", "publish", "sizes_and_write", "stop_children_on_sigterm", "write_section"]
 
 
 def sizes_and_write(doc: str, default_sizes: str) -> tuple[list[int], Path | None]:
@@ -27,3 +28,10 @@ def publish(report: str, write: Path | None, section: str) -> None:
     print(report)
     if write:
         write_section(write, section, report)
+
+
+def stop_children_on_sigterm() -> None:
+    """SIGTERM (``kill``, ``timeout``) raises KeyboardInterrupt, as Ctrl-C does, so that
+    ``asyncio.run`` cancels the bench and its ``finally`` blocks stop the sitl-mock it started;
+    SIGTERM's default action skipped them and left sitl-mock running."""
+    signal.signal(signal.SIGTERM, signal.default_int_handler)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from bench.report import write_section
+from bench.report import stop_children_on_sigterm, write_section
 from gcs.io.ports import free_tcp_port
 from gcs.settings import DAEMON_DRCA
 from gcs.sim.sharded import grade_border
@@ -122,6 +122,7 @@ def _row(label: str, speedup: float, s: dict, border: str, age: str) -> str:
 
 
 def main() -> None:
+    stop_children_on_sigterm()
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--vehicles", type=int, default=100, help="per shard")
     ap.add_argument("--spacing-m", type=float, default=8.0)

@@ -30,7 +30,7 @@ from pathlib import Path
 from pymavlink.dialects.v20 import common as mav
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from bench.report import write_section
+from bench.report import stop_children_on_sigterm, write_section
 from gcs.io.ports import free_udp_ports
 
 LOCALHOST = "127.0.0.1"
@@ -161,6 +161,7 @@ def count(rx: socket.socket, seconds: float):
 
 
 def main() -> None:
+    stop_children_on_sigterm()
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--vehicles", type=int, nargs="+", default=[25, 50, 100, 200])
     p.add_argument("--window-s", type=float, default=10.0)

@@ -31,7 +31,7 @@ from typing import Any
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.report import write_section
+from bench.report import stop_children_on_sigterm, write_section
 from gcs.io.ports import free_tcp_port, free_udp_port
 from gcs.sim.networked import SIM_HOME, sitl_mock
 
@@ -181,6 +181,7 @@ def _real_ms(loop_ms: float | None, speedup: float) -> float | None:
 
 
 def main() -> int:
+    stop_children_on_sigterm()
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--vehicles", type=int, default=20)
     ap.add_argument("--speedup", type=float, default=10.0)

@@ -30,7 +30,7 @@ from pymavlink.dialects.v20 import common as mav
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from bench.report import write_section
+from bench.report import stop_children_on_sigterm, write_section
 from gcs.clock import MonotonicClock
 from gcs.core.fleet_state import FleetSnapshot
 from gcs.core.params import DrcaParams
@@ -193,6 +193,7 @@ def report(n: int, window_s: float, result: dict) -> str:
 
 
 def main() -> None:
+    stop_children_on_sigterm()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--vehicles", type=int, default=100)
     parser.add_argument("--window-s", type=float, default=5.0)
