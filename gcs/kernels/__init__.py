@@ -19,8 +19,10 @@ import importlib
 import logging
 import os
 import sys
+from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
+from typing import Generic, TypeVar, cast
 
 from gcs.core import drca
 from gcs.core.command import DrcaStep
@@ -29,6 +31,7 @@ from gcs.mission import executor
 from gcs.mission.executor import ExecutorKernels
 
 log = logging.getLogger(__name__)
+T = TypeVar("T")
 
 
 #: The kernels of the daemon's tick besides DRCA's (gcs/kernels/<name>.py), and DRCA's.
@@ -74,6 +77,26 @@ def cache_dir() -> Path:
 os.environ["NUMBA_CACHE_DIR"] = str(cache_dir())
 if "numba.core.config" in sys.modules:
     sys.modules["numba.core.config"].CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+
+
+class LastParams(Generic[T]):
+    """``fn(params, *args)`` remembered for the last params object and args it was called with.
+
+    A tick calls its kernel with the same (frozen) DrcaParams every time; an ``lru_cache`` hashes
+    its ~40 fields on every call, which cost 8 us a call in the daemon's tick (cold caches)
+    against 0.1 us for this identity test."""
+
+    def __init__(self, fn: Callable[..., T]) -> None:
+        self._fn = fn
+        self._key: tuple[object, ...] | None = None
+        self._value: T | None = None
+        functools.update_wrapper(self, fn)
+
+    def __call__(self, params: DrcaParams, *args: object) -> T:
+        key = self._key
+        if key is None or key[0] is not params or key[1:] != args:
+            self._value, self._key = self._fn(params, *args), (params, *args)
+        return cast(T, self._value)
 
 
 def unsupported_fields(params: DrcaParams, implemented: frozenset[str]) -> tuple[str, ...]:

@@ -19,7 +19,6 @@ same point). Compiled code is cached as gcs/kernels/drca_numba.py's is.
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numba
@@ -27,7 +26,7 @@ import numpy as np
 
 from gcs.core import barrier, drca
 from gcs.core.params import DrcaParams
-from gcs.kernels import drca_numba, unsupported_fields
+from gcs.kernels import LastParams, drca_numba, unsupported_fields
 from gcs.kernels.drca_numba import _inside
 from gcs.kernels.pairs_numba import pair_list
 
@@ -46,7 +45,7 @@ IMPLEMENTED_FIELDS = drca_numba.IMPLEMENTED_FIELDS | frozenset({
     "barrier_bias_horizon_s", "barrier_approach_s", "vel_tau_s"})
 
 
-@functools.lru_cache(maxsize=64)
+@LastParams
 def unsupported(params: DrcaParams) -> tuple[str, ...]:
     """``name=value`` of each DrcaParams field set away from its default that this kernel lacks."""
     return unsupported_fields(params, IMPLEMENTED_FIELDS)
@@ -419,7 +418,7 @@ def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
         n_pairs=int(n_pairs), infeasible=infeasible)
 
 
-@functools.lru_cache(maxsize=64)
+@LastParams
 def _scalars(params: DrcaParams, gain_s: float) -> tuple[float, ...]:
     """The kernel's scalar arguments (the order _kernel unpacks them in)."""
     ang = np.radians(params.barrier_turn_deg) * (1.0 if params.turn == "left" else -1.0)

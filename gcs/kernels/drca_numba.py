@@ -28,7 +28,6 @@ its default); docs/drca.md has the warm-up.
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numba
@@ -36,7 +35,7 @@ import numpy as np
 
 from gcs.core import drca
 from gcs.core.params import DrcaParams
-from gcs.kernels import unsupported_fields
+from gcs.kernels import LastParams, unsupported_fields
 from gcs.kernels.pairs_numba import candidate_windows
 
 EPS = drca.EPS
@@ -55,7 +54,7 @@ IMPLEMENTED_FIELDS = frozenset({
     "hover_speed_m_s", "rate_hz", "accel_tau_s", "geofence", "kernel"})
 
 
-@functools.lru_cache(maxsize=64)
+@LastParams
 def unsupported(params: DrcaParams) -> tuple[str, ...]:
     """``name=value`` of each DrcaParams field set away from its default that this kernel lacks."""
     return unsupported_fields(params, IMPLEMENTED_FIELDS)

@@ -302,10 +302,10 @@ class MissionExecutor:
                 if t_s < self._wake_s - _TIME_EPS_S:
                     break
                 self._wake_s = None
-            else:
-                ids = self.sys_ids if step.vehicles is None else step.vehicles
-                tracks = [self._tracks[self._index[sys_id]] for sys_id in ids]
-                if any(tr.cmd is not None or tr.queue for tr in tracks):
+            else:           # a barrier holds while any of its vehicles has a command
+                rows = (slice(None) if step.vehicles is None
+                        else [self._index[sys_id] for sys_id in step.vehicles])
+                if (self._law[rows] != _NONE).any() or self._queued[rows].any():
                     break
             self._pc += 1
         return self._pc != start

@@ -105,3 +105,17 @@ def test_the_compiled_code_cache_is_one_directory_per_version_of_the_kernel_sour
     out = subprocess.run([sys.executable, "-c", show], env=env, capture_output=True, text=True,
                          check=True).stdout.split()
     assert out == [str(tmp_path / "root" / kernels.sources_digest())] * 2
+
+
+def test_last_params_recomputes_for_another_params_object_or_argument():
+    calls = []
+
+    @kernels.LastParams
+    def scaled(params, gain):
+        calls.append((params, gain))
+        return params.d_sep_m * gain
+
+    a, b = DrcaParams(), DrcaParams(d_sep_m=2.0)
+    assert [scaled(a, 1.0), scaled(a, 1.0), scaled(a, 3.0), scaled(b, 3.0), scaled(a, 3.0)] \
+        == [1.0, 1.0, 3.0, 6.0, 3.0]         # DrcaParams().d_sep_m is 1.0
+    assert len(calls) == 4 and scaled.__name__ == "scaled"
