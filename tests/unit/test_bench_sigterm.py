@@ -17,7 +17,8 @@ from bench.report import stop_children_on_sigterm
 from gcs.procs import terminate
 
 async def main():
-    child = await asyncio.create_subprocess_exec(sys.executable, "-c", "import time; time.sleep(60)")
+    child = await asyncio.create_subprocess_exec(sys.executable, "-c",
+                                                 "import time; time.sleep(60)")
     try:
         print(child.pid, flush=True)
         await asyncio.sleep(60)
