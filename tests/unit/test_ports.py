@@ -13,16 +13,18 @@ def _ephemeral_low() -> int:
     return int(ports.EPHEMERAL_RANGE.read_text().split()[0])
 
 
-@pytest.mark.parametrize("draw", [ports.free_udp_port, ports.free_tcp_port,
-                                  lambda: ports.free_udp_ports(4)])
-def test_ports_are_drawn_below_the_ephemeral_range_and_are_free(draw):
-    kind = socket.SOCK_STREAM if draw is ports.free_tcp_port else socket.SOCK_DGRAM
+@pytest.mark.parametrize(("draw", "kind", "n"),
+                         [(ports.free_udp_port, socket.SOCK_DGRAM, 1),
+                          (ports.free_tcp_port, socket.SOCK_STREAM, 1),
+                          (lambda: ports.free_udp_ports(4), socket.SOCK_DGRAM, 4)])
+def test_ports_are_drawn_below_the_ephemeral_range_and_are_free(draw, kind, n):
     drawn = {draw() for _ in range(50)}
     assert len(drawn) > 40                                  # random, not one fixed port
-    for port in drawn:
-        assert ports.LOWEST_PORT <= port < _ephemeral_low() - 3
-        with socket.socket(socket.AF_INET, kind) as sock:
-            sock.bind(("127.0.0.1", port))
+    for base in drawn:
+        assert ports.LOWEST_PORT <= base and base + n - 1 < _ephemeral_low()
+        for port in range(base, base + n):
+            with socket.socket(socket.AF_INET, kind) as sock:
+                sock.bind(("127.0.0.1", port))
 
 
 def test_consecutive_ports_skip_a_run_that_has_one_taken(monkeypatch):
