@@ -41,7 +41,14 @@ from gcs.io.mavlink.telemetry_table import NO_LANDED_STATE, TelemetryTable
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mocap import MocapTracker
 from gcs.io.shard import ShardLink
-from gcs.kernels import bias_numba, drca_step_for, executor_kernels_for, frames_numba, fusion_numba
+from gcs.kernels import (
+    bias_numba,
+    drca_step_for,
+    executor_kernels_for,
+    frames_numba,
+    fusion_numba,
+    run_path_for,
+)
 from gcs.log.background import BackgroundFlightLog
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import tick_record
@@ -197,7 +204,8 @@ class ControlLoop:
             assert mission is not None
             controller = Controller(mission, params, command_path=settings.command_path,
                                     drca_step=drca_step or drca_step_for(params),
-                                    executor_kernels=executor_kernels_for(params))
+                                    executor_kernels=executor_kernels_for(params),
+                                    run_path=run_path_for(params))
         self.controller = controller
         """The per-tick logic shared with the lockstep simulation (gcs/control); the DRCA
         kernel is compiled now, not in a tick (the fusion's and the setpoint encoder's were,

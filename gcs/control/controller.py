@@ -13,8 +13,8 @@ from __future__ import annotations
 
 from gcs.control.fleet import FleetController, FleetRun
 from gcs.control.tick import Avoider
-from gcs.core import drca
-from gcs.core.command import DrcaStep
+from gcs.core import command, drca
+from gcs.core.command import DrcaStep, RunPath
 from gcs.core.params import DrcaParams
 from gcs.mission.executor import NUMPY_KERNELS, ExecutorKernels
 from gcs.mission.model import Mission
@@ -28,10 +28,11 @@ class Controller(FleetController):
 
     def __init__(self, mission: Mission, params: DrcaParams, *, command_path: str = "velocity",
                  avoid: Avoider | None = None, drca_step: DrcaStep = drca.step,
-                 executor_kernels: ExecutorKernels = NUMPY_KERNELS) -> None:
+                 executor_kernels: ExecutorKernels = NUMPY_KERNELS,
+                 run_path: RunPath = command.run_path) -> None:
         super().__init__([v.sys_id for v in mission.vehicles], params,
                          command_path=command_path, avoid=avoid, drca_step=drca_step,
-                         executor_kernels=executor_kernels)
+                         executor_kernels=executor_kernels, run_path=run_path)
         self.mission = mission
         self.run: FleetRun = self.start_run(RUN_ID, mission, go=False, metrics=self.metrics)
         self.outcome = self.run.outcome

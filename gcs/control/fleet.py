@@ -34,8 +34,8 @@ from gcs.control.tick import (
     TickOutput,
     separation_events,
 )
-from gcs.core import drca
-from gcs.core.command import CommandOutput, DrcaStep, head_rows, run_path, setpoints_sane
+from gcs.core import command, drca
+from gcs.core.command import CommandOutput, DrcaStep, RunPath, head_rows, setpoints_sane
 from gcs.core.fleet_state import airborne
 from gcs.core.params import DrcaParams
 from gcs.core.remote_fleet import Obstacles
@@ -72,6 +72,10 @@ class FleetRun:
     """The executor runs; until then the run's vehicles are guided as idle ones."""
     flies: np.ndarray = field(init=False)
     """(M,) still in the run (not abandoned), in the mission's order."""
+    every_row: bool = False
+    """The run is on every row of its controller, in their order (``drca-gcs run``, the
+    lockstep simulation): while none is abandoned, its executor reads the tick's arrays
+    themselves rather than gathered copies."""
 
     def __post_init__(self) -> None:
         self.flies = np.ones(len(self.rows), bool)
@@ -86,12 +90,15 @@ class FleetController:
 
     def __init__(self, ids: list[int], params: DrcaParams, *, command_path: str = "velocity",
                  avoid: Avoider | None = None, drca_step: DrcaStep = drca.step,
-                 executor_kernels: ExecutorKernels = NUMPY_KERNELS) -> None:
+                 executor_kernels: ExecutorKernels = NUMPY_KERNELS,
+                 run_path: RunPath = command.run_path) -> None:
         n = len(ids)
         self.ids, self.params, self.command_path = list(ids), params, command_path
         self._avoid = avoid or self._command_path
         """The avoidance method: the command path by default (lockstep may fly ORCA)."""
         self._drca_step = drca_step
+        self._run_path = run_path
+        """The command path's implementation (the reference or its compiled twin)."""
         self._executor_kernels = executor_kernels
         """Every run's executor's guidance law and command-completion test (the numpy
         references or their compiled twins)."""
@@ -136,7 +143,8 @@ class FleetController:
                        MissionExecutor(mission, s_max_m_s=self.params.s_max_m_s,
                                        kernels=self._executor_kernels),
                        metrics or SeparationTracker(len(self.ids), self.params.d_sep_m,
-                                                    radius_m=self.params.gamma_m), go=go)
+                                                    radius_m=self.params.gamma_m), go=go,
+                       every_row=bool(np.array_equal(rows, np.arange(len(self.ids)))))
         self.runs[run_id] = run
         for r, v in zip(rows, mission.vehicles, strict=True):
             self.run_of[self.ids[r]] = run_id
@@ -196,9 +204,9 @@ class FleetController:
         if self._border is not None:                # rows beyond the controller's: obstacles
             active = np.concatenate((active, self._border.cooperating))
             priority = self._border.priority(np.asarray(self.ids))
-        return run_path(self.command_path, pos, vel, v_d, self.params, active=active,
-                        present=present, d_sep_m=d_sep_m, priority=priority,
-                        drca_step=self._drca_step)
+        return self._run_path(self.command_path, pos, vel, v_d, self.params, active=active,
+                              present=present, d_sep_m=d_sep_m, priority=priority,
+                              drca_step=self._drca_step)
 
     def _avoid_with(self, obstacles: Obstacles | None, pos: np.ndarray, vel: np.ndarray,
                     v_d: np.ndarray, present: np.ndarray,
@@ -286,14 +294,20 @@ class FleetController:
         rows = run.rows
         if not run.outcome.started:
             run.outcome.started, run.t0_s = True, t_s
-        g = run.executor.tick(t_s, pos[rows], vel[rows], ground[rows])
-        run.t_s = t_s
         flies = run.flies
-        mine = rows[flies]
-        v_d[mine] = g.vel_des_ned_m_s[flies]
-        phase[mine] = np.asarray(g.phase, dtype=object)[flies]
-        guided = np.zeros(len(self.ids), bool)
-        guided[mine] = True
+        if run.every_row and flies.all():       # the same rows, without six gathers
+            g = run.executor.tick(t_s, pos, vel, ground)
+            v_d[:] = g.vel_des_ned_m_s
+            phase[:] = g.phase
+            guided = np.ones(len(self.ids), bool)
+        else:
+            g = run.executor.tick(t_s, pos[rows], vel[rows], ground[rows])
+            mine = rows[flies]
+            v_d[mine] = g.vel_des_ned_m_s[flies]
+            phase[mine] = np.asarray(g.phase, dtype=object)[flies]
+            guided = np.zeros(len(self.ids), bool)
+            guided[mine] = True
+        run.t_s = t_s
         run.phase = g.phase
         for k, action in g.actions:
             actions.append((int(rows[k]), action))

@@ -29,6 +29,9 @@ PATHS = ("velocity", "acceleration")
 #: An implementation of :func:`gcs.core.drca.step` (same arguments, same result): the numpy
 #: reference or a compiled kernel (gcs.kernels.drca_step_for picks one from DrcaParams.kernel).
 DrcaStep = Callable[..., drca.DrcaResult]
+#: An implementation of :func:`run_path` (same arguments, same result): the reference or its
+#: compiled twin (gcs.kernels.run_path_for picks one from DrcaParams.kernel).
+RunPath = Callable[..., "CommandOutput"]
 
 
 @dataclass(frozen=True, slots=True)

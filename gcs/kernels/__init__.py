@@ -24,8 +24,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Generic, TypeVar, cast
 
-from gcs.core import drca
-from gcs.core.command import DrcaStep
+from gcs.core import command, drca
+from gcs.core.command import DrcaStep, RunPath
 from gcs.core.params import DrcaParams
 from gcs.mission import executor
 from gcs.mission.executor import ExecutorKernels
@@ -35,7 +35,8 @@ T = TypeVar("T")
 
 
 #: The kernels of the daemon's tick besides DRCA's (gcs/kernels/<name>.py), and DRCA's.
-TICK_KERNELS = ("setpoint_numba", "fusion_numba", "frames_numba", "bias_numba", "guidance_numba")
+TICK_KERNELS = ("setpoint_numba", "fusion_numba", "frames_numba", "bias_numba", "guidance_numba",
+                "command_numba")
 DRCA_KERNELS = ("drca_numba", "barrier_numba")
 
 
@@ -126,6 +127,21 @@ def executor_kernels_for(params: DrcaParams) -> ExecutorKernels:
     from gcs.kernels import guidance_numba
     guidance_numba.warm_up()
     return guidance_numba.KERNELS
+
+
+def run_path_for(params: DrcaParams) -> RunPath:
+    """The ``command.run_path`` implementation ``params.kernel`` names: the reference, or
+    (numba) gcs/kernels/command_numba.py's, which fuses the velocity path around the barrier
+    kernel and is the reference for everything else."""
+    if params.kernel == "numpy":
+        return command.run_path
+    try:
+        from gcs.kernels import command_numba
+    except ImportError:             # drca_step_for has warned: the reference runs
+        return command.run_path
+    command_numba.warm_up()
+    run: RunPath = command_numba.run_path
+    return run
 
 
 def drca_step_for(params: DrcaParams) -> DrcaStep:

@@ -28,7 +28,7 @@ from gcs.daemon import ControlLoop
 from gcs.errors import GcsError
 from gcs.io.mavlink.link import VehicleLink
 from gcs.io.mocap import MocapTracker
-from gcs.kernels import drca_step_for, executor_kernels_for
+from gcs.kernels import drca_step_for, executor_kernels_for, run_path_for
 from gcs.log.background import BackgroundFlightLog
 from gcs.settings import Settings
 
@@ -53,7 +53,8 @@ class ServiceLoop(ControlLoop):
         fleet = FleetController([link.sys_id for link in links], params,
                                 command_path=settings.command_path,
                                 drca_step=drca_step_for(params),
-                                executor_kernels=executor_kernels_for(params))
+                                executor_kernels=executor_kernels_for(params),
+                                run_path=run_path_for(params))
         super().__init__(settings, params, None, links, tracker, clock, writer,
                          controller=fleet)
         self.fleet = fleet

@@ -35,9 +35,9 @@ from drca_common.dynamics import Command, QuadParams, QuadState, set_armed, step
 from gcs.control.controller import Controller
 from gcs.control.summary import run_summary
 from gcs.control.tick import Snapshot
-from gcs.core.command import CommandOutput, DrcaStep, apply_geofence, run_path
+from gcs.core.command import CommandOutput, DrcaStep, RunPath, apply_geofence
 from gcs.core.params import DrcaParams
-from gcs.kernels import drca_step_for, executor_kernels_for
+from gcs.kernels import drca_step_for, executor_kernels_for, run_path_for
 from gcs.log.flightlog import FlightLogWriter
 from gcs.log.records import params_record, tick_record
 from gcs.mission.model import Mission
@@ -160,13 +160,13 @@ def _fly(mission: Mission, params: DrcaParams, options: SimOptions,
     state = _start_state(mission)
     active = np.array([v.drca for v in mission.vehicles], dtype=bool)
     orca = _make_orca(options, n, params)
-    drca_step = drca_step_for(params)
+    drca_step, run_path = drca_step_for(params), run_path_for(params)
     compute_s: list[float] = []
 
     def avoid(pos: np.ndarray, vel: np.ndarray, v_d: np.ndarray, present: np.ndarray,
               d_sep_m: np.ndarray | None) -> CommandOutput:
         return _avoid(options, pos, vel, v_d, params, active, present, orca, compute_s,
-                      drca_step)
+                      drca_step, run_path)
 
     controller = Controller(mission, params, command_path=options.path, avoid=avoid,
                             executor_kernels=executor_kernels_for(params))
@@ -240,7 +240,7 @@ def _make_orca(options: SimOptions, n: int, params: DrcaParams) -> Any:
 
 def _avoid(options: SimOptions, pos: np.ndarray, vel: np.ndarray, vel_des_ned_m_s: np.ndarray,
            params: DrcaParams, active: np.ndarray, present: np.ndarray, orca: Any,
-           compute_s: list[float], drca_step: DrcaStep) -> CommandOutput:
+           compute_s: list[float], drca_step: DrcaStep, run_path: RunPath) -> CommandOutput:
     """One tick of the avoidance method; appends the timed call's wall time to compute_s."""
     if options.method == "drca":
         t0 = time.perf_counter()
