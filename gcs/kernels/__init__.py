@@ -7,7 +7,7 @@ drca_common.setpoint_frames encodes, and the sends) is the daemon's only send pa
 velocity setpoints. Compiled code is cached in a directory of its own per version of this
 package's kernel sources (:func:`cache_dir`), under ``$NUMBA_CACHE_DIR`` or by default
 ``$XDG_CACHE_HOME/drca-gcs/numba`` (``~/.cache/drca-gcs/numba``); ``python -m gcs.kernels`` fills
-it and removes the other versions'.
+it.
 """
 
 from __future__ import annotations
@@ -111,9 +111,9 @@ def unsupported_fields(params: DrcaParams, implemented: frozenset[str]) -> tuple
 
 def warm_up_tick() -> None:
     """Compile (or load) the kernels of the daemon's tick besides DRCA's (the setpoint sends,
-    and the fusion, frame transforms, velocity bias and guidance that ``kernel = "numba"``
-    selects): before any link is open (gcs.app.open_adapters), as ``drca_step_for`` compiles
-    DRCA's."""
+    and the fusion, frame transforms, velocity bias, guidance and fused command path that
+    ``kernel = "numba"`` selects): before any link is open (gcs.app.open_adapters), as
+    ``drca_step_for`` compiles DRCA's."""
     for name in TICK_KERNELS:
         importlib.import_module(f"gcs.kernels.{name}").warm_up()
 

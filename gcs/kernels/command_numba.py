@@ -23,7 +23,7 @@ import numpy as np
 
 from gcs.core import command, drca
 from gcs.core.command import CommandOutput
-from gcs.core.params import DrcaParams
+from gcs.core.params import DrcaParams, Geofence
 from gcs.kernels import LastParams, barrier_numba
 from gcs.kernels.drca_numba import _mask
 
@@ -118,7 +118,6 @@ def run_path(path: str, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
 
 def warm_up() -> None:
     """Compile (or load from the cache) the fused path now, on the signature the tick calls."""
-    from gcs.core.params import Geofence
     params = DrcaParams(maneuver="barrier", barrier_approach_s=1.0,
                         geofence=Geofence(-50.0, 50.0, -50.0, 50.0, 1.0))
     pos = np.array([[0.0, 0.0, -1.0], [1.6, 0.1, -1.0], [50.0, 0.0, -1.0]])
