@@ -22,7 +22,7 @@ import sys
 from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
-from typing import Generic, TypeVar, cast
+from typing import Generic, TypeVar
 
 from gcs.core import command, drca
 from gcs.core.command import DrcaStep, RunPath
@@ -89,15 +89,17 @@ class LastParams(Generic[T]):
 
     def __init__(self, fn: Callable[..., T]) -> None:
         self._fn = fn
-        self._key: tuple[object, ...] | None = None
-        self._value: T | None = None
+        self._last: tuple[DrcaParams, tuple[object, ...], T] | None = None
+        """(params, args, value), replaced whole (a thread reads one entry or the other)."""
         functools.update_wrapper(self, fn)
 
     def __call__(self, params: DrcaParams, *args: object) -> T:
-        key = self._key
-        if key is None or key[0] is not params or key[1:] != args:
-            self._value, self._key = self._fn(params, *args), (params, *args)
-        return cast(T, self._value)
+        last = self._last
+        if last is not None and last[0] is params and last[1] == args:
+            return last[2]
+        value = self._fn(params, *args)
+        self._last = (params, args, value)
+        return value
 
 
 def unsupported_fields(params: DrcaParams, implemented: frozenset[str]) -> tuple[str, ...]:
