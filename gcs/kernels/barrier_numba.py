@@ -402,16 +402,31 @@ def step(pos_ne_m: np.ndarray, vel_ne_m_s: np.ndarray, u_d_ne_m_s2: np.ndarray,
             or not drca_numba._all_finite(pos, vel, u_d):
         drca._check_inputs(pos, vel, u_d)   # raises the reference's error
     intent = vel if vel_des_ne_m_s is None else np.ascontiguousarray(vel_des_ne_m_s, np.float64)
+    gain = params.vel_tau_s if gain_s is None else float(gain_s)
+    out = _kernel(pos, vel, u_d, intent, *kernel_args(params, n_veh, active, present, d_sep_m,
+                                                      priority, gain, dense_max_n))
+    return result(out, params)
+
+
+def kernel_args(params: DrcaParams, n_veh: int, active: np.ndarray | None,
+                present: np.ndarray | None, d_sep_m: np.ndarray | None,
+                priority: np.ndarray | None, gain_s: float,
+                dense_max_n: int = DENSE_MAX_N) -> tuple[object, ...]:
+    """_kernel's arguments after the four state arrays (the masks filled in, the scalars):
+    :func:`step`'s, and gcs/kernels/command_numba.py's fused path's."""
     mask = drca_numba._mask
     rank = (np.arange(n_veh, dtype=np.int64) if priority is None
             else mask(priority, n_veh, "priority", np.int64, 0))
-    out = _kernel(pos, vel, u_d, intent, mask(active, n_veh, "active", np.bool_, True),
-                  mask(present, n_veh, "present", np.bool_, True),
-                  mask(d_sep_m, n_veh, "d_sep_m", np.float64, params.d_sep_m), rank, OCT_NRM,
-                  _scalars(params, params.vel_tau_s if gain_s is None else float(gain_s)),
-                  params.decomposition == "body", int(dense_max_n))
+    return (mask(active, n_veh, "active", np.bool_, True),
+            mask(present, n_veh, "present", np.bool_, True),
+            mask(d_sep_m, n_veh, "d_sep_m", np.float64, params.d_sep_m), rank, OCT_NRM,
+            _scalars(params, gain_s), params.decomposition == "body", int(dense_max_n))
+
+
+def result(out: tuple[np.ndarray, ...], params: DrcaParams) -> drca.DrcaResult:
+    """The DrcaResult of one _kernel call's outputs."""
     u_ne, mode, in_bound, conflict, collision, u_d_box, nearest, n_pairs, infeasible = out
-    full = np.full((n_veh, 2), params.eps_m_s)
+    full = np.full((len(u_ne), 2), params.eps_m_s)
     return drca.DrcaResult(
         u_ne_m_s2=u_ne, mode=mode, in_bound=in_bound, conflict=conflict, collision=collision,
         p_plus=full, p_minus=full.copy(), u_d_box_ne_m_s2=u_d_box, nearest_m=nearest,

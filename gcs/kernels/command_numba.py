@@ -25,7 +25,6 @@ from gcs.core import command, drca
 from gcs.core.command import CommandOutput
 from gcs.core.params import DrcaParams, Geofence
 from gcs.kernels import LastParams, barrier_numba
-from gcs.kernels.drca_numba import _mask
 
 
 @LastParams
@@ -39,7 +38,7 @@ def _fence(params: DrcaParams) -> np.ndarray:
 
 @numba.njit(cache=True)
 def _path(pos3, vel3, vd3, fence, gain, active, present, d_veh, priority, oct_nrm, sc, body,
-          dense_max, eps):
+          dense_max):
     n = pos3.shape[0]
     v_d = vd3.copy()
     if fence[0] > 0.0:                      # command.apply_geofence, component by component
@@ -72,8 +71,7 @@ def _path(pos3, vel3, vd3, fence, gain, active, present, d_veh, priority, oct_nr
         for k in range(2):
             vel_cmd[i, k] = vel[i, k] + u[i, k] * gain
     dv_add = vel_cmd - v_d
-    return finite, v_d, u_d, out, (vel_cmd, dv_add, v_d + dv_add, np.full((n, 3), np.nan),
-                                 np.full((n, 2), eps))
+    return finite, v_d, u_d, out, (vel_cmd, dv_add, v_d + dv_add, np.full((n, 3), np.nan))
 
 
 def run_path(path: str, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
@@ -87,33 +85,21 @@ def run_path(path: str, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
     vel = np.ascontiguousarray(vel_ned_m_s, dtype=np.float64)
     v_des = np.ascontiguousarray(vel_des_ned_m_s, dtype=np.float64)
     n = pos.shape[0] if pos.ndim == 2 else -1
-    if path != "velocity" or drca_step is not barrier_numba.step \
-            or params.maneuver != "barrier" or barrier_numba.unsupported(params) \
-            or pos.shape != (n, 3) or vel.shape != pos.shape or v_des.shape != pos.shape:
-        return command.run_path(path, pos_ned_m, vel_ned_m_s, vel_des_ned_m_s, params,
-                                active=active, present=present, d_sep_m=d_sep_m,
-                                priority=priority, drca_step=drca_step)
-    gain_s = command.velocity_gain_s(params)
-    rank = (np.arange(n, dtype=np.int64) if priority is None
-            else _mask(priority, n, "priority", np.int64, 0))
-    ok, v_d, u_d, res, cmd = _path(
-        pos, vel, v_des, _fence(params), gain_s, _mask(active, n, "active", np.bool_, True),
-        _mask(present, n, "present", np.bool_, True),
-        _mask(d_sep_m, n, "d_sep_m", np.float64, params.d_sep_m), rank, barrier_numba.OCT_NRM,
-        barrier_numba._scalars(params, gain_s), params.decomposition == "body",
-        barrier_numba.DENSE_MAX_N, params.eps_m_s)
-    if not ok:
-        return command.run_path(path, pos_ned_m, vel_ned_m_s, vel_des_ned_m_s, params,
-                                active=active, present=present, d_sep_m=d_sep_m,
-                                priority=priority, drca_step=drca_step)
-    u_ne, mode, in_bound, conflict, collision, u_d_box, nearest, n_pairs, infeasible = res
-    vel_cmd, dv_add, setpoint, nan3, eps = cmd
-    result = drca.DrcaResult(
-        u_ne_m_s2=u_ne, mode=mode, in_bound=in_bound, conflict=conflict, collision=collision,
-        p_plus=eps, p_minus=eps.copy(), u_d_box_ne_m_s2=u_d_box, nearest_m=nearest,
-        n_pairs=int(n_pairs), infeasible=infeasible)
-    return CommandOutput(path, v_d, u_d, result, vel_cmd, dv_add,
-                         setpoint_vel_ned_m_s=setpoint, setpoint_acc_ned_m_s2=nan3)
+    if path == "velocity" and drca_step is barrier_numba.step \
+            and params.maneuver == "barrier" and not barrier_numba.unsupported(params) \
+            and pos.shape == (n, 3) and vel.shape == pos.shape and v_des.shape == pos.shape:
+        gain_s = command.velocity_gain_s(params)
+        ok, v_d, u_d, out, cmd = _path(
+            pos, vel, v_des, _fence(params), gain_s,
+            *barrier_numba.kernel_args(params, n, active, present, d_sep_m, priority, gain_s))
+        if ok:
+            vel_cmd, dv_add, setpoint, nan3 = cmd
+            return CommandOutput(path, v_d, u_d, barrier_numba.result(out, params), vel_cmd,
+                                 dv_add, setpoint_vel_ned_m_s=setpoint,
+                                 setpoint_acc_ned_m_s2=nan3)
+    return command.run_path(path, pos_ned_m, vel_ned_m_s, vel_des_ned_m_s, params,
+                            active=active, present=present, d_sep_m=d_sep_m, priority=priority,
+                            drca_step=drca_step)
 
 
 def warm_up() -> None:
