@@ -116,7 +116,8 @@ def main() -> None:
                                             args.kernel, drca, qos))
                     rows.append((n, drca, label, qos, source, s))
                     print(n, drca, label, qos, source, {k: s.get(k) for k in (
-                        "completed", "ticks", "overruns", "tick_p99_ms",
+                        "completed", "ticks", "overruns", "tick_p50_ms", "tick_p99_ms",
+                        "prepare_p50_ms",
                         "mocap_to_setpoint_p99_ms", "daemon_cpu_share")})
     section = "" if args.section == "loop_latency" else f" --section {args.section}"
     qos_arg = ("" if args.cpu_latency_us == "none"
@@ -138,9 +139,10 @@ def main() -> None:
         "",
         "| N | DRCA | scheduler | CPU latency [us] | tick source | ticks | overruns "
         "| jitter p50 / p99 [ms] "
-        "| tick p50 / p99 [ms] | mocap -> setpoint p50 / p99 [ms] | daemon CPU [% of a core] "
+        "| tick p50 / p99 [ms] | mocap -> setpoint p50 / p99 [ms] "
+        "| before the frame p50 / p99 [ms] | daemon CPU [% of a core] "
         "| mocap frames received [Hz] | completed | true min separation [m] |",
-        "|---:|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---|---:|",
+        "|---:|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|",
     ]
     for n, drca, label, qos, source, s in rows:
         lines.append(
@@ -149,9 +151,13 @@ def main() -> None:
             f"{s['jitter_p50_ms']} / {s['jitter_p99_ms']} | "
             f"{s['tick_p50_ms']} / {s['tick_p99_ms']} | "
             f"{s['mocap_to_setpoint_p50_ms']} / {s['mocap_to_setpoint_p99_ms']} | "
+            f"{s['prepare_p50_ms'] or '-'} / {s['prepare_p99_ms'] or '-'} | "
             f"{100 * s['daemon_cpu_share']:.0f} | {s['mocap_hz']:.0f} | "
             f"{'yes' if s['completed'] else 'no'} | {_metres(s.get('true_min_separation_m'))} |")
-    lines += ["", "tick = tick start to the last setpoint datagram sent; on clock ticks mocap "
+    lines += ["", "tick = tick start to the last setpoint datagram sent; before the frame: "
+              "on mocap ticks, the part of the tick no frame changes (the telemetry taken, the "
+              "links and autopilots watched: `ControlLoop.prepare`), run when the tick's window "
+              "opens and not in the tick's span; on clock ticks mocap "
               "-> setpoint includes the wait for the next 50 Hz deadline (mocap runs at 100 Hz); "
               "on mocap ticks jitter (start - slot) is negative by up to half a period; mocap "
               "frames "

@@ -113,7 +113,7 @@ class TimingRing:
     that skips ticks fills it long after start (bench/soak.py counted it as growth).
     """
 
-    COLUMNS = 4
+    COLUMNS = 5
 
     def __init__(self, size: int) -> None:
         self._rows = np.full((size, self.COLUMNS), np.nan)
@@ -123,7 +123,7 @@ class TimingRing:
     def __len__(self) -> int:
         return self._count
 
-    def append(self, row: tuple[float, float, float, float]) -> None:
+    def append(self, row: tuple[float, float, float, float, float]) -> None:
         """Keep one tick's times (the oldest is overwritten once full)."""
         self._rows[self._next] = row
         self._next = (self._next + 1) % len(self._rows)
@@ -133,7 +133,7 @@ class TimingRing:
         self._next = self._count = 0
 
     def array(self) -> np.ndarray:
-        """(n, 4) copy of the ticks kept, oldest first."""
+        """(n, 5) copy of the ticks kept, oldest first."""
         if self._count < len(self._rows):
             return self._rows[:self._count].copy()
         return np.roll(self._rows, -self._next, axis=0)
@@ -147,16 +147,19 @@ class LoopStats:
     max_tick_s: float = 0.0
     timing: TimingRing = field(default_factory=lambda: TimingRing(TIMING_WINDOW_TICKS))
     """Per tick of the last TIMING_WINDOW_TICKS: (deadline, start, setpoints sent, newest mocap
-    arrival) [s; loop clock]. A ring buffer: a daemon that runs for days keeps 10 minutes."""
+    arrival) [s; loop clock], and how long its :meth:`ControlLoop.prepare` took when it ran
+    before the tick started (on mocap ticks, when the window opened; NaN when the tick ran it)
+    [s]. A ring buffer: a daemon that runs for days keeps 10 minutes."""
 
     def latency_ms(self) -> dict[str, float | None]:
-        """Medians and p99s of jitter, tick compute, and mocap arrival -> setpoints out."""
+        """Medians and p99s of jitter, tick compute, mocap arrival -> setpoints out, and the
+        preparation before the frame (``prepare``: over the ticks that had one)."""
         if not self.timing:
             return {}
         t = self.timing.array()
         out: dict[str, float | None] = {}
         for name, values in (("jitter", t[:, 1] - t[:, 0]), ("tick", t[:, 2] - t[:, 1]),
-                             ("mocap_to_setpoint", t[:, 2] - t[:, 3])):
+                             ("mocap_to_setpoint", t[:, 2] - t[:, 3]), ("prepare", t[:, 4])):
             values = values[np.isfinite(values)]
             for q, label in ((50, "p50"), (99, "p99")):
                 out[f"{name}_{label}_ms"] = (round(float(np.percentile(values, q)) * 1e3, 3)
@@ -257,6 +260,13 @@ class ControlLoop:
         self._arming_changes_when_flying: dict[int, int] = {}
         """sys_id -> its count of arming changes when it became flying (:meth:`_start_flying`)."""
         self._last_tick_t_s = 0.0
+        self._prepared_t_s = np.nan
+        """The tick :meth:`prepare` last ran for, until it runs [s; mission clock]; NaN: none."""
+        self._tel_pos_ned_m, self._tel_vel_ned_m_s = np.full((n, 3), np.nan), np.full((n, 3),
+                                                                                    np.nan)
+        self._tel_t_s = np.full(n, -np.inf)
+        self._prepare_s = np.nan
+        """How long the last :meth:`prepare` before a frame took [s; loop clock]."""
         self._landed = np.full(n, NO_LANDED_STATE)
         """(N,) fresh landed_state per vehicle, -1 when none (as of the last snapshot)."""
         self.on_ground = np.ones(n, bool)
@@ -316,16 +326,17 @@ class ControlLoop:
 
     # ---- snapshot ------------------------------------------------------------------------
     def take_snapshot(self) -> FleetSnapshot:
-        now = self.clock.now_s()
-        n = len(self.links)
-        if self.tracker is not None:
-            m_pos, m_vel = self.tracker.filter.pos_m, self.tracker.filter.vel_m_s
-            m_age = self.tracker.age_s()
-        else:
-            m_pos, m_vel, m_age = np.zeros((n, 3)), np.zeros((n, 3)), np.full(n, np.inf)
+        """The fleet's state now: the vehicles' telemetry taken as it is, fused with mocap."""
+        self._take_telemetry(self.clock.now_s())
+        return self._fuse()
+
+    def _take_telemetry(self, now_s: float) -> None:
+        """The telemetry table as of ``now_s``, in the fleet frame: link_up, the landed states,
+        the reported states (with their velocity bias) that :meth:`_fuse` reads. Copies: the
+        table's rows change as telemetry arrives."""
         tel = self.telemetry
-        self.link_up = now - tel.heartbeat_t_s <= self._link_timeout_s   # VehicleLink.link_up
-        if self.frames_identity:        # copies: the table's rows change between ticks
+        self.link_up = now_s - tel.heartbeat_t_s <= self._link_timeout_s  # VehicleLink.link_up
+        if self.frames_identity:
             tel_pos, self.tel_vel_ned_m_s = tel.pos_ned_m.copy(), tel.vel_ned_m_s.copy()
         else:
             tel_pos, self.tel_vel_ned_m_s = self._to_fleet(
@@ -336,13 +347,26 @@ class ControlLoop:
             bias = self.velocity_bias.update(tel.position_boot_s, tel_pos[:, :2], tel_vel[:, :2])
             tel_vel = tel_vel.copy()
             tel_vel[:, :2] += bias
-        self.tel_age_s = np.where(self.frame_known, now - tel.position_t_s, np.inf)
-        self._landed = np.where(now - tel.landed_state_t_s <= LANDED_STATE_FRESH_S,
+        self._tel_pos_ned_m, self._tel_vel_ned_m_s = tel_pos, tel_vel
+        self._tel_t_s = np.where(self.frame_known, tel.position_t_s, -np.inf)
+        """(N,) when each taken position was measured [s; loop clock]; -inf: not usable."""
+        self._landed = np.where(now_s - tel.landed_state_t_s <= LANDED_STATE_FRESH_S,
                                 tel.landed_state, NO_LANDED_STATE)
+
+    def _fuse(self) -> FleetSnapshot:
+        """The snapshot of the telemetry last taken and the mocap tracker's state now."""
+        now = self.clock.now_s()
+        n = len(self.links)
+        if self.tracker is not None:
+            m_pos, m_vel = self.tracker.filter.pos_m, self.tracker.filter.vel_m_s
+            m_age = self.tracker.age_s()
+        else:
+            m_pos, m_vel, m_age = np.zeros((n, 3)), np.zeros((n, 3)), np.full(n, np.inf)
+        self.tel_age_s = now - self._tel_t_s
         snap = self.fusion.fuse(
             now, mocap_pos=m_pos, mocap_vel=m_vel, mocap_age_s=m_age,   # read, not kept
             mocap_timeout_s=self.settings.mocap.timeout_s,
-            tel_pos=tel_pos, tel_vel=tel_vel,
+            tel_pos=self._tel_pos_ned_m, tel_vel=self._tel_vel_ned_m_s,
             tel_age_s=self.tel_age_s, tel_timeout_s=self.settings.telemetry_timeout_s,
             link_up=self.link_up)
         self.snapshot = snap
@@ -360,15 +384,28 @@ class ControlLoop:
         return ground
 
     # ---- one tick ------------------------------------------------------------------------
-    def tick(self, t_s: float) -> None:
-        snap = self.take_snapshot()
-        gap_s, self._last_tick_t_s = t_s - self._last_tick_t_s, t_s
-        stalled = gap_s > self.params.tick_s * 1.5
-        if stalled:                     # first: a stall is the cause of the failsafe it brings
-            self._watch_setpoint_gap(t_s, gap_s)
+    def prepare(self, t_s: float) -> None:
+        """The part of tick ``t_s`` that no mocap frame changes: the telemetry taken
+        (:meth:`_take_telemetry`), a stall, the links and the autopilots watched. On mocap
+        ticks it runs when the tick's window opens, before the frame is waited for, so that
+        the frame's callback runs only what the frame changes (docs/daemon.md); otherwise
+        :meth:`tick` runs it first. Running it again for the same tick is harmless: the
+        watches report changes, once each."""
+        self._take_telemetry(self.clock.now_s())
+        gap_s = t_s - self._last_tick_t_s
+        if gap_s > self.params.tick_s * 1.5:    # first: a stall is the cause of the failsafe
+            self._watch_setpoint_gap(t_s, gap_s)     # it brings
         else:                           # after a stall the heartbeats it missed wait unread in
             self._watch_links(t_s)      # the socket: links are judged on the next tick
         self._watch_autopilots(t_s)
+        self._prepared_t_s = t_s
+
+    def tick(self, t_s: float) -> None:
+        if self._prepared_t_s != t_s:
+            self.prepare(t_s)
+        self._prepared_t_s = np.nan
+        self._last_tick_t_s = t_s
+        snap = self._fuse()
         pos, vel, known = self.controller.sanitize(snap.pos_ned_m, snap.vel_ned_m_s)
         on_ground = self.on_ground = self.ground_now(pos, vel)
         self._check_airborne(pos)
@@ -762,6 +799,7 @@ class ControlLoop:
             k += behind                          # runs at the time it really is
         deadline = t0_s + k * period
         mocap_rx = self.tracker.last_rx_s if self.tracker is not None else np.nan
+        prepared_s = self._prepare_s if self._prepared_t_s == k * period else np.nan
         try:
             self.tick(k * period)
         except Exception as exc:   # the loop outlives any bug or input it did not foresee
@@ -771,7 +809,7 @@ class ControlLoop:
                                 error=f"{type(exc).__name__}: {exc}")
             self._hold_everyone()
         self.stats.ticks += 1
-        self.stats.timing.append((deadline, start, self.sent_s, mocap_rx))
+        self.stats.timing.append((deadline, start, self.sent_s, mocap_rx, prepared_s))
         elapsed = self.clock.now_s() - start
         self.stats.max_tick_s = max(self.stats.max_tick_s, elapsed)
         return k + 1
@@ -787,6 +825,12 @@ class ControlLoop:
         wait_s = t0_s + (k + 0.5) * period - self.clock.now_s()
         if wait_s <= 0:
             return None
+        started = self.clock.now_s()
+        try:
+            self.prepare(k * period)
+        except Exception:       # unprepared: the tick runs it again, in its own handler
+            self._prepared_t_s = np.nan
+        self._prepare_s = self.clock.now_s() - started
         ticked: asyncio.Future[int] = asyncio.get_running_loop().create_future()
 
         def on_frame() -> None:
@@ -804,7 +848,10 @@ class ControlLoop:
                     await asyncio.shield(ticked)   # a timeout must not cancel a result
         finally:
             tracker.on_frame_used = None
-        return ticked.result() if ticked.done() else None
+        if ticked.done():
+            return ticked.result()
+        self._prepared_t_s = np.nan     # the clock's tick takes the telemetry as it is then
+        return None
 
     async def run_commands(self) -> None:
         """Hand mission actions to one worker per vehicle (in order per vehicle)."""

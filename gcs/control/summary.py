@@ -18,7 +18,8 @@ SUMMARY_KEYS: tuple[str, ...] = (
     "compute_ms_mean", "compute_ms_median", "compute_ms_p99",
     "lost_vehicles", "velocity_alarms", "ticks", "overruns", "max_tick_ms",
     "jitter_p50_ms", "jitter_p99_ms", "tick_p50_ms", "tick_p99_ms",
-    "mocap_to_setpoint_p50_ms", "mocap_to_setpoint_p99_ms", "rejected", "link_stats",
+    "mocap_to_setpoint_p50_ms", "mocap_to_setpoint_p99_ms", "prepare_p50_ms",
+    "prepare_p99_ms", "rejected", "link_stats",
     "true_collisions", "true_min_separation_m", "belief_agrees_with_truth", "shard",
 )
 

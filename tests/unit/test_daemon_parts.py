@@ -331,22 +331,24 @@ def test_scheduling_keys_ranges_are_checked(tmp_path, line, error):
 def test_timing_ring_keeps_the_last_ticks_in_order_in_memory_taken_at_start():
     """Issue 11 soak: the latency window's memory does not grow with the ticks it holds."""
     ring = TimingRing(4)
-    assert len(ring) == 0 and ring.array().shape == (0, 4)
+    assert len(ring) == 0 and ring.array().shape == (0, 5)
     nbytes = ring._rows.nbytes
     for k in range(6):
-        ring.append((k, k + 0.5, k + 0.75, np.nan))
+        ring.append((k, k + 0.5, k + 0.75, np.nan, np.nan))
     assert len(ring) == 4 and ring._rows.nbytes == nbytes
     np.testing.assert_array_equal(ring.array()[:, 0], [2, 3, 4, 5])     # oldest first
     ring.clear()
-    ring.append((9.0, 9.25, 9.5, 9.0))
-    np.testing.assert_array_equal(ring.array(), [[9.0, 9.25, 9.5, 9.0]])
+    ring.append((9.0, 9.25, 9.5, 9.0, 0.001))
+    np.testing.assert_array_equal(ring.array(), [[9.0, 9.25, 9.5, 9.0, 0.001]])
 
 
 def test_loop_stats_percentiles_from_the_ring():
     stats = LoopStats(timing=TimingRing(100))
     assert stats.latency_ms() == {}
     for k in range(10):
-        stats.timing.append((k * 0.02, k * 0.02 + 0.001, k * 0.02 + 0.003, np.nan))
+        stats.timing.append((k * 0.02, k * 0.02 + 0.001, k * 0.02 + 0.003, np.nan,
+                             0.0005 if k % 2 else np.nan))
     out = stats.latency_ms()
     assert (out["jitter_p50_ms"], out["tick_p50_ms"]) == (1.0, 2.0)
     assert out["mocap_to_setpoint_p50_ms"] is None
+    assert out["prepare_p50_ms"] == 0.5         # over the ticks prepared before their frame

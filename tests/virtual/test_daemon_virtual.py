@@ -333,6 +333,11 @@ async def test_stale_mocap_falls_back_to_telemetry_without_a_gap(tmp_path):
     assert cut["t_s"] + 0.1 - 1e-9 <= log.t_s[first_tel] <= cut["t_s"] + 0.1 + 2 * TICK_S + 1e-9, \
         (log.t_s[first_tel], cut)
     assert not (sources[first_tel - 1] == "last_known").any()
+    # ticks on frames were prepared when their window opened; those on the clock (no frame
+    # came) take the telemetry as it is when they run, so nothing of theirs is 20 ms old
+    assert flight.control is not None
+    prepared = np.isfinite(flight.control.stats.timing.array()[:, 4])
+    assert prepared[1:150].all() and not prepared[-50:].any(), np.flatnonzero(prepared)
 
 
 @virtual_time
@@ -348,6 +353,8 @@ async def test_mocap_ticks_send_setpoints_within_the_tick_of_the_frame(tmp_path)
         s = by_source[source] = flight.summary
         assert s["completed"] and s["collisions"] == 0 and s["overruns"] == 0, s
     assert by_source["mocap"]["mocap_to_setpoint_p99_ms"] == 0.0, by_source["mocap"]
+    assert by_source["mocap"]["prepare_p50_ms"] == 0.0, by_source["mocap"]   # before the frame
+    assert by_source["clock"]["prepare_p50_ms"] is None, by_source["clock"]  # in the tick
     assert by_source["clock"]["mocap_to_setpoint_p50_ms"] > 1.0, by_source["clock"]
     assert by_source["mocap"]["ticks"] == pytest.approx(by_source["clock"]["ticks"], abs=2)
 
