@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["HEADER", "MAGIC", "MAX_BODIES", "VERSION", "MocapFrame", "decode_frame",
-           "encode_frame"]
+__all__ = ["HEADER", "MAGIC", "MAX_BODIES", "VERSION", "FrameHeader", "MocapFrame",
+           "decode_frame", "decode_header", "encode_frame"]
 
 MAGIC = b"DRMC"
 VERSION = 1
@@ -78,8 +78,18 @@ def encode_frame(frame_number: int, timestamp_us: int, body_id: np.ndarray, pos_
     return header + bodies.tobytes()
 
 
-def decode_frame(data: bytes) -> MocapFrame:
-    """Unpack one datagram. Raises ValueError (bad magic, version or length); never crashes."""
+@dataclass(frozen=True, slots=True)
+class FrameHeader:
+    """A datagram's header, checked against the datagram's length."""
+
+    frame_number: int
+    timestamp_us: int
+    body_count: int
+
+
+def decode_header(data: bytes) -> FrameHeader:
+    """Unpack and check one datagram's header: after it, the datagram holds exactly
+    ``body_count`` bodies. Raises ValueError (bad magic, version or length); never crashes."""
     if len(data) < HEADER.size:
         raise ValueError(f"mocap datagram too short: {len(data)} bytes < {HEADER.size}")
     magic, version, _flags, count, frame_number, timestamp_us = HEADER.unpack_from(data)
@@ -90,8 +100,14 @@ def decode_frame(data: bytes) -> MocapFrame:
     expected = HEADER.size + count * BODY_DTYPE.itemsize
     if len(data) != expected:
         raise ValueError(f"mocap datagram has {len(data)} bytes, {count} bodies need {expected}")
-    bodies = np.frombuffer(data, dtype=BODY_DTYPE, count=count, offset=HEADER.size)
-    return MocapFrame(frame_number=frame_number, timestamp_us=timestamp_us,
+    return FrameHeader(frame_number, timestamp_us, count)
+
+
+def decode_frame(data: bytes) -> MocapFrame:
+    """Unpack one datagram. Raises ValueError (bad magic, version or length); never crashes."""
+    header = decode_header(data)
+    bodies = np.frombuffer(data, dtype=BODY_DTYPE, count=header.body_count, offset=HEADER.size)
+    return MocapFrame(frame_number=header.frame_number, timestamp_us=header.timestamp_us,
                       body_id=bodies["id"].astype(np.int64),
                       pos_m=bodies["pos"].astype(np.float64),
                       quat_wxyz=bodies["quat"].astype(np.float64),

@@ -36,7 +36,7 @@ from gcs.io.geo import IDENTITY, VehicleFrame, frame_between
 from gcs.io.mavlink.link import DECODED_MSG_IDS, VehicleLink
 from gcs.io.mavlink.tlog import TlogWriter
 from gcs.io.mavlink.transport import TransportFactory, Transports, link_stats
-from gcs.io.mocap import MocapReceiver, MocapTracker
+from gcs.io.mocap import CompiledMocapTracker, MocapReceiver, MocapTracker
 from gcs.io.shard import open_shard
 from gcs.io.telemetry import daemon_telemetry
 from gcs.kernels import drca_step_for, warm_up_tick
@@ -72,10 +72,12 @@ def vehicles_for(settings: Settings, mission: Mission) -> list[VehicleSettings]:
 
 async def open_adapters(stack: contextlib.AsyncExitStack, settings: Settings,
                         vehicles: list[VehicleSettings], clock: Clock,
-                        tlog_path: Path, make_transport: TransportFactory | None = None
+                        tlog_path: Path, make_transport: TransportFactory | None = None,
+                        kernel: str | None = None
                         ) -> tuple[list[VehicleLink], MocapTracker | None, TlogWriter]:
     """Open the .tlog, one transport per endpoint, one link per vehicle and the mocap source,
-    owned by ``stack``. ``make_transport`` replaces the sockets (in-memory transport, tests).
+    owned by ``stack``. ``make_transport`` replaces the sockets (in-memory transport, tests);
+    ``kernel``: the run's ``drca.kernel`` (None: the config's), which picks the mocap ingest.
     The tick's compiled kernels are ready first: a compile with an empty cache takes seconds,
     and with sockets open the telemetry and mocap that queue meanwhile arrive out of turn."""
     warm_up_tick()
@@ -89,7 +91,9 @@ async def open_adapters(stack: contextlib.AsyncExitStack, settings: Settings,
         for v in vehicles]
     if settings.mocap.source == "none":
         return links, None, tlog
-    tracker = MocapTracker([v.body_id for v in vehicles], settings.mocap, clock.now_s)
+    compiled = (kernel or settings.drca.kernel) == "numba"
+    tracker_type = CompiledMocapTracker if compiled else MocapTracker
+    tracker = tracker_type([v.body_id for v in vehicles], settings.mocap, clock.now_s)
     receiver = await stack.enter_async_context(MocapReceiver(tracker, settings.mocap.listen))
     if settings.mocap.source == "motioncapture":
         from gcs.io.motioncapture_bridge import start_bridge
@@ -388,7 +392,7 @@ async def run_daemon(settings: Settings, mission: Mission, *, log_path: Path,
     async with contextlib.AsyncExitStack() as stack:
         links, tracker, tlog = await open_adapters(stack, settings, vehicles, clock,
                                                    log_path.with_suffix(".tlog"),
-                                                   make_transport)
+                                                   make_transport, params.kernel)
         writer = stack.enter_context(BackgroundFlightLog(log_path))
         writer.meta(_meta(settings, mission, params))
         loop = ControlLoop(settings, params, mission, links, tracker, clock, writer, tlog,

@@ -20,10 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drca_common.mocap_wire import decode_frame
+from drca_common.mocap_wire import decode_frame, decode_header
 from gcs.core.estimation import AlphaBetaFilter
 from gcs.core.plausibility import Plausibility
 from gcs.errors import LinkError
+from gcs.kernels import mocap_numba
 from gcs.settings import MocapSettings
 
 
@@ -117,20 +118,34 @@ class MocapTracker:
         return False
 
     def feed(self, data: bytes) -> None:
+        """One datagram: its arrival is taken first (the decoding counts in its age)."""
+        rx_s = self._now_s()
         try:
-            frame = decode_frame(data)
+            header = decode_header(data)
         except ValueError:
             self.stats.bad_datagrams += 1
             return
         self.stats.frames += 1
-        rx_s = self._now_s()
-        frame_t_s = frame.timestamp_us * 1e-6
+        frame_t_s = header.timestamp_us * 1e-6
         if not self._clock_ok(rx_s, frame_t_s):
             return
         if self._last_frame is not None:
-            gap = (frame.frame_number - self._last_frame - 1) & 0xFFFFFFFF
+            gap = (header.frame_number - self._last_frame - 1) & 0xFFFFFFFF
             self.stats.dropped_frames += gap if gap < 1000 else 0
-        self._last_frame = frame.frame_number
+        self._last_frame = header.frame_number
+        assert self._offset_s is not None                    # learnt by _clock_ok
+        if not self._use_bodies(data, frame_t_s, rx_s,
+                                max(rx_s - frame_t_s - self._offset_s, 0.0)):
+            return
+        self.last_rx_s = rx_s
+        if self.on_frame_used is not None:
+            self.on_frame_used()
+
+    def _use_bodies(self, data: bytes, frame_t_s: float, rx_s: float, late_s: float) -> bool:
+        """Fold the bodies of a checked datagram into the state: each tracked, finite,
+        configured and plausible one updates the filter, its attitude, arrival and lateness.
+        Whether any did. (gcs/kernels/mocap_numba.py compiles it.)"""
+        frame = decode_frame(data)
         keep = frame.tracked & np.isfinite(frame.pos_m).all(axis=1)
         idx = np.array([self._index.get(int(b), -1) for b in frame.body_id[keep]], dtype=np.int64)
         self.stats.unknown_bodies += int(np.count_nonzero(idx < 0))
@@ -146,15 +161,12 @@ class MocapTracker:
         self.stats.implausible_bodies += int(np.count_nonzero(~ok))
         idx, pos, quat = idx[ok], pos[ok], quat[ok]
         if idx.size == 0:
-            return
+            return False
         self.filter.update(idx, pos, frame_t_s)
         self.quat_wxyz[idx] = quat
-        self.last_rx_s = rx_s
         self.rx_t_s[idx] = rx_s
-        assert self._offset_s is not None                    # learnt by _clock_ok
-        self.late_s[idx] = max(rx_s - frame_t_s - self._offset_s, 0.0)
-        if self.on_frame_used is not None:
-            self.on_frame_used()
+        self.late_s[idx] = late_s
+        return True
 
     def age_s(self) -> np.ndarray:
         """(N,) seconds since each body's last frame arrived (inf: never)."""
@@ -166,6 +178,39 @@ class MocapTracker:
         late it arrived (inf: never)."""
         age_s: np.ndarray = self.age_s() + self.late_s
         return age_s
+
+
+class CompiledMocapTracker(MocapTracker):
+    """:class:`MocapTracker` with the bodies folded in by one compiled pass
+    (gcs/kernels/mocap_numba.py): the daemon's where its DRCA kernel is numba."""
+
+    def __init__(self, body_ids: list[int], settings: MocapSettings,
+                 now_s: Callable[[], float], plausibility: Plausibility | None = None) -> None:
+        super().__init__(body_ids, settings, now_s, plausibility)
+        self._row_of = np.full(mocap_numba.BODY_IDS, -1, np.int64)
+        for body_id, row in self._index.items():
+            if 0 <= body_id < mocap_numba.BODY_IDS:     # no frame can name another
+                self._row_of[body_id] = row
+        self._rot = np.ascontiguousarray(self.rotation, np.float64)
+        self._off = np.ascontiguousarray(self.offset_m, np.float64)
+        gate = self.plausibility
+        self._limits = np.array([gate.horizontal_m, gate.up_min_m, gate.up_max_m,
+                                 gate.max_speed_m_s, gate.jump_slack_m])
+        f = self.filter
+        assert f.beta is not None
+        self._gains = np.array([f.alpha, f.beta, f.min_dt_s, f.reset_after_s])
+        self._counts = np.zeros(2, np.int64)
+
+    def _use_bodies(self, data: bytes, frame_t_s: float, rx_s: float, late_s: float) -> bool:
+        counts, f = self._counts, self.filter
+        counts[:] = 0
+        used = mocap_numba.use_bodies(data, self._row_of, self._rot, self._off, self._limits,
+                                      frame_t_s, f.pos_m, f.vel_m_s, f.t_s, self._gains,
+                                      self.quat_wxyz, self.rx_t_s, self.late_s, rx_s, late_s,
+                                      counts)
+        self.stats.unknown_bodies += int(counts[0])
+        self.stats.implausible_bodies += int(counts[1])
+        return used > 0
 
 
 class _Protocol(asyncio.DatagramProtocol):

@@ -36,7 +36,7 @@ T = TypeVar("T")
 
 #: The kernels of the daemon's tick besides DRCA's (gcs/kernels/<name>.py), and DRCA's.
 TICK_KERNELS = ("setpoint_numba", "fusion_numba", "frames_numba", "bias_numba", "guidance_numba",
-                "command_numba")
+                "command_numba", "mocap_numba")
 DRCA_KERNELS = ("drca_numba", "barrier_numba")
 
 
@@ -113,8 +113,8 @@ def unsupported_fields(params: DrcaParams, implemented: frozenset[str]) -> tuple
 
 def warm_up_tick() -> None:
     """Compile (or load) the kernels of the daemon's tick besides DRCA's (the setpoint sends,
-    and the fusion, frame transforms, velocity bias, guidance and fused command path that
-    ``kernel = "numba"`` selects): before any link is open (gcs.app.open_adapters), as
+    and the fusion, frame transforms, velocity bias, guidance, fused command path and mocap
+    ingest that ``kernel = "numba"`` selects): before any link is open (gcs.app.open_adapters), as
     ``drca_step_for`` compiles DRCA's."""
     for name in TICK_KERNELS:
         importlib.import_module(f"gcs.kernels.{name}").warm_up()
