@@ -828,8 +828,10 @@ class ControlLoop:
         started = self.clock.now_s()
         try:
             self.prepare(k * period)
-        except Exception:       # unprepared: the tick runs it again, in its own handler
+        except Exception as exc:    # unprepared: the tick runs it again, in its own handler
             self._prepared_t_s = np.nan
+            self._event_limited(k * period, "tick_failed",
+                                error=f"before the frame: {type(exc).__name__}: {exc}")
         self._prepare_s = self.clock.now_s() - started
         ticked: asyncio.Future[int] = asyncio.get_running_loop().create_future()
 

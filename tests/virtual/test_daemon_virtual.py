@@ -341,6 +341,32 @@ async def test_stale_mocap_falls_back_to_telemetry_without_a_gap(tmp_path):
 
 
 @virtual_time
+async def test_a_failure_before_the_frame_is_reported_and_the_tick_runs_it_again(tmp_path):
+    """ControlLoop.prepare raising at a window's opening (a bug it did not foresee) costs no
+    tick: the event says so, the frame's tick prepares again, the mission flies on."""
+    failed: list[float] = []
+
+    async def fail_once(sitl: MemorySitl, flight: Flight) -> None:
+        await _until(lambda: flight.control is not None and flight.control.state.t_s > 3.0)
+        control = flight.control
+        assert control is not None
+        watch = control._watch_autopilots
+
+        def broken(t_s: float) -> None:
+            if not failed:
+                failed.append(t_s)
+                raise RuntimeError("injected")
+            watch(t_s)
+        control._watch_autopilots = broken          # type: ignore[method-assign]
+
+    flight, _ = await _fly(tmp_path, SHORT, mocap=True, during=fail_once)
+    s = flight.summary
+    assert s["completed"] and s["overruns"] == 0 and s["rejected"]["tick_errors"] == 0, s
+    errors = [e["error"] for e in _events(read_log(tmp_path / "r.mcap"), "tick_failed")]
+    assert errors == ["before the frame: RuntimeError: injected"], errors
+
+
+@virtual_time
 async def test_mocap_ticks_send_setpoints_within_the_tick_of_the_frame(tmp_path):
     """tick_source "mocap" (the default with a mocap source): a tick starts on the frame, so
     mocap -> setpoint is the tick's own compute (none, in virtual time); on the clock a frame
