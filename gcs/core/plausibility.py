@@ -41,6 +41,12 @@ class Plausibility:
         if not self.up_min_m < self.up_max_m:
             raise ValueError("plausibility: up_min_m must be < up_max_m")
 
+    def limits(self) -> np.ndarray:
+        """(horizontal_m, up_min_m, up_max_m, max_speed_m_s, jump_slack_m): the compiled
+        gates' argument (gcs/kernels/fusion_numba.py, mocap_numba.py)."""
+        return np.array([self.horizontal_m, self.up_min_m, self.up_max_m, self.max_speed_m_s,
+                         self.jump_slack_m])
+
     def position_ok(self, pos_ned_m: np.ndarray) -> np.ndarray:
         """(N,) bool: finite and inside the plausible volume."""
         pos = np.asarray(pos_ned_m, dtype=float)

@@ -193,9 +193,7 @@ class CompiledMocapTracker(MocapTracker):
                 self._row_of[body_id] = row
         self._rot = np.ascontiguousarray(self.rotation, np.float64)
         self._off = np.ascontiguousarray(self.offset_m, np.float64)
-        gate = self.plausibility
-        self._limits = np.array([gate.horizontal_m, gate.up_min_m, gate.up_max_m,
-                                 gate.max_speed_m_s, gate.jump_slack_m])
+        self._limits = self.plausibility.limits()
         f = self.filter
         assert f.beta is not None
         self._gains = np.array([f.alpha, f.beta, f.min_dt_s, f.reset_after_s])

@@ -106,9 +106,7 @@ class CompiledStateFusion(StateFusion):
 
     def __init__(self, *args: object, **kwargs: object) -> None:
         super().__init__(*args, **kwargs)   # type: ignore[arg-type]
-        gate = self.plausibility
-        self._limits = np.array([gate.horizontal_m, gate.up_min_m, gate.up_max_m,
-                                 gate.max_speed_m_s, gate.jump_slack_m])
+        self._limits = self.plausibility.limits()
         self._codes = np.full(len(self.last_pos), -1, np.int64)
         self._source: tuple[str, ...] = ()
 
