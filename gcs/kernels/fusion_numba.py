@@ -23,33 +23,20 @@ import numba
 import numpy as np
 
 from gcs.core.fleet_state import SOURCES, TELEMETRY_AGREE_M, FleetSnapshot, StateFusion
+from gcs.kernels.gate_numba import jump_ok, position_ok
 
 
 @numba.njit(cache=True)
 def _gate(p: np.ndarray, v: np.ndarray, last: np.ndarray, i: int, dt_s: float,
           limits: np.ndarray) -> bool:
-    """Plausibility.sample_ok & jump_ok for row i's sample (elements, not row views: a view
-    per row and array cost more than the row's arithmetic)."""
-    horizontal_m, up_min_m, up_max_m, max_speed_m_s, slack_m = (
-        limits[0], limits[1], limits[2], limits[3], limits[4])
+    """Plausibility.sample_ok & jump_ok for row i's sample."""
     p0, p1, p2 = p[i, 0], p[i, 1], p[i, 2]
     v0, v1, v2 = v[i, 0], v[i, 1], v[i, 2]
-    p_finite = math.isfinite(p0) and math.isfinite(p1) and math.isfinite(p2)
-    inside = (abs(p0) <= horizontal_m and abs(p1) <= horizontal_m
-              and -p2 >= up_min_m and -p2 <= up_max_m)
-    v_finite = math.isfinite(v0) and math.isfinite(v1) and math.isfinite(v2)
     speed_ok = False
-    if v_finite:
-        speed_ok = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2) <= max_speed_m_s
-    if not (p_finite and inside and speed_ok):
-        return False
-    l0, l1, l2 = last[i, 0], last[i, 1], last[i, 2]
-    known = (math.isfinite(l0) and math.isfinite(l1) and math.isfinite(l2)
-             and math.isfinite(dt_s))
-    if not known:
-        return True
-    d0, d1, d2 = p0 - l0, p1 - l1, p2 - l2
-    return math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) <= max_speed_m_s * abs(dt_s) + slack_m
+    if math.isfinite(v0) and math.isfinite(v1) and math.isfinite(v2):
+        speed_ok = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2) <= limits[3]
+    return (position_ok(p0, p1, p2, limits) and speed_ok
+            and jump_ok(p0, p1, p2, last[i, 0], last[i, 1], last[i, 2], dt_s, limits))
 
 
 @numba.njit(cache=True)

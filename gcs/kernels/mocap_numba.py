@@ -27,6 +27,7 @@ import numba
 import numpy as np
 
 from drca_common.mocap_wire import BODY_DTYPE, FLAG_TRACKED, HEADER, encode_frame
+from gcs.kernels.gate_numba import jump_ok, position_ok
 
 HEADER_SIZE = HEADER.size
 _BODY = BODY_DTYPE.itemsize
@@ -42,8 +43,6 @@ def _use(raw, count, row_of, rot, off, limits, frame_t_s, f_pos, f_vel, f_t, gai
          rx_t, late, rx_s, late_s, counts):
     """The bodies of ``raw`` (a checked datagram, ``count`` bodies) into the state arrays;
     counts[0] += unknown, counts[1] += implausible; returns how many updated the state."""
-    horizontal_m, up_min_m, up_max_m, max_speed_m_s, slack_m = (
-        limits[0], limits[1], limits[2], limits[3], limits[4])
     alpha, beta, min_dt_s, reset_after_s = gains[0], gains[1], gains[2], gains[3]
     pose = np.empty(28, np.uint8)
     values = pose.view(np.float32)          # little-endian, as the wire (x86, ARM)
@@ -68,16 +67,10 @@ def _use(raw, count, row_of, rot, off, limits, frame_t_s, f_pos, f_vel, f_t, gai
         p0 = x * rot[0, 0] + y * rot[0, 1] + z * rot[0, 2] + off[0]
         p1 = x * rot[1, 0] + y * rot[1, 1] + z * rot[1, 2] + off[1]
         p2 = x * rot[2, 0] + y * rot[2, 1] + z * rot[2, 2] + off[2]
-        ok = (math.isfinite(p0) and math.isfinite(p1) and math.isfinite(p2)
-              and abs(p0) <= horizontal_m and abs(p1) <= horizontal_m
-              and -p2 >= up_min_m and -p2 <= up_max_m)
-        dt_s = frame_t_s - f_t[i]
-        if ok and math.isfinite(f_t[i]) and math.isfinite(dt_s):   # the jump gate
-            l0, l1, l2 = f_pos[i, 0], f_pos[i, 1], f_pos[i, 2]
-            if math.isfinite(l0) and math.isfinite(l1) and math.isfinite(l2):
-                d0, d1, d2 = p0 - l0, p1 - l1, p2 - l2
-                ok = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) \
-                    <= max_speed_m_s * abs(dt_s) + slack_m
+        known_t = math.isfinite(f_t[i])      # the jump gate against the filter's state
+        ok = position_ok(p0, p1, p2, limits) and jump_ok(
+            p0, p1, p2, f_pos[i, 0], f_pos[i, 1], f_pos[i, 2],
+            frame_t_s - f_t[i] if known_t else math.nan, limits)
         if not ok:
             counts[1] += 1
             continue
