@@ -9,7 +9,9 @@ and the arrival of the newest mocap datagram. Reported, median and p99:
 * mocap -> setpoint: newest mocap datagram's arrival -> last setpoint sent (on clock ticks this
   includes waiting for the next 50 Hz deadline, up to one period; on mocap ticks the tick starts
   on the frame, ``gcs.tick_source``);
-and the daemon's CPU (this process's CPU time over wall time; sitl-mock is not counted).
+and the daemon's CPU (this process's CPU time over wall time; sitl-mock is not counted). The
+shared host's load is not visible from inside this VM, so each run is bracketed by a probe of
+it: the median of 100 bare loopback sends (bench/setpoint_send.py's syscalls path, 5 s).
 
     .venv/bin/python bench/loop_latency.py [--sizes 4,25,100] [--hover-s 8]
         [--realtime-priority 10] [--tick-sources mocap,clock] [--kernel numba]
@@ -35,6 +37,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench.report import stop_children_on_sigterm, write_section
+from bench.setpoint_send import host_probe_ms
 from gcs.mission import load_mission
 from gcs.settings import DAEMON_DRCA, ZenohSettings
 from gcs.sim.networked import run_networked
@@ -112,13 +115,15 @@ def main() -> None:
             for label, prio in schedulers:       # side by side in one run
                 for source, drca, qos in itertools.product(args.tick_sources.split(","),
                                                            args.drca.split(","), latencies):
+                    before_ms = host_probe_ms()
                     s = asyncio.run(measure(n, args.hover_s, Path(tmp), prio, source,
                                             args.kernel, drca, qos))
+                    s["host_probe_ms"] = (before_ms, host_probe_ms())
                     rows.append((n, drca, label, qos, source, s))
                     print(n, drca, label, qos, source, {k: s.get(k) for k in (
                         "completed", "ticks", "overruns", "tick_p50_ms", "tick_p99_ms",
                         "prepare_p50_ms",
-                        "mocap_to_setpoint_p99_ms", "daemon_cpu_share")})
+                        "mocap_to_setpoint_p99_ms", "daemon_cpu_share", "host_probe_ms")})
     section = "" if args.section == "loop_latency" else f" --section {args.section}"
     qos_arg = ("" if args.cpu_latency_us == "none"
                else f" --cpu-latency-us {args.cpu_latency_us}")
@@ -141,8 +146,9 @@ def main() -> None:
         "| jitter p50 / p99 [ms] "
         "| tick p50 / p99 [ms] | mocap -> setpoint p50 / p99 [ms] "
         "| before the frame p50 / p99 [ms] | daemon CPU [% of a core] "
-        "| mocap frames received [Hz] | completed | true min separation [m] |",
-        "|---:|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|",
+        "| mocap frames received [Hz] | completed | true min separation [m] "
+        "| host: 100 bare sends before / after [ms] |",
+        "|---:|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|",
     ]
     for n, drca, label, qos, source, s in rows:
         lines.append(
@@ -153,7 +159,8 @@ def main() -> None:
             f"{s['mocap_to_setpoint_p50_ms']} / {s['mocap_to_setpoint_p99_ms']} | "
             f"{s['prepare_p50_ms'] or '-'} / {s['prepare_p99_ms'] or '-'} | "
             f"{100 * s['daemon_cpu_share']:.0f} | {s['mocap_hz']:.0f} | "
-            f"{'yes' if s['completed'] else 'no'} | {_metres(s.get('true_min_separation_m'))} |")
+            f"{'yes' if s['completed'] else 'no'} | {_metres(s.get('true_min_separation_m'))} | "
+            f"{s['host_probe_ms'][0]:.2f} / {s['host_probe_ms'][1]:.2f} |")
     lines += ["", "tick = tick start to the last setpoint datagram sent; before the frame: "
               "on mocap ticks, the part of the tick no frame changes (the telemetry taken, the "
               "links and autopilots watched: `ControlLoop.prepare`), run when the tick's window "
@@ -163,7 +170,10 @@ def main() -> None:
               "frames "
               "received: what reached the daemon from sitl-mock's 100 Hz emulator, from the "
               "first tick to the last; completed and true min separation: the flight itself (the "
-              "mission done, every pair's minimum over sitl-mock's true states)."]
+              "mission done, every pair's minimum over sitl-mock's true states); host: the "
+              "median of 100 bare `send` calls on loopback just before and after the run "
+              "(bench/setpoint_send.py's syscalls path), how busy the shared host was: "
+              "0.33-0.40 ms in its quiet hours, 0.6-1.0 ms in its busy ones."]
     report = "\n".join(lines)
     print(report)
     if args.write:

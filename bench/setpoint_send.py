@@ -75,7 +75,9 @@ def reference(links: list[VehicleLink], vel: np.ndarray) -> None:
             link.stats.sent += 1
 
 
-async def measure(n: int) -> dict[str, float]:
+async def measure(n: int, rounds: int = ROUNDS) -> dict[str, float]:
+    """Median wall time [ms] of each path, interleaved, ``rounds`` each, the first tenth
+    dropped."""
     child = subprocess.Popen([sys.executable, "-c", RECEIVERS, str(n)],
                              stdout=subprocess.PIPE, text=True)
     try:
@@ -100,7 +102,7 @@ async def measure(n: int) -> dict[str, float]:
                          "reference": lambda: reference(links, vel),
                          "syscalls": lambda: encode_send(fds, seq, *ids, vel)}
                 times: dict[str, list[float]] = {name: [] for name in paths}
-                for _ in range(ROUNDS):
+                for _ in range(rounds):
                     for name, run in paths.items():
                         t0 = time.perf_counter()
                         run()
@@ -113,7 +115,14 @@ async def measure(n: int) -> dict[str, float]:
     finally:
         child.kill()
         child.wait()
-    return {name: statistics.median(t[ROUNDS // 10:]) * 1e3 for name, t in times.items()}
+    return {name: statistics.median(t[rounds // 10:]) * 1e3 for name, t in times.items()}
+
+
+def host_probe_ms(n: int = 100) -> float:
+    """The host's quietness, as the loop benchmarks record it beside each run: the median of
+    n bare ``send`` calls on loopback (the syscalls path among the others, 200 rounds each;
+    0.33-0.40 ms at n = 100 in this machine's quiet hours, 0.6-1.0 ms in its busy ones)."""
+    return asyncio.run(measure(n, rounds=200))["syscalls"]
 
 
 def main() -> None:
