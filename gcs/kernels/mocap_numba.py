@@ -67,10 +67,8 @@ def _use(raw, count, row_of, rot, off, limits, frame_t_s, f_pos, f_vel, f_t, gai
         p0 = x * rot[0, 0] + y * rot[0, 1] + z * rot[0, 2] + off[0]
         p1 = x * rot[1, 0] + y * rot[1, 1] + z * rot[1, 2] + off[1]
         p2 = x * rot[2, 0] + y * rot[2, 1] + z * rot[2, 2] + off[2]
-        known_t = math.isfinite(f_t[i])      # the jump gate against the filter's state
-        ok = position_ok(p0, p1, p2, limits) and jump_ok(
-            p0, p1, p2, f_pos[i, 0], f_pos[i, 1], f_pos[i, 2],
-            frame_t_s - f_t[i] if known_t else math.nan, limits)
+        ok = position_ok(p0, p1, p2, limits) and jump_ok(     # against the filter's state
+            p0, p1, p2, f_pos[i, 0], f_pos[i, 1], f_pos[i, 2], frame_t_s - f_t[i], limits)
         if not ok:
             counts[1] += 1
             continue
